@@ -1,0 +1,24 @@
+"""hypoid: nonlinear time-varying gear mesh dynamics with backlash (after Wang & Lim 2011).
+
+Quick use::
+
+    import hypoid
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    result = hypoid.sweep(case)                 # up and down, w = 0.1 .. 2.5
+    result.to_dataset()                         # xarray.Dataset (direction, frequency)
+    sim = hypoid.simulate(case, 0.95, from_w=1.1)   # steady time history on the down branch
+"""
+from .errors import ValidationError
+from .impact import ImpactType, classify
+from .model import HarmonicSeries, LoadCase, MeshParameters
+from .solver import SolverSettings
+from .sweep import Simulation, SweepResult, frequency_grid, simulate, sweep, sweep_many
+from .tables import MeshTable, default_table, table_loads
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "HarmonicSeries", "ImpactType", "LoadCase", "MeshParameters", "MeshTable", "Simulation",
+    "SolverSettings", "SweepResult", "ValidationError", "classify", "default_table",
+    "frequency_grid", "simulate", "sweep", "sweep_many", "table_loads",
+]

@@ -1,0 +1,170 @@
+"""The ``hypoid`` command line.
+
+Subcommands live in their own modules (listed in :data:`COMMAND_MODULES`); each exposes
+``register(subparsers)``, adding a parser whose ``func(args)`` runs it.  Shared options (the case
+and the sweep) are defined here once.  Bad input exits with status 2 and one line on stderr.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import re
+import sys
+
+from .errors import ValidationError
+
+COMMAND_MODULES = ["hypoid.cli_run", "hypoid.cli_jumps", "hypoid.cli_serve"]
+_PHASE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)?\s*(pi|π)?\s*$")
+
+
+class UsageError(Exception):
+    """A command-line usage problem (exit status 2)."""
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def phase(text: str) -> float:
+    """A phase in radians, or with a ``pi`` suffix (``0.25pi``, ``-pi``)."""
+    import math
+
+    m = _PHASE.match(str(text))
+    if not m or (m.group(1) is None and m.group(2) is None):
+        raise argparse.ArgumentTypeError(f"invalid phase {text!r} (radians, or e.g. 0.25pi)")
+    value = float(m.group(1)) if m.group(1) is not None else 1.0
+    value = value * math.pi if m.group(2) else value
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"invalid phase {text!r}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def add_case_options(p: argparse.ArgumentParser, load_required: bool = True) -> None:
+    g = p.add_argument_group("load case")
+    g.add_argument("--load", type=finite_float, required=load_required, metavar="TP",
+                   help="dimensionless load Tp; mesh parameters from Table 2 (interpolated between rows)")
+    g.add_argument("--zeta", type=finite_float, default=0.04, help="mesh damping ratio (default 0.04)")
+    g.add_argument("--extrapolate", action="store_true", help="allow Tp outside the table's 0.99..3.27")
+    g.add_argument("--eta", type=finite_float, help="override eta")
+    for flag, (q, what) in {"--lpa": ("lambda_p", "a"), "--phi-p": ("lambda_p", "phi"),
+                            "--lga": ("lambda_g", "a"), "--phi-g": ("lambda_g", "phi"),
+                            "--ka": ("k", "a"), "--phi-k": ("k", "phi"),
+                            "--ea": ("e", "a"), "--phi-e": ("e", "phi")}.items():
+        g.add_argument(flag, type=phase if what == "phi" else finite_float,
+                       help=f"override the first-harmonic {'phase (rad, or 0.25pi)' if what == 'phi' else 'amplitude'} of {q}")
+
+
+def add_solver_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("solver")
+    g.add_argument("--method", choices=["rk4", "dopri5"], default="rk4")
+    g.add_argument("--steps-per-period", type=int, metavar="N", help="RK4 steps per mesh period (default 256)")
+    g.add_argument("--rtol", type=finite_float, help="dopri5 relative tolerance")
+    g.add_argument("--max-periods", type=int, help="maximum transient periods per point")
+
+
+def add_sweep_options(p: argparse.ArgumentParser) -> None:
+    add_case_options(p)
+    g = p.add_argument_group("sweep")
+    g.add_argument("--w-min", type=finite_float, default=0.1, help="lowest frequency (default 0.1)")
+    g.add_argument("--w-max", type=finite_float, default=2.5, help="highest frequency (default 2.5)")
+    g.add_argument("--w-step", type=finite_float, default=0.01, help="frequency step (default 0.01)")
+    g.add_argument("--direction", choices=["up", "down", "both"], default="both")
+    add_solver_options(p)
+
+
+def case_from_args(args):
+    from .model import LoadCase
+
+    case = LoadCase.from_table(args.load, zeta=args.zeta, extrapolate=args.extrapolate)
+    over = {}
+    if args.eta is not None:
+        over["eta"] = args.eta
+    for q, fa, fp in (("lambda_p", "lpa", "phi_p"), ("lambda_g", "lga", "phi_g"), ("k", "ka", "phi_k"),
+                      ("e", "ea", "phi_e")):
+        a, ph = getattr(args, fa), getattr(args, fp)
+        if a is not None or ph is not None:
+            s = getattr(case.mesh, q)
+            amps, phs = list(s.amplitudes), list(s.phases)
+            if a is not None:
+                amps[0] = a
+            if ph is not None:
+                phs[0] = ph
+            over[q] = (amps, phs)
+    return case.copy(**over) if over else case
+
+
+def solver_from_args(args):
+    from .solver import resolve_settings
+
+    return resolve_settings(method=args.method, steps_per_period=args.steps_per_period, rtol=args.rtol,
+                            max_periods=args.max_periods)
+
+
+def frequencies_from_args(args):
+    from .sweep import frequency_grid
+
+    return frequency_grid(args.w_min, args.w_max, args.w_step)
+
+
+def progress_bar(total: int, desc: str, enabled: bool = True):
+    """A tqdm bar on stderr (disabled when stderr is not a terminal unless forced)."""
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="pt", file=sys.stderr, disable=not enabled, leave=False)
+
+
+def emit_json(obj) -> None:
+    sys.stdout.write(json.dumps(obj) + "\n")
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="hypoid", description="Nonlinear hypoid/spur gear mesh dynamics: sweeps, jumps, impacts.")
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"hypoid {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name == name:  # command module not shipped in this build
+                continue
+            raise
+        mod.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            raise UsageError("hypoid: a command is required (try hypoid --help)")
+        return int(args.func(args) or 0)
+    except (UsageError, ValidationError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"error: {err.strerror or err}: {getattr(err, 'filename', '') or ''}".rstrip(": "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
