@@ -148,9 +148,28 @@ def build_parser() -> Parser:
     return parser
 
 
+_NEGATIVE_VALUE = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?(pi|π)?$", re.IGNORECASE)
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """``--phi-k -0.9pi`` -> ``--phi-k=-0.9pi``: argparse would read ``-0.9pi`` as an option."""
+    out = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a.startswith("--") and "=" not in a and i + 1 < len(argv) and _NEGATIVE_VALUE.match(argv[i + 1]):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def main(argv=None) -> int:
     try:
         parser = build_parser()
+        argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
         args = parser.parse_args(argv)
         if not getattr(args, "func", None):
             raise UsageError("hypoid: a command is required (try hypoid --help)")

@@ -58,6 +58,8 @@ STAT_NAMES = ("fd_std", "fd_mean", "fd_min", "fd_max", "p_min", "p_max", "impact
 STATUS_OK, STATUS_NOT_CONVERGED, STATUS_DIVERGED = 0, 1, 2
 #: |p| beyond this (in half-backlash units) is a blow-up, not a response.
 DIVERGENCE_BOUND = 1e6
+#: Stroboscopic points of a period-m orbit closer than this (relative) count as one point.
+DISTINCT_POINTS = 1e-6
 
 
 @njit(cache=True, nogil=True)
@@ -200,8 +202,17 @@ def solve_frequency(prm, w, x0, settings, n_record):
                 if m == 1:
                     residual = d1 / scale
                 if d1 <= tol * scale and d2 <= tol * scale:
-                    order = m
-                    break
+                    # A slowly converging period-1 transient that rotates (complex multipliers)
+                    # can return close to itself after m periods; a period-m orbit must visit
+                    # m clearly distinct stroboscopic points.
+                    distinct = True
+                    for j in range(1, m):
+                        dj = max(abs(strobe[k, 0] - strobe[k - j, 0]), abs(strobe[k, 1] - strobe[k - j, 1]))
+                        if dj <= DISTINCT_POINTS * scale:
+                            distinct = False
+                    if distinct:
+                        order = m
+                        break
             if order > 0:
                 win_lo = k - order
                 win_hi = k
