@@ -66,6 +66,8 @@ class Jump:
     bracket: tuple[float, float] | None = None
     #: Amplitude change across the refined bracket over the change across the grid interval.
     persistence: float | None = None
+    #: Amplitude change across the refined bracket (signed, sweep order); None when not refined.
+    size_located: float | None = None
     impact_before: int = 0
     impact_after: int = 0
 
@@ -289,6 +291,7 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
             for edge in (lo, hi):
                 k = int(np.argmin(np.abs(w - edge)))
                 forced.update({k - 1, k})
+        found: list[Jump] = []
         for i in _candidates(s, status, floor, forced):
             jump = Jump(branch=branch, w_before=float(w[i]), w_after=float(w[i + 1]), w_located=None,
                         std_before=float(s[i]), std_after=float(s[i + 1]),
@@ -304,19 +307,21 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
                         jump.w_located = round(0.5 * (r["w_lo"] + r["w_hi"]), 9)
                         jump.bracket = (r["w_lo"], r["w_hi"])
                         jump.persistence = r["persistence"]
+                        jump.size_located = r["s_hi"] - r["s_lo"]
                         jump.kind = _kind(r["w_lo"], r["s_lo"], r["w_hi"], r["s_hi"])
             if verdict is None:  # not refined (or refinement diverged): judge from the grid
                 d = np.abs(np.diff(s))
                 nbs = [d[k] for k in (i - 1, i + 1) if 0 <= k < d.size and np.isfinite(d[k])]
                 verdict = (i in forced and d[i] >= floor) or d[i] > UNREFINED_FACTOR * (np.mean(nbs) if nbs else 0.0)
             if verdict:
-                jumps.append(jump)
+                found.append(jump)
+        jumps.extend(_merge(found, tol))
     jumps.sort(key=lambda j: (j.branch != "up", j.w))
 
     if refine:
         hyst = [_widen(lo, hi, jumps) for lo, hi in hyst]
         step = float(np.min(np.diff(w_grid))) if w_grid.size > 1 else 0.0
-        hyst = sorted(hyst + _sub_grid_loops(jumps, hyst, step))
+        hyst = sorted(hyst + _sub_grid_loops(jumps, hyst, step, tol))
     crit_w = sorted({float(x) for x in w_grid[np.any(std_all > fs, axis=0)]})
     fd_min = ds["fd_min"].values
     contact_loss = bool(np.any(fd_min[np.isfinite(fd_min)] <= CONTACT_EPS * max(1.0, fs)))
@@ -327,6 +332,29 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
         criterion_agrees=criterion_jump == bool(jumps),
         load=float(ds.attrs.get("tp", math.nan)), zeta=float(ds.attrs.get("zeta", math.nan)),
         refined=bool(refine), tol=tol)
+
+
+def _merge(found: list[Jump], tol: float) -> list[Jump]:
+    """One jump per discontinuity: neighbouring grid intervals can refine to the same one.
+
+    That happens when a grid point falls (within tol) on the jump itself, so both intervals
+    around it bracket it.  ``found`` is in sweep order; merged jumps span both intervals and
+    keep the location of the larger refined change.
+    """
+    out: list[Jump] = []
+    for j in found:
+        prev = out[-1] if out else None
+        if (prev is not None and j.w_located is not None and prev.w_located is not None
+                and abs(j.w_located - prev.w_located) <= tol and prev.w_after == j.w_before):
+            best = max((prev, j), key=lambda x: abs(x.size_located or 0.0))
+            out[-1] = Jump(branch=j.branch, w_before=prev.w_before, w_after=j.w_after,
+                           w_located=best.w_located, std_before=prev.std_before, std_after=j.std_after,
+                           kind=best.kind, bracket=best.bracket, persistence=best.persistence,
+                           size_located=best.size_located, impact_before=prev.impact_before,
+                           impact_after=j.impact_after)
+        else:
+            out.append(j)
+    return out
 
 
 def _widen(lo: float, hi: float, jumps: list[Jump]) -> tuple[float, float]:
@@ -348,18 +376,19 @@ def _widen(lo: float, hi: float, jumps: list[Jump]) -> tuple[float, float]:
     return (float(new_lo), float(new_hi))
 
 
-def _sub_grid_loops(jumps: list[Jump], hyst: list[tuple[float, float]], step: float) -> list[tuple[float, float]]:
+def _sub_grid_loops(jumps: list[Jump], hyst: list[tuple[float, float]], step: float, tol: float) -> list[tuple[float, float]]:
     """Hysteresis loops narrower than the grid, from an up jump and a reverse down jump.
 
     With no grid point inside the loop the branches agree at every grid frequency, but the
     located jumps show it: the up branch jumps A -> B at w1, the down branch B -> A at w2 < w1.
+    Only loops wider than the location tolerance are reported (narrower ones are not resolved).
     """
     out = []
     for ju in (j for j in jumps if j.branch == "up" and j.w_located is not None):
         for jd in (j for j in jumps if j.branch == "down" and j.w_located is not None):
             lo, hi = sorted((ju.w_located, jd.w_located))
             reverse = (ju.std_after - ju.std_before) * (jd.std_after - jd.std_before) < 0
-            if reverse and hi - lo <= 1.5 * step and jd.w_located < ju.w_located \
+            if reverse and tol < hi - lo <= 1.5 * step and jd.w_located < ju.w_located \
                     and not any(a - 1e-12 <= lo and hi <= b + 1e-12 for a, b in hyst):
                 out.append((float(lo), float(hi)))
     return out
