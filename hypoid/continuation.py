@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .floquet import shooting_system
+from .errors import ValidationError
+from .floquet import iterate_map, shooting_system
+from .steady import RK4_A, RK4_B, RK4_C, steps_per_period
 from .orbits import NEWTON_TOL, PeriodicOrbit, ShootingError, make_orbit
 
 #: Step-length control: grow after an easy corrector, shrink after a hard or failed one.
@@ -30,6 +32,13 @@ MIN_TANGENT_COS = 0.95
 #: Relative step of the central difference dP/dw.
 DW_REL = 1e-6
 BIFURCATION_TYPES = ("fold", "period_doubling", "torus")
+#: Test-function values below this are rounding noise (no sign).
+TEST_NOISE = 1e-10
+#: A period-n orbit whose P^d-residual (d | n, d < n) falls below this has merged with a
+#: period-d orbit (at the latter's period doubling).
+COLLAPSE_TOL = 1e-3
+#: ... or when it flips sign while below this (the path went through the period-d orbit).
+FLIP_TOL = 0.2
 
 
 def test_functions(J: np.ndarray) -> tuple[float, float, float, bool]:
@@ -88,18 +97,20 @@ class Continuation:
     """Pseudo-arclength continuation of period-``n`` orbits of one load case.
 
     ``ds`` is the initial arclength step in the scaled unknowns ``(p0, v0, w / w_scale)``;
-    ``dw_max`` caps the frequency advance of one step so smooth stretches stay sampled.
+    ``dw_max`` caps the frequency advance of one step so smooth stretches stay sampled;
+    ``x_bound`` (half-backlash units) ends a branch whose start state grows beyond it.
     """
 
     def __init__(self, prm: np.ndarray, n_min: int, n_periods: int = 1, *, ds: float = 0.01,
                  ds_min: float = 1e-7, ds_max: float = 0.5, dw_max: float = 0.005,
-                 w_scale: float = 0.1, tol: float = NEWTON_TOL):
+                 w_scale: float = 0.1, tol: float = NEWTON_TOL, x_bound: float = 50.0):
         self.prm = np.asarray(prm, float)
         self.n_min = int(n_min)
         self.n = int(n_periods)
         self.ds0, self.ds_min, self.ds_max, self.dw_max = ds, ds_min, ds_max, dw_max
         self.ws = w_scale
         self.tol = tol
+        self.x_bound = x_bound
 
     # -- the extended system -------------------------------------------------------------
     def system(self, u):
@@ -143,6 +154,27 @@ class Continuation:
             u = u + du
         return None
 
+    def separations(self, u) -> list:
+        """``P^d(x) - x`` for the proper divisors d of n (empty for n = 1)."""
+        out = []
+        for d in range(1, self.n):
+            if self.n % d == 0:
+                res, _, _, _ = shooting_system(u[:2].copy(), self.prm, u[2] * self.ws, self.n_min, d, 0.0)
+                out.append((d, res))
+        return out
+
+    def collapsed(self, u, previous) -> int:
+        """The divisor d if the period-n orbit has merged with a period-d one between the
+        separations ``previous`` and those at ``u``: the separation ``P^d(x) - x`` is below
+        :data:`COLLAPSE_TOL`, or it flipped sign (the path went through the period-d orbit,
+        a branch point of ``P^n``, onto the same orbits at the other phase).  Else 0."""
+        scale = 1.0 + float(np.max(np.abs(u[:2])))
+        for (d, r), (_, r0) in zip(self.separations(u), previous):
+            small = min(np.max(np.abs(r)), np.max(np.abs(r0))) <= FLIP_TOL * scale
+            if np.max(np.abs(r)) <= COLLAPSE_TOL * scale or (small and np.dot(r, r0) < 0.0):
+                return d
+        return 0
+
     def orbit(self, u, J) -> PeriodicOrbit:
         return make_orbit(self.prm, u[2] * self.ws, u[:2], self.n, self.n_min, J)
 
@@ -161,6 +193,14 @@ class Continuation:
         start = self.orbit(u, J)
         start.newton_residuals = hist
         us, Js, taus, dss, orbits = [u], [J], [tau], [], [start]
+        seps = self.separations(u)
+        # the orbit's other phase points at w0: returning to any of them closes the branch
+        images = [u]
+        xi = u[:2].copy()
+        for _ in range(self.n - 1):
+            xi, _, _ = iterate_map(xi, self.prm, w0, steps_per_period(w0, self.n_min), 1,
+                                   RK4_A, RK4_B, RK4_C)
+            images.append(np.array([xi[0], xi[1], u[2]]))
         ds = self.ds0
         reason = "max_points"
         while len(orbits) < max_points:
@@ -194,9 +234,23 @@ class Continuation:
             if w < w_min or w > w_max:
                 reason = "left_interval"
                 break
-            if len(us) > 8 and np.linalg.norm(u - us[0]) < ds_try and np.dot(tau, taus[0]) > 0:
+            if np.max(np.abs(u[:2])) > self.x_bound:
+                # e.g. an unstable branch growing without bound towards a linear resonance
+                reason = "amplitude_bound"
+                break
+            if len(us) > 8 and min(np.linalg.norm(u - im) for im in images) < ds_try:
                 reason = "closed_loop"
                 break
+            if self.n > 1:
+                d = self.collapsed(u, seps)
+                seps = self.separations(u)
+                if d:
+                    # merged with a period-d orbit (at its period doubling, a branch point of
+                    # P^n): the last step may have crossed onto the period-d branch, drop it
+                    for lst in (us, Js, taus, dss, orbits):
+                        lst.pop()
+                    reason = f"reached_period_{d}"
+                    break
         branch = Branch(points=orbits, n_periods=self.n, stop_reason=reason)
         for i in range(len(dss)):
             kind = self._crossing(Js[i], Js[i + 1])
@@ -208,13 +262,20 @@ class Continuation:
 
     @staticmethod
     def _crossing(Ja, Jb) -> str | None:
+        """The test function that changes sign between two orbits, if any.  Values within
+        rounding of zero count as no sign: on an affine (always-in-contact) stretch a period-2n
+        family sits exactly at a period doubling with a multiplier of P^2n exactly 1."""
         fa, pa, ta, ca = test_functions(Ja)
         fb, pb, tb, cb = test_functions(Jb)
-        if fa * fb < 0.0:
+
+        def flips(a, b):
+            return a * b < 0.0 and min(abs(a), abs(b)) > TEST_NOISE
+
+        if flips(fa, fb):
             return "fold"
-        if pa * pb < 0.0:
+        if flips(pa, pb):
             return "period_doubling"
-        if ta * tb < 0.0 and ca and cb:
+        if flips(ta, tb) and ca and cb:
             return "torus"
         return None
 
@@ -250,3 +311,180 @@ class Continuation:
                     fa *= 0.5
                 side = 1
         return best
+
+
+# -- all branches of a frequency interval -----------------------------------------------------
+@dataclass
+class BranchSet:
+    """The periodic-orbit branches of one load case over ``[w_min, w_max]``.
+
+    ``to_dataframe()`` is the plotting table (one row per orbit; ``segment`` numbers the runs of
+    equal stability inside a branch, so stable parts draw solid and unstable ones dashed);
+    ``bifurcation_frame()`` lists the located bifurcations; ``to_dict()`` is the JSON schema of
+    ``hypoid branches``; ``to_dataset()`` the netCDF one.
+    """
+
+    branches: list
+    case: object
+    w_min: float
+    w_max: float
+    sweep: object = None
+
+    @property
+    def bifurcations(self) -> list:
+        out = []
+        for i, b in enumerate(self.branches):
+            for bif in b.bifurcations:
+                bif.branch = i
+                dup = any(o.type == bif.type and abs(o.w - bif.w) < 1e-6
+                          and abs(o.orbit.fd_std - bif.orbit.fd_std) < 1e-6 for o in out)
+                if not dup:
+                    out.append(bif)
+        return sorted(out, key=lambda b: (b.orbit.n_periods, b.w))
+
+    def folds(self) -> list:
+        """Located fold frequencies, ascending."""
+        return sorted(b.w for b in self.bifurcations if b.type == "fold")
+
+    def to_dataframe(self):
+        import pandas as pd
+
+        rows = []
+        for i, b in enumerate(self.branches):
+            seg, prev = -1, None
+            for k, o in enumerate(b.points):
+                if o.stable != prev:
+                    seg, prev = seg + 1, o.stable
+                mu = o.multipliers
+                rows.append({"branch": i, "point": k, "segment": seg, "n_periods": o.n_periods,
+                             "w": o.w, "fd_std": o.fd_std, "fd_mean": o.fd_mean, "fd_min": o.fd_min,
+                             "fd_max": o.fd_max, "p_min": o.p_min, "p_max": o.p_max,
+                             "impact": o.impact.name, "stable": o.stable,
+                             "mu1_re": mu[0].real, "mu1_im": mu[0].imag, "mu2_re": mu[1].real,
+                             "mu2_im": mu[1].imag, "mu_max": float(np.abs(mu[0])),
+                             "p0": o.x[0], "v0": o.x[1]})
+        return pd.DataFrame(rows)
+
+    def bifurcation_frame(self):
+        import pandas as pd
+
+        cols = ["type", "w", "fd_std", "fd_mean", "branch", "n_periods"]
+        return pd.DataFrame([{c: b.to_dict()[c] for c in cols} for b in self.bifurcations], columns=cols)
+
+    def to_dict(self) -> dict:
+        keys = ("w", "fd_std", "fd_mean", "fd_min", "fd_max", "p_min", "p_max", "impact",
+                "stable", "multipliers", "p0", "v0")
+        return {
+            "load": float(self.case.tp), "zeta": float(self.case.zeta),
+            "w_min": float(self.w_min), "w_max": float(self.w_max),
+            "branches": [{"n_periods": b.n_periods, "stop_reason": b.stop_reason,
+                          "points": [{k: o.to_dict()[k] for k in keys} for o in b.points]}
+                         for b in self.branches],
+            "bifurcations": [b.to_dict() for b in self.bifurcations],
+        }
+
+    def to_dataset(self):
+        import xarray as xr
+
+        df = self.to_dataframe()
+        bf = self.bifurcation_frame()
+        ds = xr.Dataset.from_dataframe(df.rename_axis("orbit"))
+        ds["stable"] = ds["stable"].astype("int8")
+        ds["impact"] = ds["impact"].astype(str)
+        for c in bf.columns:
+            ds[f"bifurcation_{c}"] = ("bifurcation", bf[c].to_numpy().astype(str if c == "type" else float))
+        ds.attrs.update({"load": float(self.case.tp), "zeta": float(self.case.zeta),
+                         "w_min": float(self.w_min), "w_max": float(self.w_max),
+                         "title": "hypoid periodic-orbit branches (shooting + pseudo-arclength continuation)"})
+        return ds
+
+    def save(self, path) -> None:
+        """Write ``.json`` (the CLI schema) or ``.nc`` (netCDF)."""
+        import json
+        from pathlib import Path
+
+        path = Path(path)
+        if path.suffix.lower() == ".json":
+            path.write_text(json.dumps(self.to_dict()) + "\n")
+        elif path.suffix.lower() == ".nc":
+            self.to_dataset().to_netcdf(path)
+        else:
+            raise ValidationError("path", f"unknown file type {path.suffix!r}; use .json or .nc")
+
+
+def _covers(branch: Branch, w: float, images: list) -> bool:
+    """True if the branch passes through one of the phase points ``images`` of an orbit at ``w``
+    (linear interpolation between neighbouring orbits, tolerance the local point spacing)."""
+    pts = branch.points
+    for a, b in zip(pts, pts[1:] if len(pts) > 1 else pts):
+        lo, hi = min(a.w, b.w), max(a.w, b.w)
+        if not lo - 1e-9 <= w <= hi + 1e-9:
+            continue
+        lam = 0.5 if hi - lo < 1e-12 else (w - a.w) / (b.w - a.w)
+        xi = a.x + lam * (b.x - a.x)
+        tol = 1e-3 * (1.0 + np.max(np.abs(xi))) + np.max(np.abs(b.x - a.x))
+        if any(np.max(np.abs(xi - im)) <= tol for im in images):
+            return True
+    return False
+
+
+def compute_branches(case, w_min: float, w_max: float, *, settings=None, seed_step: float | None = None,
+                     max_period: int = 2, max_branches: int = 8, progress=None, **options) -> BranchSet:
+    """All periodic-orbit branches reachable from the sweeps' steady states in ``[w_min, w_max]``.
+
+    Up and down sweeps on a seed grid (step ``seed_step``, default 1/100 of the interval) give
+    stable orbits of period 1..``max_period``.  The first seed is the up sweep's state at
+    ``w_min``; every seed not already on a computed branch (of its period) is polished by
+    shooting and continued both ways.  So coexisting branches, isolas and period-n branches the
+    sweeps visit are all followed, with their unstable parts.  ``options`` go to
+    :class:`Continuation`; ``progress(i, n)`` is called per seed.
+    """
+    from .model import LoadCase
+    from .orbits import _prm, _steps, shoot
+    from .solver import resolve_settings
+    from .sweep import frequency_grid, sweep
+
+    if not isinstance(case, LoadCase):
+        raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
+    s = resolve_settings(settings)
+    n_min = _steps(s)
+    prm = _prm(case)
+    step = seed_step if seed_step is not None else max((w_max - w_min) / 100.0, 1e-4)
+    grid = frequency_grid(w_min, w_max, step)
+    sw = sweep(case, grid, direction="both", settings=s)
+    ds = sw.dataset
+    seeds = []
+    for direction in ("up", "down"):
+        sel = ds.sel(direction=direction)
+        idx = range(grid.size) if direction == "up" else range(grid.size - 1, -1, -1)
+        for i in idx:
+            n = int(sel.period.values[i])
+            if int(sel.converged.values[i]) and 1 <= n <= max_period:
+                seeds.append((float(grid[i]), np.array([float(sel.end_p.values[i]), float(sel.end_v.values[i])]), n))
+    branches: list = []
+    for k, (w, x, n) in enumerate(seeds):
+        if progress is not None:
+            progress(k, len(seeds))
+        if len(branches) >= max_branches:
+            break
+        images = [x]
+        for _ in range(n - 1):
+            images.append(iterate_map(images[-1], prm, w, steps_per_period(w, n_min), 1, RK4_A, RK4_B, RK4_C)[0])
+        if any(b.n_periods == n and _covers(b, w, images) for b in branches):
+            continue
+        try:
+            orbit = shoot(case, w, x0=x, n_periods=n, settings=s)
+        except ShootingError:
+            continue
+        cont = Continuation(prm, n_min, n, **options)
+        up = cont.run(orbit.x, w, w_min, w_max, +1)
+        if w > w_min:
+            down = cont.run(orbit.x, w, w_min, w_max, -1)
+            merged = Branch(points=down.points[:0:-1] + up.points,
+                            bifurcations=down.bifurcations[::-1] + up.bifurcations, n_periods=n,
+                            stop_reason=f"down: {down.stop_reason}; up: {up.stop_reason}")
+        else:
+            merged = up
+            merged.stop_reason = f"up: {up.stop_reason}"
+        branches.append(merged)
+    return BranchSet(branches=branches, case=case, w_min=float(w_min), w_max=float(w_max), sweep=sw)
