@@ -1,0 +1,155 @@
+"""Running sweeps for the dashboard: cached by parameters, off the event loop, latest wins.
+
+:class:`SweepRunner` holds the current result.  ``request(key)`` starts a run; on a Panel server
+with ``config.nthreads`` set it goes to Panel's thread pool (the numba kernels release the GIL,
+so the event loop stays responsive), elsewhere (a notebook, tests) it runs inline.  Every
+request takes a ticket; a finished run is applied only if its ticket is still the newest, under
+a lock, so a slow old run can never overwrite a newer result.
+"""
+from __future__ import annotations
+
+import itertools
+import threading
+import time
+from dataclasses import dataclass
+
+import panel as pn
+import param
+
+import hypoid
+
+from .parameters import case_from_key
+
+#: Sweeps kept in memory (each is ~100 kB at the default resolution).
+CACHE_ITEMS = 64
+
+
+class _Progress:
+    """Progress sink passed to :func:`hypoid.sweep`; excluded from the cache key."""
+
+    def __init__(self, runner: "SweepRunner", ticket: int):
+        self.runner, self.ticket, self.done = runner, ticket, 0
+        self._lock = threading.Lock()
+
+    def __call__(self, increment: int) -> None:
+        # called from the sweep's worker threads (up and down run concurrently)
+        with self._lock:
+            self.done += increment
+            done = self.done
+        if self.ticket == self.runner._latest:
+            self.runner.progress = done
+
+
+def _sweep(key: tuple, progress: _Progress | None = None) -> hypoid.SweepResult:
+    tp, zeta, harm, w_min, w_max, w_step, method = key
+    case = case_from_key(key)
+    w = hypoid.frequency_grid(w_min, w_max, w_step)
+    return hypoid.sweep(case, w, direction="both", method=method, progress=progress)
+
+
+#: The sweep, memoised on the parameter tuple (shared by all sessions of the server).
+cached_sweep = pn.cache(_sweep, max_items=CACHE_ITEMS, policy="LRU",
+                        hash_funcs={_Progress: lambda _: b"progress"})
+
+
+def _jumps(key: tuple, result: hypoid.SweepResult):
+    """Jump analysis of a sweep, refined: grid-only detection flags steep flanks as jumps (8
+    candidates at Tp 2.01 against the 2 that survive refinement), so the dashboard pays for
+    refinement (0.15 s at Tp 2.01, 0.6 s at 0.99 on 2 cores) but applies it after the spectra."""
+    from hypoid.jumps import find_jumps
+
+    return find_jumps(result, refine=True)
+
+
+cached_jumps = pn.cache(_jumps, max_items=CACHE_ITEMS, policy="LRU",
+                        hash_funcs={hypoid.SweepResult: lambda _: b"result"})
+
+
+def jumps_available() -> bool:
+    try:
+        import hypoid.jumps  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class Run:
+    """One finished sweep request."""
+
+    key: tuple
+    result: hypoid.SweepResult
+    seconds: float
+
+
+class SweepRunner(param.Parameterized):
+    """The current sweep of a dashboard session and the machinery producing it."""
+
+    run = param.ClassSelector(class_=Run, allow_None=True, doc="Latest applied run")
+    jumps = param.Parameter(default=None, doc="Jump analysis of ``run`` (None until located)")
+    locating = param.Boolean(default=False, doc="The jump analysis of ``run`` is being computed")
+    error = param.String(default="", doc="Message of the latest failed request ('' if none)")
+    busy = param.Boolean(default=False, doc="A request is in flight")
+    progress = param.Integer(default=0, doc="Points done of the request in flight")
+    total = param.Integer(default=1, doc="Points of the request in flight")
+
+    def __init__(self, **params):
+        super().__init__(**params)
+        self._tickets = itertools.count(1)
+        self._latest = 0
+        self._apply_lock = threading.Lock()
+        self._requested_key = None
+
+    def request(self, key: tuple, threaded: bool | None = None) -> None:
+        """Start a run for ``key`` (a :meth:`SweepParameters.key`); repeated keys are ignored."""
+        if key == self._requested_key:
+            return
+        self._requested_key = key
+        ticket = next(self._tickets)
+        self._latest = ticket
+        try:
+            n = hypoid.frequency_grid(key[3], key[4], key[5]).size * 2
+        except hypoid.ValidationError:
+            n = 1
+        self.param.update(busy=True, progress=0, total=max(n, 1))
+        if threaded is None:
+            doc = pn.state.curdoc
+            threaded = bool(pn.config.nthreads) and doc is not None and doc.session_context is not None
+        job = lambda: self._execute(key, ticket)  # noqa: E731
+        if threaded:
+            pn.state.execute(job, schedule="thread")
+        else:
+            job()
+
+    def _execute(self, key: tuple, ticket: int) -> None:
+        """Sweep, apply; then locate the jumps, apply (each step only if still the latest)."""
+        t0 = time.perf_counter()
+        try:
+            result = cached_sweep(key, _Progress(self, ticket))
+            run, error = Run(key, result, time.perf_counter() - t0), ""
+        except hypoid.ValidationError as err:
+            run, error = None, f"Invalid input — {err}"
+        except Exception as err:  # shown in the page, never as a traceback
+            run, error = None, f"The sweep failed: {type(err).__name__}: {err}"
+        with self._apply_lock:
+            if ticket != self._latest:
+                return  # a newer request was made meanwhile; its result wins
+            if run is None:
+                self.param.update(error=error, busy=False)
+                self._requested_key = None  # allow retrying the same input
+                return
+            self.param.update(run=run, jumps=None, locating=jumps_available(), error="", busy=False,
+                              progress=self.total)
+        if not jumps_available():
+            return
+        try:
+            jumps, jerror = cached_jumps(key, result), ""
+        except Exception as err:
+            jumps, jerror = None, f"Jump analysis failed: {type(err).__name__}: {err}"
+        with self._apply_lock:
+            if ticket == self._latest:
+                self.param.update(jumps=jumps, locating=False, error=jerror)
+
+    @property
+    def result(self) -> hypoid.SweepResult | None:
+        return None if self.run is None else self.run.result

@@ -1,0 +1,112 @@
+"""The dashboard: controls, verdict, spectra, inspector and gallery around one sweep runner.
+
+``Dashboard()`` displays as is in a notebook cell (``__panel__`` is a plain layout);
+``Dashboard().servable()`` puts the same components in a BootstrapTemplate (its design
+loads no web fonts, so the page makes no external requests) with the project's
+logo and styles (``assets/``) and syncs the parameters with the URL.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import holoviews as hv
+import panel as pn
+import param
+from panel.viewable import Viewer
+
+from .compute import SweepRunner
+from .controls import Controls
+from .downloads import DownloadsView
+from .gallery import GalleryView
+from .inspector import InspectorView
+from .parameters import HARMONIC_PARAMS, PointSelection, SweepParameters
+from .spectra import SpectrumView
+from .verdict import VerdictView
+
+ASSETS = Path(__file__).resolve().parent.parent / "assets"
+TITLE = "hypoid · nonlinear hypoid gear mesh: jumps and impacts"
+#: Worker threads for sweeps when served (the kernels release the GIL; 2 cores here, but a
+#: slow dopri5 sweep of one session should not block a fast one of another).
+THREADS = 4
+#: Dashboard parameter -> URL query name (selection included, so a shared link shows the point).
+URL_PARAMS = {n: n for n in ("tp", "zeta", *HARMONIC_PARAMS, "w_min", "w_max", "w_step", "method")}
+URL_SELECTION = {"branch": "branch", "w": "w"}
+
+hv.extension("bokeh", logo=False)
+
+
+def ensure_thread_pool(n: int = THREADS) -> None:
+    """Panel's thread pool (``config.nthreads``) so sweeps run off the event loop."""
+    if not pn.config.nthreads:
+        pn.config.nthreads = n
+
+
+class Dashboard(Viewer):
+    """The whole app. Attributes are the components: ``controls``, ``spectra``, ``inspector``,
+    ``gallery``, ``verdict``, ``downloads``; the state is ``params``, ``selection``, ``runner``."""
+
+    params = param.ClassSelector(class_=SweepParameters)
+    selection = param.ClassSelector(class_=PointSelection)
+    runner = param.ClassSelector(class_=SweepRunner)
+
+    def __init__(self, sync_url: bool = True, **kw):
+        kw.setdefault("params", SweepParameters())
+        kw.setdefault("selection", PointSelection())
+        kw.setdefault("runner", SweepRunner())
+        super().__init__(**kw)
+        self.url_errors = ""
+        if sync_url:
+            self._sync_url()
+        # the first sweep runs inline, so the page opens with data (0.2 s at the defaults)
+        self.runner.request(self.params.key(), threaded=False)
+        self.params.param.watch(self._request, list(URL_PARAMS))
+        self.controls = Controls(params=self.params)
+        self.spectra = SpectrumView(runner=self.runner, selection=self.selection)
+        self.inspector = InspectorView(runner=self.runner, selection=self.selection)
+        self.gallery = GalleryView(runner=self.runner)
+        self.verdict = VerdictView(runner=self.runner)
+        self.downloads = DownloadsView(runner=self.runner)
+        self.progress = pn.indicators.Progress(value=self.runner.param.progress, max=self.runner.param.total,
+                                               visible=self.runner.param.busy, width=200, bar_color="primary")
+        self.alert = pn.pane.Alert(self.runner.param.error, alert_type="danger",
+                                   visible=pn.bind(bool, self.runner.param.error), sizing_mode="stretch_width")
+        self.url_alert = pn.pane.Alert(self.url_errors, alert_type="warning", visible=bool(self.url_errors),
+                                       sizing_mode="stretch_width")
+        self.tabs = pn.Tabs(("Spectra & inspector", pn.Column(self.spectra, self.inspector,
+                                                               sizing_mode="stretch_width")),
+                            ("Impact gallery", self.gallery), dynamic=True, sizing_mode="stretch_width")
+        self.main = pn.Column(pn.Row(self.verdict, pn.Column(self.downloads, self.progress),
+                                     sizing_mode="stretch_width"),
+                              self.alert, self.url_alert, self.tabs, sizing_mode="stretch_width")
+
+    def _request(self, *events) -> None:
+        self.runner.request(self.params.key())
+
+    def _sync_url(self) -> None:
+        loc = pn.state.location
+        if loc is None or pn.state.curdoc is None or pn.state.curdoc.session_context is None:
+            return
+
+        def bad(values):
+            self.url_errors = ("Some URL parameters were not applied: "
+                               + ", ".join(f"{k}={v!r}" for k, v in values.items()))
+            if hasattr(self, "url_alert"):
+                self.url_alert.param.update(object=self.url_errors, visible=True)
+
+        loc.sync(self.params, URL_PARAMS, on_error=bad)
+        loc.sync(self.selection, URL_SELECTION, on_error=bad)
+
+    def __panel__(self):
+        return pn.Row(pn.Column(self.controls, width=330), self.main, sizing_mode="stretch_width")
+
+    def template(self) -> pn.template.BootstrapTemplate:
+        """The served page: the same components in the project's template."""
+        ensure_thread_pool()
+        return pn.template.BootstrapTemplate(
+            title=TITLE, logo=str(ASSETS / "logo.svg"), favicon=str(ASSETS / "logo.svg"),
+            sidebar=[self.controls], main=[self.main], sidebar_width=340, header_background="#1f4e79",
+            raw_css=[(ASSETS / "style.css").read_text()])
+
+    def servable(self, title: str | None = None, location: bool = True, area: str = "main", target=None):
+        """Serve in the template (``panel serve app.py``)."""
+        return self.template().servable(title=title or "hypoid dashboard", location=location)

@@ -1,0 +1,60 @@
+"""Downloads of the current sweep, generated in memory when clicked (nothing is written on the
+server): CSV (one row per point and branch) and netCDF (the full dataset with its attributes)."""
+from __future__ import annotations
+
+import io
+
+import panel as pn
+import param
+from panel.viewable import Viewer
+
+from .compute import SweepRunner
+
+
+def csv_bytes(result) -> io.BytesIO:
+    return io.BytesIO(result.to_csv().encode("utf-8"))
+
+
+def netcdf_bytes(result) -> io.BytesIO:
+    # netcdf4 engine without a path writes a diskless NETCDF4 file and returns its bytes
+    # (10x faster here than the scipy engine's netCDF3, and keeps the int8 codes as bytes)
+    return io.BytesIO(bytes(result.dataset.to_netcdf(engine="netcdf4")))
+
+
+def file_stem(result) -> str:
+    a = result.dataset.attrs
+    return f"hypoid_sweep_tp{float(a['tp']):g}_zeta{float(a['zeta']):g}"
+
+
+class DownloadsView(Viewer):
+    """Two buttons; each builds its file from the run shown when clicked."""
+
+    runner = param.ClassSelector(class_=SweepRunner)
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.csv = pn.widgets.FileDownload(callback=self._csv, filename="hypoid_sweep.csv", label="Download CSV",
+                                           button_type="primary", button_style="outline", width=160)
+        self.netcdf = pn.widgets.FileDownload(callback=self._netcdf, filename="hypoid_sweep.nc",
+                                              label="Download netCDF", button_type="primary",
+                                              button_style="outline", width=160)
+        self.runner.param.watch(self._names, ["run"])
+        self._names()
+        self._layout = pn.Row(self.csv, self.netcdf)
+
+    def _names(self, *events) -> None:
+        run = self.runner.run
+        ok = run is not None
+        self.csv.disabled = self.netcdf.disabled = not ok
+        if ok:
+            stem = file_stem(run.result)
+            self.csv.filename, self.netcdf.filename = f"{stem}.csv", f"{stem}.nc"
+
+    def _csv(self):
+        return csv_bytes(self.runner.run.result)
+
+    def _netcdf(self):
+        return netcdf_bytes(self.runner.run.result)
+
+    def __panel__(self):
+        return self._layout

@@ -1,0 +1,74 @@
+"""One representative time history and phase plane per impact type (the paper's Figs 8 and 9)."""
+from __future__ import annotations
+
+import numpy as np
+import panel as pn
+import param
+from panel.viewable import Viewer
+
+import hypoid
+from hypoid import ImpactType
+
+from . import plots
+from .compute import SweepRunner
+from .inspector import point_simulation
+
+
+def representatives(result: hypoid.SweepResult) -> dict[ImpactType, tuple[str, float]]:
+    """For each impact type in the sweep, a typical point: the middle of the longest stretch of
+    consecutive grid points of that type on one branch (up first on a tie).  The middle of a
+    stretch is far from the transitions, where a point would be least typical."""
+    best: dict[ImpactType, tuple[int, str, float]] = {}
+    w = result.frequency
+    for d in result.directions:
+        codes = result.branch(d)["impact"].values.astype(int)
+        # boundaries of runs of equal codes
+        edges = np.flatnonzero(np.diff(codes)) + 1
+        starts, ends = np.r_[0, edges], np.r_[edges, codes.size]
+        for s, e in zip(starts, ends):
+            t = ImpactType(int(codes[s]))
+            if t is ImpactType.UNKNOWN:
+                continue
+            if t not in best or e - s > best[t][0]:
+                best[t] = (e - s, d, float(w[(s + e - 1) // 2]))
+    return {t: (best[t][1], best[t][2]) for t in ImpactType if t in best}
+
+
+class GalleryView(Viewer):
+    """A row per impact type of the current sweep: p(t) with the backlash band, and p–p′."""
+
+    runner = param.ClassSelector(class_=SweepRunner)
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        # lazy: rebuilt only when its tab is shown, so it never delays the spectra
+        self._content = pn.panel(pn.bind(self.build, self.runner.param.run), lazy=True,
+                                 sizing_mode="stretch_width")
+
+    def items(self, run) -> list[tuple[ImpactType, str, hypoid.Simulation]]:
+        """(type, branch, simulation) for every impact type in ``run``."""
+        if run is None:
+            return []
+        out = []
+        for t, (branch, w) in representatives(run.result).items():
+            out.append((t, branch, point_simulation(run, branch, w)))
+        return out
+
+    def build(self, run):
+        items = self.items(run)
+        if not items:
+            return pn.pane.Markdown("No sweep yet.")
+        rows = [pn.pane.Markdown("Each impact type found in the current sweep, at the middle of its "
+                                 "longest stretch of frequencies (as the paper's Figures 8 and 9).")]
+        for t, branch, sim in items:
+            title = f"{t.name} — ω/ωn {sim.w:.2f}, {branch} sweep"
+            rows.append(pn.pane.Markdown(f"**{title}**: {t.description}", margin=(10, 5, 0, 5)))
+            rows.append(pn.Row(pn.pane.HoloViews(plots.p_history(sim, title=f"{title}: p(t)"),
+                                                 sizing_mode="stretch_width"),
+                               pn.pane.HoloViews(plots.phase_plane(sim, title=f"{title}: phase plane"),
+                                                 sizing_mode="stretch_width"),
+                               sizing_mode="stretch_width"))
+        return pn.Column(*rows, sizing_mode="stretch_width")
+
+    def __panel__(self):
+        return self._content

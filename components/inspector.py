@@ -1,0 +1,90 @@
+"""The inspector: the steady time history of one sweep point, its orbit and its spectrum."""
+from __future__ import annotations
+
+import holoviews as hv
+import panel as pn
+import param
+from panel.viewable import Viewer
+
+import hypoid
+
+from . import plots
+from .compute import CACHE_ITEMS, SweepRunner
+from .parameters import PointSelection
+
+PERIODS = 8
+
+
+def _simulate(key: tuple, result: hypoid.SweepResult, branch: str, w: float) -> hypoid.Simulation:
+    """The steady orbit of a sweep point: start from the point's recorded end state, so the
+    time history is exactly that branch's response (not whichever orbit a cold start finds)."""
+    pt = result.point(branch, w)
+    return hypoid.simulate(result.case, pt["frequency"], x0=(pt["end_p"], pt["end_v"]), periods=PERIODS,
+                           settings=result.settings)
+
+
+#: Memoised on (sweep key, branch, frequency); the result object is not part of the key.
+cached_simulation = pn.cache(_simulate, max_items=4 * CACHE_ITEMS, policy="LRU",
+                             hash_funcs={hypoid.SweepResult: lambda _: b"result"})
+
+
+def point_simulation(run, branch: str, w: float) -> hypoid.Simulation:
+    return cached_simulation(run.key, run.result, branch, float(run.result.point(branch, w)["frequency"]))
+
+
+def describe(sim: hypoid.Simulation, branch: str) -> str:
+    """Markdown: the impact type named and explained, and the point's numbers."""
+    t = sim.impact
+    s = sim.stats
+    period = f"period-{sim.period}" if sim.period > 0 else "not periodic within the detection limit"
+    return (f"### {t.name} — {t.family}\n{t.description}\n\n"
+            f"ω/ωn = **{sim.w:.3f}** on the **{branch}** sweep · Fd STD {s['fd_std']:.4f}, "
+            f"mean {s['fd_mean']:.4f} (Fs {sim.case.fs:.4f}) · p from {s['p_min']:.3f} to {s['p_max']:.3f} "
+            f"· {period}")
+
+
+class InspectorView(Viewer):
+    """Time histories of p (backlash band) and Fd (zero line), phase plane, Fd spectrum."""
+
+    runner = param.ClassSelector(class_=SweepRunner)
+    selection = param.ClassSelector(class_=PointSelection)
+    sim = param.Parameter(default=None, doc="hypoid.Simulation of the selected point")
+    message = param.String(default="")
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.w_input = pn.widgets.FloatInput.from_param(self.selection.param.w, step=0.01, width=130)
+        self.branch_input = pn.widgets.RadioButtonGroup.from_param(self.selection.param.branch, width=140)
+        self.text = pn.pane.Markdown("", sizing_mode="stretch_width", css_classes=["inspector-text"])
+        sim = self.param.sim
+        figs = [hv.DynamicMap(pn.bind(f, sim)) for f in
+                (plots.p_history, plots.fd_history, plots.phase_plane, plots.fd_spectrum)]
+        self.dmaps = dict(zip(("p", "fd", "phase", "spectrum"), figs))
+        opts = hv.opts.Overlay(framewise=True)
+        grid = pn.GridBox(*[pn.pane.HoloViews(d.opts(opts) if i < 3 else d.opts(framewise=True),
+                                              sizing_mode="stretch_width")
+                            for i, d in enumerate(figs)], ncols=2, sizing_mode="stretch_width")
+        self._layout = pn.Column(
+            pn.Row(pn.pane.Markdown("**Inspect a point** (click a spectrum, or pick):", margin=(12, 5)),
+                   self.w_input, self.branch_input),
+            self.text, grid, sizing_mode="stretch_width")
+        self.selection.param.watch(self._update, ["branch", "w"])
+        self.runner.param.watch(self._update, ["run"])
+        self._update()
+
+    def _update(self, *events) -> None:
+        run = self.runner.run
+        if run is None:
+            return
+        branch, w = self.selection.branch, self.selection.w
+        try:
+            sim = point_simulation(run, branch, w)
+        except hypoid.ValidationError as err:
+            self.text.object = f"**No time history at this point** — {err}"
+            self.sim = None
+            return
+        self.text.object = describe(sim, branch)
+        self.sim = sim
+
+    def __panel__(self):
+        return self._layout

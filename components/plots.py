@@ -1,0 +1,172 @@
+"""HoloViews elements for the dashboard, built from engine results (no widgets, no state).
+
+Every function returns an element or overlay of the *same structure* whatever the data, so a
+``DynamicMap`` re-rendering it updates Bokeh's data sources in place (zoom is kept) instead of
+rebuilding the plot.  The model is dimensionless; the labels say in which unit.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import holoviews as hv
+
+from hypoid import ImpactType
+
+W_LABEL = "ω/ωn (–)"
+STD_LABEL = "Fd STD (–, dimensionless mesh force)"
+MEAN_LABEL = "Fd mean (–, dimensionless mesh force)"
+FD_LABEL = "Fd (–, dimensionless mesh force)"
+P_LABEL = "p (half backlash b)"
+DP_LABEL = "p′ (b ωn)"
+T_LABEL = "t (1/ωn)"
+ORDER_LABEL = "harmonic order (× mesh frequency)"
+AMP_LABEL = "|Fd| amplitude (–)"
+
+IMPACTS = [t for t in ImpactType if t.value]
+#: Colour per impact type: blues for no impact, warm for single-sided, red for double-sided.
+IMPACT_COLORS = {ImpactType.UNKNOWN: "#9e9e9e", ImpactType.N1: "#2c7bb6", ImpactType.N2: "#74add1",
+                 ImpactType.N3: "#4575b4", ImpactType.S1: "#fdae61", ImpactType.S2: "#a6611a",
+                 ImpactType.D: "#d7191c"}
+SHORT = {ImpactType.N1: "no impact, drive side", ImpactType.N2: "no contact",
+         ImpactType.N3: "no impact, back side", ImpactType.S1: "single-sided, drive",
+         ImpactType.S2: "single-sided, back", ImpactType.D: "double-sided"}
+BRANCH_DASH = {"up": "solid", "down": "dotted"}
+BRANCH_MARKER = {"up": "circle", "down": "triangle"}
+VARS = {"fd_std": STD_LABEL, "fd_mean": MEAN_LABEL}
+_W = hv.Dimension("frequency", label=W_LABEL)
+_HOVER_COLUMNS = ["frequency", "value", "fd_std", "fd_mean", "branch", "type", "description"]
+_HOVER = [("ω/ωn", "@frequency{0.000}"), ("branch", "@branch"), ("Fd STD", "@fd_std{0.0000}"),
+          ("Fd mean", "@fd_mean{0.0000}"), ("type", "@type"), ("", "@description")]
+
+
+def impact_label(t: ImpactType) -> str:
+    return f"{t.name}: {SHORT.get(t, t.description)}"
+
+
+def points_frame(result) -> pd.DataFrame:
+    """One row per sweep point: branch, frequency, values, impact type (name and description)."""
+    if result is None:
+        return pd.DataFrame({c: [] for c in ["branch", "frequency", "fd_std", "fd_mean", "impact"]})
+    ds = result.dataset
+    frames = []
+    for d in result.directions:
+        b = ds.sel(direction=d)
+        frames.append(pd.DataFrame({"branch": d, "frequency": ds["frequency"].values,
+                                    "fd_std": b["fd_std"].values, "fd_mean": b["fd_mean"].values,
+                                    "impact": b["impact"].values.astype(int),
+                                    "end_p": b["end_p"].values, "end_v": b["end_v"].values}))
+    return pd.concat(frames, ignore_index=True)
+
+
+def _styled(df: pd.DataFrame, var: str) -> pd.DataFrame:
+    out = pd.DataFrame({"frequency": df["frequency"], "value": df[var], "fd_std": df["fd_std"],
+                        "fd_mean": df["fd_mean"], "branch": df["branch"],
+                        "type": [ImpactType(int(c)).name for c in df["impact"]],
+                        "description": [ImpactType(int(c)).description for c in df["impact"]]})
+    return out[_HOVER_COLUMNS]
+
+
+def spectrum(result, jumps=None, var: str = "fd_std") -> hv.Overlay:
+    """Fd STD or mean against frequency: branch curves, impact markers, Fs, jump shading."""
+    label = VARS[var]
+    df = points_frame(result)
+    layers = []
+    for d in ("up", "down"):
+        sub = df[df["branch"] == d] if len(df) else df
+        layers.append(hv.Curve((sub["frequency"], sub[var]), _W, hv.Dimension(var, label=label),
+                               label=f"{d} sweep").opts(color="#333333", line_dash=BRANCH_DASH[d],
+                                                        line_width=1.5))
+    styled = _styled(df, var) if len(df) else pd.DataFrame({c: [] for c in _HOVER_COLUMNS})
+    for t in IMPACTS:
+        pts = styled[styled["type"] == t.name] if len(styled) else styled
+        layers.append(hv.Scatter(pts, _W, [hv.Dimension("value", label=label)] + _HOVER_COLUMNS[2:],
+                                 label=impact_label(t)).opts(
+            color=IMPACT_COLORS[t], size=6, line_color="white", line_width=0.5,
+            marker=hv.dim("branch").categorize(BRANCH_MARKER, default="circle"),
+            tools=["hover"], hover_tooltips=_HOVER, nonselection_alpha=1.0))
+    fs = float("nan") if result is None else result.fs
+    layers.append(hv.HLine(fs, label="Fs").opts(color="#555555", line_dash="dashed", line_width=1.5))
+    layers.append(_shading(jumps))
+    layers.append(_jump_lines(jumps))
+    return hv.Overlay(layers).opts(hv.opts.Overlay(**spectrum_options(var)))
+
+
+def spectrum_options(var: str) -> dict:
+    """Overlay options of a spectrum (legend outside on the right, framewise ranges so the axes
+    follow a new sweep)."""
+    return dict(legend_position="right", responsive=True, height=360, show_grid=True, framewise=True,
+                ylabel=VARS[var], xlabel=W_LABEL, fontsize={"ylabel": "9pt", "xlabel": "10pt"},
+                legend_opts={"label_text_font_size": "8pt"})
+
+
+def hysteresis_spans(jumps) -> list[tuple[float, float]]:
+    return [] if jumps is None else [(float(a), float(b)) for a, b in jumps.hysteresis]
+
+
+def jump_positions(jumps) -> list[float]:
+    if jumps is None:
+        return []
+    # w_located is None when the analysis did not refine; then the grid midpoint
+    return [float(j.w_located) if j.w_located is not None else 0.5 * (j.w_before + j.w_after)
+            for j in jumps.jumps]
+
+
+def _shading(jumps) -> hv.VSpans:
+    spans = hysteresis_spans(jumps)
+    data = pd.DataFrame(spans or [], columns=["x0", "x1"]).astype(float)
+    return hv.VSpans(data, ["x0", "x1"]).opts(color="#ffcc80", alpha=0.35, line_width=0)
+
+
+def _jump_lines(jumps) -> hv.VLines:
+    data = pd.DataFrame({"x": jump_positions(jumps)}, dtype=float)
+    return hv.VLines(data, ["x"]).opts(color="#e65100", line_dash="dashdot", line_width=1)
+
+
+# -- time domain ------------------------------------------------------------------------------
+def _sim_arrays(sim):
+    if sim is None:
+        e = np.zeros(0)
+        return e, e, e, e
+    return sim.t, sim.p, sim.dp, sim.fd
+
+
+def p_history(sim, title: str = "") -> hv.Overlay:
+    """p(t) with the backlash zone |p| < 1 shaded (contact is lost inside it)."""
+    t, p, _, _ = _sim_arrays(sim)
+    band = hv.HSpan(-1, 1).opts(color="#90a4ae", alpha=0.25)
+    curve = hv.Curve((t, p), hv.Dimension("t", label=T_LABEL), hv.Dimension("p", label=P_LABEL))
+    return (band * curve.opts(color="#1f4e79", line_width=1.2)).opts(
+        title=title, responsive=True, height=240, show_grid=True)
+
+
+def fd_history(sim, title: str = "") -> hv.Overlay:
+    """Fd(t) with the zero line (Fd = 0 while the teeth are apart)."""
+    t, _, _, fd = _sim_arrays(sim)
+    zero = hv.HLine(0).opts(color="#555555", line_dash="dashed", line_width=1)
+    curve = hv.Curve((t, fd), hv.Dimension("t", label=T_LABEL), hv.Dimension("fd", label=FD_LABEL))
+    return (zero * curve.opts(color="#b71c1c", line_width=1.2)).opts(
+        title=title, responsive=True, height=240, show_grid=True)
+
+
+def phase_plane(sim, title: str = "") -> hv.Overlay:
+    """The orbit in the p–p′ plane with the backlash zone -1 < p < 1 shaded."""
+    _, p, dp, _ = _sim_arrays(sim)
+    zone = hv.VSpan(-1, 1).opts(color="#90a4ae", alpha=0.25)
+    curve = hv.Curve((p, dp), hv.Dimension("p", label=P_LABEL), hv.Dimension("dp", label=DP_LABEL))
+    return (zone * curve.opts(color="#4a148c", line_width=1.2)).opts(
+        title=title, responsive=True, height=240, show_grid=True)
+
+
+def fd_spectrum(sim, max_order: float = 6.0, title: str = "") -> hv.Spikes:
+    """One-sided amplitude spectrum of Fd against harmonic order (sub-harmonics show as
+    lines between the integers)."""
+    if sim is None:
+        order, amp = np.zeros(0), np.zeros(0)
+    else:
+        order, amp = sim.spectrum()
+        keep = (order > 0) & (order <= max_order)
+        order, amp = order[keep], amp[keep]
+    return hv.Spikes((order, amp), hv.Dimension("order", label=ORDER_LABEL),
+                     hv.Dimension("amplitude", label=AMP_LABEL)).opts(
+        color="#00695c", line_width=2, responsive=True, height=240, show_grid=True, title=title,
+        xlim=(0, max_order))

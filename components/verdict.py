@@ -1,0 +1,65 @@
+"""The boundary verdict: max STD / Fs and "jumps expected" or "linear" (Wang & Lim's criterion),
+with what the jump analysis actually found in this sweep."""
+from __future__ import annotations
+
+import panel as pn
+import param
+from panel.viewable import Viewer
+
+from .compute import SweepRunner
+
+
+def verdict(result, jumps=None) -> dict:
+    """The numbers the verdict card shows.
+
+    The paper's boundary: a jump appears when the dynamic mesh force STD exceeds the mean mesh
+    force Fs.  ``ratio`` is max STD / Fs over both branches; ``found`` is what the jump analysis
+    located (None while it is still running)."""
+    s = result.summary()
+    ratio = s["max_std_over_fs"]
+    out = {"ratio": ratio, "expected": ratio > 1.0, "fs": s["fs"], "max_std": s["max_std"], "found": None}
+    if jumps is not None:
+        out.update(ratio=jumps.max_std_over_fs, expected=bool(jumps.criterion_jump), found=len(jumps.jumps),
+                   kinds=sorted(set(j.kind for j in jumps.jumps)), hysteresis=list(jumps.hysteresis),
+                   contact_loss=bool(jumps.contact_loss))
+    return out
+
+
+class VerdictView(Viewer):
+    """A card: the ratio as a number, the verdict, and the located jumps."""
+
+    runner = param.ClassSelector(class_=SweepRunner)
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.ratio = pn.indicators.Number(name="max Fd STD / Fs (–)", value=0.0, format="{value:.3f}",
+                                          default_color="#1b5e20", colors=[(1.0, "#1b5e20"), (1e9, "#b71c1c")],
+                                          font_size="28pt", title_size="10pt")
+        self.text = pn.pane.Markdown("", sizing_mode="stretch_width", css_classes=["verdict-text"])
+        self._layout = pn.Row(self.ratio, self.text, sizing_mode="stretch_width", css_classes=["verdict"])
+        self.runner.param.watch(self._update, ["run", "jumps", "locating"])
+        self._update()
+
+    def _update(self, *events) -> None:
+        run = self.runner.run
+        if run is None:
+            self.text.object = "No sweep yet."
+            return
+        v = verdict(run.result, self.runner.jumps)
+        self.ratio.value = round(v["ratio"], 6)
+        head = "**Jumps expected**" if v["expected"] else "**Linear**"
+        why = (f"max STD {v['max_std']:.3f} {'exceeds' if v['expected'] else 'stays below'} "
+               f"Fs = {v['fs']:.3f}")
+        if v["found"] is None:
+            found = "locating jumps…" if self.runner.locating else "jump analysis not available"
+        elif v["found"] == 0:
+            found = "no jump found in this sweep"
+        else:
+            spans = ", ".join(f"{a:.3f}–{b:.3f}" for a, b in v["hysteresis"]) or "none"
+            found = (f"{v['found']} jump(s) located ({', '.join(v['kinds'])}); hysteresis ω/ωn {spans}")
+        if v["found"] is not None:
+            found += "; teeth lose contact" if v["contact_loss"] else "; teeth stay in contact"
+        self.text.object = f"### {head}\n{why} · {found}"
+
+    def __panel__(self):
+        return self._layout
