@@ -312,7 +312,7 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
             if verdict is None:  # not refined (or refinement diverged): judge from the grid
                 d = np.abs(np.diff(s))
                 nbs = [d[k] for k in (i - 1, i + 1) if 0 <= k < d.size and np.isfinite(d[k])]
-                verdict = (i in forced and d[i] >= floor) or d[i] > UNREFINED_FACTOR * (np.mean(nbs) if nbs else 0.0)
+                verdict = bool(d[i] > UNREFINED_FACTOR * (np.mean(nbs) if nbs else 0.0))
             if verdict:
                 found.append(jump)
         jumps.extend(_merge(found, tol))
