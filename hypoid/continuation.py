@@ -7,7 +7,7 @@ curve ``G(u) = P^n(x; w) - x = 0``.  Each step predicts along the tangent (the n
 The step length adapts to the corrector's iteration count and to the turning of the tangent.
 
 Between neighbouring orbits the test functions of the monodromy ``J`` (see
-:func:`test_functions`) locate where a multiplier leaves the unit circle: ``det(J - I)`` (+1,
+:func:`crossing_functions`) locate where a multiplier leaves the unit circle: ``det(J - I)`` (+1,
 fold: the jump frequencies of the sweeps), ``det(J + I)`` (-1, period doubling) and ``det J - 1``
 with a complex pair (torus).  Each is pinned down by a secant (Illinois) search on the arclength.
 """
@@ -41,7 +41,7 @@ COLLAPSE_TOL = 1e-3
 FLIP_TOL = 0.2
 
 
-def test_functions(J: np.ndarray) -> tuple[float, float, float, bool]:
+def crossing_functions(J: np.ndarray) -> tuple[float, float, float, bool]:
     """``(det(J - I), det(J + I), det J - 1, complex pair?)`` of a 2x2 monodromy ``J``.
 
     For a 2x2 matrix ``det(J - s I) = det J - s tr J + s^2``: the first vanishes at a multiplier
@@ -265,8 +265,8 @@ class Continuation:
         """The test function that changes sign between two orbits, if any.  Values within
         rounding of zero count as no sign: on an affine (always-in-contact) stretch a period-2n
         family sits exactly at a period doubling with a multiplier of P^2n exactly 1."""
-        fa, pa, ta, ca = test_functions(Ja)
-        fb, pb, tb, cb = test_functions(Jb)
+        fa, pa, ta, ca = crossing_functions(Ja)
+        fb, pb, tb, cb = crossing_functions(Jb)
 
         def flips(a, b):
             return a * b < 0.0 and min(abs(a), abs(b)) > TEST_NOISE
@@ -284,7 +284,7 @@ class Continuation:
         corrected points ``u(s)`` on the hyperplanes ``tau0 . (u - u0 - s tau0) = 0``, Illinois
         secant on ``s`` in ``(0, ds)``."""
         k = BIFURCATION_TYPES.index(kind)
-        fa, fb = test_functions(J0)[k], test_functions(J1)[k]
+        fa, fb = crossing_functions(J0)[k], crossing_functions(J1)[k]
         a, b = 0.0, ds
         best = None
         side = 0
@@ -297,7 +297,7 @@ class Continuation:
                 return best
             u, J, _, _ = step
             best = self.orbit(u, J)
-            f = test_functions(J)[k]
+            f = crossing_functions(J)[k]
             if abs(f) < 1e-14 or b - a < 1e-10 * ds:
                 break
             if f * fa > 0.0:
