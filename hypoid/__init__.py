@@ -8,6 +8,7 @@ Quick use::
     result.to_dataset()                         # xarray.Dataset (direction, frequency)
     sim = hypoid.simulate(case, 0.95, from_w=1.1)   # steady time history on the down branch
 """
+from . import _numba_cache  # noqa: F401  (first: cache stamps must cover the whole package)
 from .errors import ValidationError
 from .impact import ImpactType, classify
 from .model import HarmonicSeries, LoadCase, MeshParameters

@@ -4,6 +4,8 @@
 
 with L = (lambda_p^2 + eta lambda_g^2) / (1 + eta), the backlash dead zone f, the contact-only
 damping g, and k_r = k on the drive side, rho * k on the coast (back) side (rho = 1 in the paper).
+A viscous damping model (``damping_model = 1``: p'' + 2 zeta p' + L k_r f(p) = ...) serves
+spur/helical pairs as in Kahraman & Singh (1991).
 Every stepper, the event locator, the shooting code and the force output call the jitted
 functions below; nothing else evaluates the coefficients or the mesh force.
 
@@ -26,6 +28,11 @@ ZETA, TP, ETA, COAST_RATIO, DAMPING_MODEL, NHARM = range(6)
 HEADER = 6
 QUANTITIES = ("lambda_p", "lambda_g", "k", "e")
 Q_LAMBDA_P, Q_LAMBDA_G, Q_K, Q_E = range(4)
+#: Damping models: the paper's proportional damping acting only in contact, or a viscous
+#: damper 2 zeta p' acting always (Kahraman & Singh's spur-gear form; meant for L = 1, where
+#: the identity mean(L Fd) = Fs still holds exactly).
+CONTACT_ONLY, VISCOUS = 0.0, 1.0
+DAMPING_MODELS = {"contact": CONTACT_ONLY, "viscous": VISCOUS}
 PARAM_LAYOUT = ("zeta", "tp", "eta", "coast_ratio", "damping_model", "nharm") + tuple(
     f"{q}[a_n, phi_n for n=1..H]" for q in QUANTITIES
 )
@@ -103,6 +110,9 @@ def side_stiffness(r, prm):
 @njit(cache=True, nogil=True)
 def acceleration(p, v, r, c, F, prm):
     """p'' in regime ``r`` given the coefficients ``c = L k`` and ``F``."""
+    if prm[DAMPING_MODEL] == VISCOUS:
+        a = F - 2.0 * prm[ZETA] * v
+        return a if r == 0 else a - c * side_stiffness(r, prm) * (p - r)
     if r == 0:
         return F
     return F - c * side_stiffness(r, prm) * (2.0 * prm[ZETA] * v + p - r)
@@ -110,7 +120,13 @@ def acceleration(p, v, r, c, F, prm):
 
 @njit(cache=True, nogil=True)
 def mesh_force(p, v, r, k, prm):
-    """Dynamic mesh force Fd = k [2 zeta g(p, p') + f(p)] in regime ``r``."""
+    """Dynamic mesh force Fd = k [2 zeta g(p, p') + f(p)] in regime ``r``.
+
+    Viscous model: Fd = k f(p) + 2 zeta p' (the damper acts in and out of contact).
+    """
+    if prm[DAMPING_MODEL] == VISCOUS:
+        fv = 2.0 * prm[ZETA] * v
+        return fv if r == 0 else fv + k * side_stiffness(r, prm) * (p - r)
     if r == 0:
         return 0.0
     return k * side_stiffness(r, prm) * (2.0 * prm[ZETA] * v + p - r)
@@ -119,9 +135,11 @@ def mesh_force(p, v, r, k, prm):
 @njit(cache=True, nogil=True)
 def mesh_force_rate(p, v, a, r, k, dk, prm):
     """dFd/dt in regime ``r`` (``a`` is p''); used by the 4th-order quadrature of Fd."""
+    z2 = 2.0 * prm[ZETA]
+    if prm[DAMPING_MODEL] == VISCOUS:
+        return z2 * a if r == 0 else z2 * a + side_stiffness(r, prm) * (dk * (p - r) + k * v)
     if r == 0:
         return 0.0
-    z2 = 2.0 * prm[ZETA]
     return side_stiffness(r, prm) * (dk * (z2 * v + p - r) + k * (z2 * a + v))
 
 

@@ -171,9 +171,15 @@ class LoadCase(param.Parameterized):
                   doc="Mesh damping ratio ζ (proportional damping, on only in contact) [–]")
     coast_ratio = Finite(1.0, bounds=(0.0, 10.0), inclusive_bounds=(False, True), label="coast/drive stiffness",
                          doc="Back-side (coast) to drive-side mesh stiffness ratio; 1 in the paper [–]")
+    damping = param.Selector(default="contact", objects=list(eq.DAMPING_MODELS),
+                             doc="contact: the paper's proportional damping, on only while the teeth "
+                                 "touch; viscous: 2ζp' always (spur/helical form of Kahraman & Singh)")
     mesh = param.ClassSelector(class_=MeshParameters, doc="Time-varying mesh parameters")
 
     def __init__(self, **params):
+        if "damping" in params and params["damping"] not in eq.DAMPING_MODELS:
+            raise ValidationError("damping", f"unknown damping model {params['damping']!r}; "
+                                             f"expected one of {list(eq.DAMPING_MODELS)}")
         if params.get("mesh") is None:
             params["mesh"] = MeshParameters()
         elif isinstance(params["mesh"], dict):
@@ -193,6 +199,25 @@ class LoadCase(param.Parameterized):
         mesh = table.mesh_at(tp, extrapolate=extrapolate)
         return cls(tp=tp, zeta=zeta, mesh=mesh, **params)
 
+    @classmethod
+    def spur_kahraman_singh(cls, mean_force: float = 0.1, zeta: float = 0.05) -> "LoadCase":
+        """Spur-gear preset after Kahraman & Singh (1991), viscous damping, constant radii:
+
+            x'' + 2 zeta x' + k(t) f(x) = F_m + sum_n F_n (n w)^2 cos(n w t)
+            k(t) = 1 - 0.2 cos wt - 0.1 cos 2wt - 0.05 cos 3wt,  F_n = 0.01, 0.004, 0.002
+
+        Mapped onto this model with L = 1 (no radius variation), eta = 1, Tp = F_m / 2 and the
+        forcing as a transmission error with amplitudes F_n (since -e'' = sum F_n (nw)^2 cos).
+        """
+        pi = float(np.pi)
+        mesh = MeshParameters(
+            eta=1.0,
+            lambda_p=HarmonicSeries("lambda_p", [0.0]), lambda_g=HarmonicSeries("lambda_g", [0.0]),
+            k=HarmonicSeries("k", [0.2, 0.1, 0.05], [pi, pi, pi]),
+            e=HarmonicSeries("e", [0.01, 0.004, 0.002], [0.0, 0.0, 0.0]),
+        )
+        return cls(tp=mean_force / 2.0, zeta=zeta, damping="viscous", mesh=mesh)
+
     @property
     def fs(self) -> float:
         """Mean (static) mesh force Fs = (1 + η) Tp."""
@@ -208,7 +233,7 @@ class LoadCase(param.Parameterized):
         prm[eq.TP] = self.tp
         prm[eq.ETA] = self.mesh.eta
         prm[eq.COAST_RATIO] = self.coast_ratio
-        prm[eq.DAMPING_MODEL] = 0.0
+        prm[eq.DAMPING_MODEL] = eq.DAMPING_MODELS[self.damping]
         prm[eq.NHARM] = nh
         for qi, q in enumerate(eq.QUANTITIES):
             s = getattr(self.mesh, q)
@@ -220,7 +245,7 @@ class LoadCase(param.Parameterized):
 
     def to_dict(self) -> dict:
         return {"tp": float(self.tp), "zeta": float(self.zeta), "coast_ratio": float(self.coast_ratio),
-                "mesh": self.mesh.to_dict()}
+                "damping": self.damping, "mesh": self.mesh.to_dict()}
 
     @classmethod
     def from_dict(cls, d: dict) -> "LoadCase":
@@ -232,7 +257,7 @@ class LoadCase(param.Parameterized):
         series as ``k=(amplitudes, phases)``)."""
         d = self.to_dict()
         for key, val in overrides.items():
-            if key in ("tp", "zeta", "coast_ratio"):
+            if key in ("tp", "zeta", "coast_ratio", "damping"):
                 d[key] = val
             elif key == "eta":
                 d["mesh"]["eta"] = val
