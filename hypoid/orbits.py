@@ -198,25 +198,3 @@ def shoot(case, w: float, x0=None, n_periods: int | None = None,
     w, n_periods = _check(w, n_periods)
     x, J, hist = newton_fixed_point(prm, w, x0, n_periods, n_min, tol, max_iter)
     return make_orbit(prm, w, x, n_periods, n_min, J, hist)
-
-
-def classify_crossing(mu_a: np.ndarray, mu_b: np.ndarray) -> str | None:
-    """How the multipliers change between two neighbouring orbits of a branch.
-
-    Test functions of the 2x2 monodromy ``J``: ``det(J - I)`` changes sign when a real multiplier
-    crosses +1 (fold), ``det(J + I)`` when one crosses -1 (period doubling), and ``det J - 1``
-    with a complex pair when the pair crosses the unit circle (torus).  Returns the type or None.
-    """
-    def tests(mu):
-        return (np.prod(mu - 1.0).real, np.prod(mu + 1.0).real, np.prod(mu).real - 1.0,
-                abs(mu[0].imag) > 0.0)
-
-    fa, pa, ta, ca = tests(np.asarray(mu_a))
-    fb, pb, tb, cb = tests(np.asarray(mu_b))
-    if fa * fb < 0.0:
-        return "fold"
-    if pa * pb < 0.0:
-        return "period_doubling"
-    if ta * tb < 0.0 and ca and cb:
-        return "torus"
-    return None

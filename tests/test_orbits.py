@@ -183,6 +183,25 @@ def test_continuation_finds_unstable_branch_and_folds_bracketing_hysteresis(bran
     assert differ.min() - lo < 2e-3 and hi - differ.max() < 2e-3
 
 
+def test_softening_and_hardening_jumps_of_tp137_sit_on_folds():
+    # the paper: Tp 1.37 has a softening jump (lower frequency) and a hardening one (upper)
+    case = hypoid.LoadCase.from_table(1.37, zeta=0.04)
+    bs = compute_branches(case, 0.75, 1.0)
+    f = bs.folds()
+    assert len(f) == 4 and len(bs.branches) == 1
+    stab = list(bs.to_dataframe().groupby("segment")["stable"].first())
+    assert stab == [True, False, True, False, True]
+    jumps = find_jumps(hypoid.sweep(case, hypoid.frequency_grid(0.75, 1.0, 0.01)), refine=True, tol=1e-3)
+    got = {(j.branch, j.kind): j.w for j in jumps.jumps}
+    assert len(got) == 4 == len(jumps.jumps)
+    # softening loop: down sweep drops at the left fold, up sweep jumps at the right one;
+    # hardening loop: down sweep jumps at its left fold, up sweep drops at its right one
+    want = {("down", "softening"): f[0], ("up", "softening"): f[1],
+            ("down", "hardening"): f[2], ("up", "hardening"): f[3]}
+    for key, w_fold in want.items():
+        assert abs(got[key] - w_fold) <= 1e-3, key
+
+
 def test_branch_orbits_are_the_sweeps_steady_states(branches_201):
     br = branches_201.branches[0]
     for w, w_from in ((0.9, 0.8), (0.9, 1.1), (1.05, 1.1)):
