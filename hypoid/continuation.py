@@ -90,7 +90,8 @@ class Branch:
         return np.array([o.stable for o in self.points])
 
     def folds(self) -> list:
-        return [b for b in self.bifurcations if b.type == "fold"]
+        """Located fold frequencies of this branch, ascending."""
+        return sorted(b.w for b in self.bifurcations if b.type == "fold")
 
 
 class Continuation:
@@ -472,14 +473,14 @@ def compute_branches(case, w_min: float, w_max: float, *, settings=None, seed_st
             images.append(iterate_map(images[-1], prm, w, steps_per_period(w, n_min), 1, RK4_A, RK4_B, RK4_C)[0])
         if any(b.n_periods == n and _covers(b, w, images) for b in branches):
             continue
+        cont = Continuation(prm, n_min, n, **options)
         try:
             orbit = shoot(case, w, x0=x, n_periods=n, settings=s)
-        except ShootingError:
+            up = cont.run(orbit.x, w, w_min, w_max, +1)
+            down = cont.run(orbit.x, w, w_min, w_max, -1) if w > w_min else None
+        except ShootingError:  # e.g. a seed that is not periodic after all: skip it
             continue
-        cont = Continuation(prm, n_min, n, **options)
-        up = cont.run(orbit.x, w, w_min, w_max, +1)
-        if w > w_min:
-            down = cont.run(orbit.x, w, w_min, w_max, -1)
+        if down is not None:
             merged = Branch(points=down.points[:0:-1] + up.points,
                             bifurcations=down.bifurcations[::-1] + up.bifurcations, n_periods=n,
                             stop_reason=f"down: {down.stop_reason}; up: {up.stop_reason}")
