@@ -219,6 +219,55 @@ def critical_load(boundary: xr.Dataset) -> xr.Dataset:
     }, coords={"zeta": zetas})
 
 
+def refine_critical_load(zeta: float, lo: float, hi: float, frequencies=None, settings: SolverSettings | None = None,
+                         *, tol_tp: float = 0.01, refine: bool = True, tol: float = 1e-3, extrapolate: bool = False,
+                         table=None) -> tuple[float, float]:
+    """Narrow a Tp* bracket by bisection on Tp: ``lo`` must show a jump, ``hi`` none.
+
+    Assumes a single crossing inside the bracket (as the maps show for Table 2's range).
+    Near Tp* the jumps shrink continuously towards zero size, so the result is Tp* at the
+    detection resolution (``find_jumps``'s ``min_jump`` and ``tol``).  Returns ``(lo, hi)``
+    with ``hi - lo <= tol_tp``.
+    """
+    w = frequency_grid() if frequencies is None else np.asarray(frequencies, dtype=float)
+    settings = resolve_settings(settings)
+    if not (math.isfinite(tol_tp) and tol_tp > 0):
+        raise ValidationError("tol_tp", f"must be > 0, got {tol_tp}")
+    if not lo < hi:
+        raise ValidationError("lo", f"bracket ({lo}, {hi}) is empty")
+
+    def has_jump(tp):
+        case = LoadCase.from_table(tp, zeta=zeta, extrapolate=extrapolate, table=table)
+        return boundary_cell(case, w, settings, refine=refine, tol=tol)["n_jumps"] > 0
+
+    while hi - lo > tol_tp:
+        mid = round(0.5 * (lo + hi), 12)
+        if has_jump(mid):
+            lo = mid
+        else:
+            hi = mid
+    return float(lo), float(hi)
+
+
+def add_refined_critical_load(boundary: xr.Dataset, frequencies=None, settings: SolverSettings | None = None, *,
+                              tol_tp: float = 0.01, extrapolate: bool = False, table=None) -> xr.Dataset:
+    """The map with ``tp_star_refined_lo/hi`` per zeta: each bracketed Tp* narrowed by bisection."""
+    lo_out = boundary["tp_star_lo"].values.copy()
+    hi_out = boundary["tp_star_hi"].values.copy()
+    refine = bool(boundary.attrs.get("refine", 1))
+    tol = float(boundary.attrs.get("tol", 1e-3))
+    for k, z in enumerate(boundary["zeta"].values):
+        if np.isfinite(lo_out[k]) and np.isfinite(hi_out[k]):
+            lo_out[k], hi_out[k] = refine_critical_load(float(z), lo_out[k], hi_out[k], frequencies, settings,
+                                                        tol_tp=tol_tp, refine=refine, tol=tol,
+                                                        extrapolate=extrapolate, table=table)
+    out = boundary.copy()
+    out["tp_star_refined_lo"] = ("zeta", lo_out, {"long_name": "Tp* bracket by bisection on Tp: largest Tp with a jump"})
+    out["tp_star_refined_hi"] = ("zeta", hi_out, {"long_name": "Tp* bracket by bisection on Tp: smallest Tp without"})
+    out.attrs["tp_star_tol"] = float(tol_tp)
+    return out
+
+
 def regime_map(tp, zeta: float = 0.04, frequencies=None, settings: SolverSettings | None = None, *,
                runner: Runner = run_local, progress=None, max_workers: int | None = None,
                extrapolate: bool = False, table=None) -> xr.Dataset:
@@ -248,4 +297,5 @@ def regime_map(tp, zeta: float = 0.04, frequencies=None, settings: SolverSetting
     return ds
 
 
-__all__ = ["boundary_cell", "boundary_map", "critical_load", "regime_cell", "regime_map", "run_local"]
+__all__ = ["add_refined_critical_load", "boundary_cell", "boundary_map", "critical_load", "refine_critical_load", "regime_cell", "regime_map",
+           "run_local"]

@@ -78,12 +78,14 @@ def cmd_jumps(args) -> int:
 
 
 def cmd_map(args) -> int:
-    from .boundary import boundary_map, regime_map
+    from .boundary import add_refined_critical_load, boundary_map, regime_map
     from .sweep import frequency_grid
 
     _check_output(args.output, ".nc", stdout_ok=False)
     if not (math.isfinite(args.tol) and args.tol > 0):
         raise UsageError(f"--tol: must be > 0, got {args.tol}")
+    if args.tp_star_tol is not None and not (math.isfinite(args.tp_star_tol) and args.tp_star_tol > 0):
+        raise UsageError(f"--tp-star-tol: must be > 0, got {args.tp_star_tol}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers: must be >= 1, got {args.workers}")
     settings = solver_from_args(args)
@@ -103,9 +105,13 @@ def cmd_map(args) -> int:
     with progress_bar(tps.size * zetas.size, "boundary map", enabled=show) as bar:
         ds = boundary_map(tps, zetas, w, settings, refine=not args.no_refine, tol=args.tol, progress=bar.update,
                           max_workers=args.workers, extrapolate=args.extrapolate)
+    lo_name, hi_name = "tp_star_lo", "tp_star_hi"
+    if args.tp_star_tol is not None:
+        ds = add_refined_critical_load(ds, w, settings, tol_tp=args.tp_star_tol, extrapolate=args.extrapolate)
+        lo_name, hi_name = "tp_star_refined_lo", "tp_star_refined_hi"
     ds.to_netcdf(args.output)
     stars = ", ".join(f"zeta {z:g}: Tp* in ({lo:g}, {hi:g})"
-                      for z, lo, hi in zip(ds["zeta"].values, ds["tp_star_lo"].values, ds["tp_star_hi"].values))
+                      for z, lo, hi in zip(ds["zeta"].values, ds[lo_name].values, ds[hi_name].values))
     print(f"boundary map: {tps.size} x {zetas.size} cells -> {args.output}; {stars}", file=sys.stderr)
     return 0
 
@@ -130,6 +136,8 @@ def register(sub) -> None:
     p.add_argument("--w-step", type=finite_float, default=0.01, help="frequency step (default 0.01)")
     p.add_argument("--tol", type=finite_float, default=1e-3, help="jump location tolerance (default 1e-3)")
     p.add_argument("--no-refine", action="store_true", help="judge jumps from the grid only")
+    p.add_argument("--tp-star-tol", type=finite_float, metavar="DTP",
+                   help="also narrow each bracketed Tp* by bisection on Tp to DTP (extra sweeps)")
     p.add_argument("--workers", type=int, help="threads (default: all cores)")
     add_solver_options(p)
     p.add_argument("--output", "-o", required=True, metavar="FILE.nc")

@@ -9,7 +9,8 @@ import pytest
 import xarray as xr
 
 import hypoid
-from hypoid.boundary import boundary_cell, boundary_map, critical_load, regime_map, run_local
+from hypoid.boundary import (boundary_cell, boundary_map, critical_load, refine_critical_load, regime_map,
+                             run_local)
 from hypoid.cli import main
 from hypoid.jumps import find_jumps
 
@@ -96,6 +97,10 @@ def test_critical_load_at_zeta004_lies_between_tp270_and_tp280():
     # Between the criterion's Tp* and the detected one, jumps without STD > Fs:
     between = ds.sel(tp=[2.5, 2.6, 2.7], zeta=0.04)
     assert np.all(between["n_jumps"] > 0) and np.all(between["max_std_over_fs"] < 1)
+    # Bisection on Tp narrows the bracket (measured: Tp* ~ 2.72 at zeta 0.04).
+    lo, hi = refine_critical_load(0.04, 2.7, 2.8, hypoid.frequency_grid(0.85, 1.1, 0.01), tol_tp=0.02)
+    assert 2.7 <= lo < hi <= 2.8 and hi - lo <= 0.02
+    assert 2.71 < lo and hi < 2.75
 
 
 def test_regime_map_matches_single_sweeps():
@@ -145,6 +150,18 @@ def test_cli_map_boundary_writes_netcdf(tmp_path):
     assert int(ds["n_jumps"].sel(tp=2.01, zeta=0.04)) == 1
     assert int(ds["n_jumps"].sel(tp=2.81, zeta=0.04)) == 0
     assert float(ds["tp_star"].sel(zeta=0.04)) == pytest.approx(2.41)
+    assert "tp_star_refined_lo" not in ds
+
+
+def test_cli_map_tp_star_tol_narrows_the_bracket(tmp_path):
+    out = tmp_path / "m.nc"
+    assert main(["map", "--tp", "2.01:2.81:2", "--zeta", "0.08", "--w-min", "0.85", "--w-max", "1.05",
+                 "--tp-star-tol", "0.05", "--output", str(out)]) == 0
+    ds = xr.load_dataset(out)
+    lo, hi = float(ds["tp_star_refined_lo"].sel(zeta=0.08)), float(ds["tp_star_refined_hi"].sel(zeta=0.08))
+    # At zeta 0.08 Tp 2.01 has no jump, so the map gives no bracket and nothing is refined.
+    assert int(ds["n_jumps"].sel(tp=2.01, zeta=0.08)) == 0
+    assert np.isnan(lo) and hi == 2.01
 
 
 def test_cli_map_bad_input_exits_2_with_one_line(tmp_path, capsys):
