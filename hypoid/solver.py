@@ -41,6 +41,10 @@ class SolverSettings(param.Parameterized):
         unknown = set(params) - set(self.param) 
         if unknown:
             raise ValidationError(sorted(unknown)[0], f"unknown solver setting; expected one of {sorted(p for p in self.param if p != 'name')}")
+        if "method" in params and params["method"] not in METHODS:
+            raise ValidationError("method", f"unknown method {params['method']!r}; expected one of {list(METHODS)}")
+        if "contact_shortcut" in params and not isinstance(params["contact_shortcut"], bool):
+            raise ValidationError("contact_shortcut", f"expected True or False, got {params['contact_shortcut']!r}")
         super().__init__(**params)
         if self.min_periods > self.max_periods:
             raise ValidationError("min_periods", f"{self.min_periods} exceeds max_periods = {self.max_periods}")
