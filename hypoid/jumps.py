@@ -23,7 +23,7 @@ Hysteresis intervals are where the up and down branches differ (coexisting respo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -104,7 +104,6 @@ class JumpAnalysis:
     zeta: float = math.nan
     refined: bool = False
     tol: float = 1e-3
-    extra: dict = field(default_factory=dict)
 
     def on_branch(self, branch: str) -> list[Jump]:
         return [j for j in self.jumps if j.branch == branch]
@@ -262,7 +261,7 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
 
     ``min_jump`` is the smallest amplitude change that counts (default ``0.02 max(Fs, max
     STD / 10)``).  With ``refine=False`` no extra integration is done and jumps are judged from
-    the grid alone (hysteresis edges, and changes standing out of their neighbours) -- a
+    the grid alone (a change exceeding its neighbours' mean by :data:`UNREFINED_FACTOR`) -- a
     step-dependent heuristic; ``w_located`` is then None.
     """
     if not isinstance(result, SweepResult):
