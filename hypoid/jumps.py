@@ -270,6 +270,12 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
     if not (math.isfinite(tol) and tol > 0):
         raise ValidationError("tol", f"must be a positive number, got {tol}")
     ds = result.dataset
+    # A sweep read back from CSV has no attributes: no Fs, and no case to re-run for refinement.
+    needed = ("fs", "case_json", "settings_json") if refine else ("fs",)
+    missing = [k for k in needed if k not in ds.attrs]
+    if missing:
+        raise ValidationError("result", f"the sweep lacks {', '.join(missing)} (save sweeps as .nc or .json "
+                                        "to analyse them later)")
     fs = result.fs
     std_all = ds["fd_std"].values
     max_std = float(np.nanmax(std_all)) if np.isfinite(std_all).any() else math.nan

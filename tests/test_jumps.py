@@ -198,6 +198,16 @@ def test_bad_input_is_a_validation_error(sweeps):
         find_jumps(sweeps[2.01], tol=0)
 
 
+def test_saved_sweep_is_analysed_like_the_original(sweeps, analyses, tmp_path):
+    sweeps[2.01].save(tmp_path / "s.nc")
+    back = find_jumps(hypoid.SweepResult.load(tmp_path / "s.nc"))
+    assert back.to_dict() == analyses[2.01].to_dict()
+    # CSV keeps no case: refinement is impossible and says so.
+    sweeps[2.01].save(tmp_path / "s.csv")
+    with pytest.raises(hypoid.ValidationError, match="case_json"):
+        find_jumps(hypoid.SweepResult.load(tmp_path / "s.csv"))
+
+
 # -- command line ---------------------------------------------------------------------------------
 def test_cli_jumps_writes_the_tp201_jumps(tmp_path, capsys):
     out = tmp_path / "j.json"
