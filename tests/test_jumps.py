@@ -141,6 +141,15 @@ def test_refinement_located_frequency_stable_when_initial_step_is_halved(sweeps,
         assert abs(a.w_located - b.w_located) <= TOL
 
 
+@pytest.mark.parametrize("tp", PAPER_LOADS)
+def test_detection_is_the_same_on_a_five_times_coarser_grid(analyses, tp):
+    # Step 0.05 makes every resonance flank look like a cliff; refinement still tells them apart.
+    coarse = find_jumps(hypoid.sweep(hypoid.LoadCase.from_table(tp), hypoid.frequency_grid(0.1, 2.5, 0.05)))
+    assert [(j.branch, j.kind) for j in coarse.jumps] == [(j.branch, j.kind) for j in analyses[tp].jumps]
+    for a, b in zip(coarse.jumps, analyses[tp].jumps):
+        assert abs(a.w_located - b.w_located) <= 3 * TOL
+
+
 def test_located_jump_agrees_with_a_brute_force_fine_continuation(sweeps):
     # Re-run the up branch of Tp 2.01 through 0.92 .. 0.95 with step 1e-4 and find the jump.
     r = sweeps[2.01]
