@@ -32,7 +32,7 @@ from .impact import ImpactType
 from .jumps import find_jumps
 from .model import LoadCase
 from .solver import SolverSettings, resolve_settings
-from .sweep import frequency_grid, sweep
+from .sweep import _check_frequencies, frequency_grid, sweep
 
 #: Cells a map may ask for (each is a full up/down sweep).
 MAX_CELLS = 20_000
@@ -104,6 +104,11 @@ def _grid(name: str, values) -> np.ndarray:
     return np.sort(a)
 
 
+def _frequencies(frequencies) -> np.ndarray:
+    # The sweep's own check (sorted, unique, positive), so the map's frequency axis is the sweeps'.
+    return frequency_grid() if frequencies is None else _check_frequencies(frequencies)
+
+
 def _cases(tps: np.ndarray, zetas: np.ndarray, extrapolate: bool, table) -> list[LoadCase]:
     if tps.size * zetas.size > MAX_CELLS:
         raise ValidationError("tp", f"{tps.size * zetas.size} cells requested; at most {MAX_CELLS}")
@@ -130,7 +135,7 @@ def boundary_map(tp, zeta, frequencies=None, settings: SolverSettings | None = N
     -1); per ``zeta`` the critical-load estimate (:func:`critical_load`).
     """
     tps, zetas = _grid("tp", tp), _grid("zeta", zeta)
-    w = frequency_grid() if frequencies is None else np.asarray(frequencies, dtype=float)
+    w = _frequencies(frequencies)
     settings = resolve_settings(settings)
     cases = _cases(tps, zetas, extrapolate, table)
     cells = runner(cases, partial(boundary_cell, frequencies=w, settings=settings, refine=refine, tol=tol),
@@ -229,7 +234,7 @@ def refine_critical_load(zeta: float, lo: float, hi: float, frequencies=None, se
     detection resolution (``find_jumps``'s ``min_jump`` and ``tol``).  Returns ``(lo, hi)``
     with ``hi - lo <= tol_tp``.
     """
-    w = frequency_grid() if frequencies is None else np.asarray(frequencies, dtype=float)
+    w = _frequencies(frequencies)
     settings = resolve_settings(settings)
     if not (math.isfinite(tol_tp) and tol_tp > 0):
         raise ValidationError("tol_tp", f"must be > 0, got {tol_tp}")
@@ -276,7 +281,7 @@ def regime_map(tp, zeta: float = 0.04, frequencies=None, settings: SolverSetting
     zeta = float(zeta)
     if not math.isfinite(zeta):
         raise ValidationError("zeta", "must be finite")
-    w = frequency_grid() if frequencies is None else np.asarray(frequencies, dtype=float)
+    w = _frequencies(frequencies)
     settings = resolve_settings(settings)
     cases = _cases(tps, np.array([zeta]), extrapolate, table)
     cells = runner(cases, partial(regime_cell, frequencies=w, settings=settings), progress=progress,
