@@ -30,6 +30,7 @@ import json
 import math
 import numbers
 import re
+from contextlib import closing
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from functools import partial
@@ -348,8 +349,10 @@ def run_study(study: Study, store: str | Path, *, backend="local", scheduler: st
     computed: list[int] = []
     if todo:
         be = backend if not isinstance(backend, str) else make_backend(backend, scheduler, workers, client=client)
-        with be:
-            for _, results in be.imap_unordered(study.task_function(), study.batches(todo)):
+        # closing(): on an interrupt the generator's cleanup (cancel the outstanding tasks) runs
+        # while the backend is still open, not later at garbage collection.
+        with be, closing(be.imap_unordered(study.task_function(), study.batches(todo))) as arrivals:
+            for _, results in arrivals:
                 for i, cell in results:
                     cs.write(i, cell)
                     computed.append(i)
@@ -457,7 +460,9 @@ def write_dataset(ds: xr.Dataset, path: str | Path) -> None:
         ds.to_netcdf(tmp)
         tmp.replace(path)
     elif suffix == ".zarr":
-        ds.to_zarr(path, mode="w", consolidated=True)
+        # Zarr format 2 with consolidated metadata: every reader opens it quickly and without
+        # warnings (format 3 has no consolidated metadata in its specification yet).
+        ds.to_zarr(path, mode="w", zarr_format=2, consolidated=True)
     else:
         raise ValidationError("output", f"unknown file type {suffix or str(path)!r}; use .nc or .zarr")
 
