@@ -1,0 +1,280 @@
+"""The case report: one self-contained, interactive HTML file for a colleague without a server.
+
+``case_report(case)`` sweeps the case up and down, locates the jumps and writes the page:
+the parameters, the Fd STD and mean spectra (impact markers, Fs, hysteresis shading, located
+jumps -- the dashboard's own plots from :mod:`components.plots`, so both look the same), the
+table of jumps, the boundary verdict (max STD / Fs), a time history and phase plane for every
+impact type that occurs, and the provenance (version, solver settings, grid, date).  Plots are
+Bokeh (zoom, pan, hover) with BokehJS inlined; the page makes no network request
+(:mod:`hypoid.offline`).
+
+For the dashboard's "Export report" button pass what it already has::
+
+    html = case_report(result=runner.result, jumps=runner.jumps)   # no recomputation
+"""
+from __future__ import annotations
+
+import html as _html
+import math
+import platform
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import ValidationError
+from .impact import ImpactType
+from .model import LoadCase
+from .offline import OfflineDocument, ensure_holoviews
+from .solver import SolverSettings
+from .sweep import SweepResult, simulate, sweep
+
+#: Mesh periods recorded for each representative time history (enough to show a period-2 orbit
+#: twice; more only adds bytes).
+HISTORY_PERIODS = 6
+PAPER_REFERENCE = ("J. Wang and T. C. Lim, On the Boundary between Nonlinear Jump Phenomenon and Linear "
+                   "Response of Hypoid Gear Dynamics, Advances in Acoustics and Vibration 2011, 583678, "
+                   "doi:10.1155/2011/583678")
+
+
+def fmt(x, digits: int = 4) -> str:
+    """A number for a table cell (``–`` for missing)."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    return f"{x:.{digits}f}" if isinstance(x, float) else str(x)
+
+
+def versions() -> dict[str, str]:
+    """Versions of what computed and drew the report."""
+    import bokeh
+    import holoviews
+    import numba
+    import scipy
+
+    return {"hypoid": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "numba": numba.__version__, "scipy": scipy.__version__, "holoviews": holoviews.__version__,
+            "bokeh": bokeh.__version__}
+
+
+def representative_simulations(result: SweepResult, periods: int = HISTORY_PERIODS) -> list:
+    """``(type, branch, Simulation)`` per impact type of the sweep, at the dashboard gallery's
+    representative point (middle of the type's longest stretch), started from that point's
+    recorded end state so the history is that branch's orbit."""
+    from components.gallery import representatives
+
+    out = []
+    for t, (branch, w) in representatives(result).items():
+        pt = result.point(branch, w)
+        sim = simulate(result.case, pt["frequency"], x0=(pt["end_p"], pt["end_v"]), periods=periods,
+                       settings=result.settings)
+        out.append((t, branch, sim))
+    return out
+
+
+def spectrum_pair(doc: OfflineDocument, result: SweepResult, jumps, title: str = "") -> list:
+    """STD above mean, full width, frequency axes linked (zooming one zooms both)."""
+    from components import plots
+
+    ensure_holoviews()
+    std, mean = (plots.spectrum(result, jumps, var).opts(title=f"{title}Fd {label}")
+                 for var, label in (("fd_std", "STD"), ("fd_mean", "mean")))
+    a = doc.plot(std)
+    b = doc.plot(mean)
+    b.x_range = a.x_range
+    return [a, b]
+
+
+def parameter_rows(case: LoadCase) -> tuple[list, list]:
+    """(scalar rows, harmonic rows) of a case for the parameter tables."""
+    scalars = [["Tp (dimensionless pinion torque)", case.tp], ["ζ (mesh damping ratio)", case.zeta],
+               ["η (inertia / radius ratio)", case.mesh.eta], ["Fs = (1 + η) Tp (mean mesh force)", case.fs],
+               ["damping model", case.damping], ["coast / drive stiffness", case.coast_ratio]]
+    harmonics = []
+    for q, s in case.mesh.series.items():
+        for n, (a, ph) in enumerate(zip(s.amplitudes, s.phases), start=1):
+            harmonics.append([q, n, float(a), float(ph), round(float(ph) / math.pi, 6)])
+    return scalars, harmonics
+
+
+def impact_counts(result: SweepResult) -> dict[str, dict[str, int]]:
+    """Points of each impact type per branch."""
+    ds = result.dataset
+    return {d: {t.name: int((ds["impact"].sel(direction=d).values == t.value).sum()) for t in ImpactType}
+            for d in result.directions}
+
+
+def jump_rows(jumps) -> list[list]:
+    rows = []
+    for j in jumps.jumps:
+        where = f"{j.w_located:.4f}" if j.w_located is not None else f"{j.w:.4f} (grid midpoint)"
+        rows.append([j.branch, where, f"{j.w_before:.3f} → {j.w_after:.3f}", j.kind,
+                     f"{j.std_before:.4f} → {j.std_after:.4f}",
+                     f"{ImpactType(j.impact_before).name} → {ImpactType(j.impact_after).name}"])
+    return rows
+
+
+def verdict_text(jumps) -> tuple[str, bool]:
+    """The boundary verdict and whether the criterion agrees with the jumps found."""
+    expected = jumps.criterion_jump
+    found = len(jumps.jumps)
+    head = "Jumps expected" if expected else "Linear"
+    text = (f"{head}: max Fd STD / Fs = {jumps.max_std_over_fs:.3f} "
+            f"({'above' if expected else 'below'} 1; max STD {jumps.max_std:.4f}, Fs {jumps.fs:.4f}). "
+            f"{found} jump(s) located; the STD > Fs criterion "
+            f"{'agrees' if jumps.criterion_agrees else 'does NOT agree'} with the jumps found; "
+            f"{'the teeth lose contact' if jumps.contact_loss else 'the teeth stay in contact'}.")
+    return text, bool(jumps.criterion_agrees)
+
+
+def add_impact_gallery(doc: OfflineDocument, result: SweepResult, periods: int = HISTORY_PERIODS) -> list:
+    """One row per impact type present: p(t), Fd(t) and the phase plane."""
+    sims = representative_simulations(result, periods)
+    for t, branch, sim in sims:
+        where = f"ω/ωn {sim.w:.2f}, {branch} sweep"
+        doc.heading(f"{t.name}: {t.family}", level=3)
+        doc.text(f"{t.description}. Shown at {where} (middle of its longest stretch); "
+                 f"Fd STD {sim.stats['fd_std']:.4f}, mean {sim.stats['fd_mean']:.4f}, "
+                 f"period-{sim.period}." if sim.period > 0 else f"{t.description}. Shown at {where}.")
+        doc.plots(history_plots(sim, f"{t.name}, {where}: "), ncols=3)
+    return sims
+
+
+def history_plots(sim, prefix: str = "", phase: bool = True) -> list:
+    """p(t), Fd(t) (and the phase plane) of a simulation, from the dashboard's plot functions.
+
+    Their overlays start with the backlash band, whose dimensions (x, y) would name the axes,
+    so the axis labels are set on the overlay here."""
+    from components import plots
+
+    out = [plots.p_history(sim, title=f"{prefix}p(t)").opts(xlabel=plots.T_LABEL, ylabel=plots.P_LABEL),
+           plots.fd_history(sim, title=f"{prefix}Fd(t)").opts(xlabel=plots.T_LABEL, ylabel=plots.FD_LABEL)]
+    if phase:
+        out.append(plots.phase_plane(sim, title=f"{prefix}phase plane").opts(xlabel=plots.P_LABEL,
+                                                                             ylabel=plots.DP_LABEL))
+    return out
+
+
+def provenance_rows(settings: SolverSettings, frequencies: np.ndarray, directions, seconds: float,
+                    command: str | None = None) -> list[list]:
+    rows = [["created (UTC)", datetime.now(timezone.utc).isoformat(timespec="seconds")]]
+    rows += [[f"{k} version", v] for k, v in versions().items()]
+    rows += [["frequency grid", f"{frequencies[0]:g} … {frequencies[-1]:g}, {frequencies.size} points"
+              + (f", step {np.min(np.diff(frequencies)):g}" if frequencies.size > 1 else "")],
+             ["sweep directions", ", ".join(directions)],
+             ["compute time (sweep + jumps + histories)", f"{seconds:.2f} s"]]
+    rows += [[f"solver: {k}", str(v)] for k, v in settings.to_dict().items()]
+    if command:
+        rows.append(["command", command])
+    rows.append(["model", PAPER_REFERENCE])
+    return rows
+
+
+def case_report(case: LoadCase | None = None, frequencies=None, settings: SolverSettings | None = None, *,
+                direction: str = "both", method: str | None = None, result: SweepResult | None = None,
+                jumps=None, refine: bool = True, path=None, title: str | None = None,
+                command: str | None = None) -> str:
+    """The case report as an HTML string (also written to ``path`` if given).
+
+    Either a ``case`` (swept over ``frequencies``, default w = 0.1..2.5 step 0.01, with
+    ``settings``/``method``) or a finished ``result`` (its case and settings are used).  ``jumps``
+    is a :class:`hypoid.jumps.JumpAnalysis` of ``result``; computed (``refine``) when missing.
+    """
+    from .jumps import find_jumps
+
+    t0 = time.perf_counter()
+    if result is None:
+        if not isinstance(case, LoadCase):
+            raise ValidationError("case", f"expected a LoadCase (or result=), got {type(case).__name__}")
+        result = sweep(case, frequencies, direction=direction, method=method, settings=settings)
+    elif not isinstance(result, SweepResult):
+        raise ValidationError("result", f"expected a SweepResult, got {type(result).__name__}")
+    case, settings = result.case, result.settings
+    if jumps is None:
+        jumps = find_jumps(result, refine=refine)
+    title = title or f"hypoid case report: Tp {case.tp:g}, ζ {case.zeta:g}"
+    doc = OfflineDocument(title)
+    doc.heading(title, level=1)
+    verdict, _ = verdict_text(jumps)
+    doc.raw(f'<p class="verdict">{_html.escape(verdict)}</p>')
+    doc.text("Interactive plots: drag to pan, scroll to zoom (the two spectra share their frequency axis), "
+             "hover a marker for its values; the toolbar's reset restores the view. Quantities are "
+             "dimensionless (shared/model.md): frequency ω/ωn, force in units of the mesh stiffness "
+             "times half the backlash.", css="note")
+
+    doc.heading("Parameters", anchor="parameters")
+    scalars, harmonics = parameter_rows(case)
+    doc.table(["quantity", "value"], [[k, fmt(v) if isinstance(v, float) else v] for k, v in scalars],
+              caption="Load case")
+    doc.table(["series", "harmonic", "amplitude", "phase (rad)", "phase (× π)"],
+              [[q, n, fmt(a, 4), fmt(ph, 4), fmt(pp, 3)] for q, n, a, ph, pp in harmonics],
+              caption="Mesh harmonics: x(t) = 1 + Σ aₙ cos(n ω t + φₙ) (e(t) = Σ aₙ cos(n ω t + φₙ))")
+
+    doc.heading("Frequency response", anchor="spectra")
+    doc.text("Up sweep: solid line and ● markers; down sweep: dotted line and ▲ markers; markers "
+             "coloured by impact type. Dashed: Fs. Shaded: hysteresis (up and down differ); "
+             "dash-dot: located jumps.", css="note")
+    spectrum_pair(doc, result, jumps)
+    counts = impact_counts(result)
+    present = [t for t in ImpactType if any(c[t.name] for c in counts.values())]
+    doc.table(["type", "meaning"] + [f"{d} points" for d in result.directions],
+              [[t.name, t.description] + [counts[d][t.name] for d in result.directions] for t in present],
+              caption="Impact types in this sweep")
+
+    doc.heading("Boundary verdict and jumps", anchor="jumps")
+    doc.table(["criterion", "value"], [
+        ["max Fd STD / Fs", fmt(jumps.max_std_over_fs, 3)],
+        ["STD > Fs somewhere (jump expected)", "yes" if jumps.criterion_jump else "no"],
+        ["frequencies with STD > Fs", _spans(jumps.criterion_frequencies)],
+        ["jumps located", len(jumps.jumps)],
+        ["criterion agrees with the jumps found", "yes" if jumps.criterion_agrees else "no"],
+        ["teeth lose contact somewhere", "yes" if jumps.contact_loss else "no"],
+        ["hysteresis (up ≠ down), ω/ωn", ", ".join(f"{a:.4f}–{b:.4f}" for a, b in jumps.hysteresis) or "none"],
+    ], caption="Wang & Lim's boundary: a jump appears where the dynamic mesh force (STD) exceeds Fs")
+    if jumps.jumps:
+        doc.table(["branch", "located ω/ωn", "grid interval", "kind", "Fd STD before → after",
+                   "impact before → after"], jump_rows(jumps),
+                  caption=f"Jumps (located to |Δω| ≤ {jumps.tol:g})" if jumps.refined
+                  else "Jumps (judged on the grid, not located)")
+    else:
+        doc.text("No jump in this sweep.")
+
+    doc.heading("Impact types: time histories and phase planes", anchor="impacts")
+    doc.text("Shaded: the backlash zone |p| < 1, where the teeth are apart and Fd = 0.", css="note")
+    sims = add_impact_gallery(doc, result)
+
+    seconds = time.perf_counter() - t0
+    doc.heading("Provenance", anchor="provenance")
+    doc.table(["item", "value"], provenance_rows(settings, result.frequency, result.directions, seconds, command))
+    s = result.summary()
+    doc.data("hypoid-report", {
+        "kind": "case", "version": __version__, "case": case.to_dict(), "settings": settings.to_dict(),
+        "summary": s, "jumps": jumps.to_dict(), "criterion_agrees": bool(jumps.criterion_agrees),
+        "impact_counts": counts,
+        "representatives": [{"type": t.name, "branch": b, "w": float(sim.w)} for t, b, sim in sims],
+        "frequency": {"min": float(result.frequency[0]), "max": float(result.frequency[-1]),
+                      "points": int(result.frequency.size)}})
+    page = doc.render()
+    if path is not None:
+        Path(path).write_text(page, encoding="utf-8")
+    return page
+
+
+def _spans(ws: list[float]) -> str:
+    """Grid frequencies as contiguous ranges (``0.93–1.01, 1.50``)."""
+    if not ws:
+        return "none"
+    ws = sorted(ws)
+    step = min((b - a for a, b in zip(ws, ws[1:])), default=0.0)
+    out, start, prev = [], ws[0], ws[0]
+    for w in ws[1:]:
+        if w - prev > 1.5 * step:
+            out.append((start, prev))
+            start = w
+        prev = w
+    out.append((start, prev))
+    return ", ".join(f"{a:.2f}" if a == b else f"{a:.2f}–{b:.2f}" for a, b in out)
+
+
+__all__ = ["case_report", "representative_simulations", "versions"]
