@@ -165,7 +165,16 @@ class Study:
         n = math.prod(a.size for a in clean.values())
         if n > MAX_CELLS:
             raise ValidationError("grid", f"{n} cells requested; at most {MAX_CELLS}")
-        return cls._make(base, frequencies, settings, grid_axes=clean, **kw)
+        study = cls._make(base, frequencies, settings, grid_axes=clean, **kw)
+        # Every value on its own with the base case, now (cheap: sum, not product, of the axis
+        # lengths).  Combinations are checked when the cells are packed, before anything runs.
+        for name, a in clean.items():
+            for j, v in enumerate(a):
+                try:
+                    study.case({name: float(v)})
+                except ValidationError as err:
+                    raise ValidationError(f"grid.{name}[{j}]: {err.field}", str(err).split(": ", 1)[1]) from None
+        return study
 
     @classmethod
     def samples(cls, n: int, scatter: dict, base: dict | None = None, seed: int = 0, frequencies=None,
