@@ -73,17 +73,31 @@ def representative_simulations(result: SweepResult, periods: int = HISTORY_PERIO
     return out
 
 
-def spectrum_pair(doc: OfflineDocument, result: SweepResult, jumps, title: str = "") -> list:
-    """STD above mean, full width, frequency axes linked (zooming one zooms both)."""
-    from components import plots
+def spectrum_figure(result: SweepResult, jumps, var: str, x_range=None, height: int | None = None):
+    """The dashboard's spectrum (:class:`components.spectrum_figure.SpectrumFigure`, plain Bokeh)
+    showing ``result``, without its "selected point" ring (nothing is selected in a report)."""
+    from components.spectrum_figure import SpectrumFigure
 
-    ensure_holoviews()
-    std, mean = (plots.spectrum(result, jumps, var).opts(title=f"{title}Fd {label}")
-                 for var, label in (("fd_std", "STD"), ("fd_mean", "mean")))
-    a = doc.plot(std)
-    b = doc.plot(mean)
-    b.x_range = a.x_range
-    return [a, b]
+    sf = SpectrumFigure(var, x_range=x_range)
+    sf.update(result, jumps)
+    fig = sf.figure
+    for legend in fig.legend:
+        legend.items = [i for i in legend.items
+                        if not any(getattr(r, "data_source", None) is sf.selected for r in i.renderers)]
+    fig.renderers = [r for r in fig.renderers if getattr(r, "data_source", None) is not sf.selected]
+    if height is not None:
+        fig.height = height
+    return fig
+
+
+def spectrum_pair(doc: OfflineDocument, result: SweepResult, jumps, title: str = "") -> list:
+    """STD above mean, full width, one shared frequency axis (zooming one zooms both)."""
+    std = spectrum_figure(result, jumps, "fd_std")
+    mean = spectrum_figure(result, jumps, "fd_mean", x_range=std.x_range)
+    std.title.text, mean.title.text = f"{title}Fd STD", f"{title}Fd mean"
+    doc.plot(std)
+    doc.plot(mean)
+    return [std, mean]
 
 
 def parameter_rows(case: LoadCase) -> tuple[list, list]:
@@ -148,6 +162,7 @@ def history_plots(sim, prefix: str = "", phase: bool = True) -> list:
     so the axis labels are set on the overlay here."""
     from components import plots
 
+    ensure_holoviews()
     out = [plots.p_history(sim, title=f"{prefix}p(t)").opts(xlabel=plots.T_LABEL, ylabel=plots.P_LABEL),
            plots.fd_history(sim, title=f"{prefix}Fd(t)").opts(xlabel=plots.T_LABEL, ylabel=plots.FD_LABEL)]
     if phase:
