@@ -58,9 +58,6 @@ class LocalBackend:
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
 
-    def describe(self) -> str:
-        return f"local ({self.workers} threads)"
-
 
 class DaskBackend:
     """A dask.distributed client: to ``scheduler``, to a given ``client``, or to a fresh
@@ -146,12 +143,6 @@ class DaskBackend:
             if live and client.status == "running":
                 client.cancel(list(live.values()))
             live.clear()
-
-    def describe(self) -> str:
-        if self.scheduler:
-            return f"dask ({self.scheduler})"
-        n = len(self.client.scheduler_info(n_workers=-1)["workers"]) if self.client is not None else self.workers
-        return f"dask ({n} workers)"
 
 
 def make_backend(backend: str = "local", scheduler: str | None = None, workers: int | None = None, *,

@@ -101,12 +101,19 @@ def test_dask_study_on_worker_processes_equals_local_bitwise(study, local_ds, cl
     assert_bitwise_equal(run.dataset, local_ds)
 
 
-def test_batched_tasks_on_dask_equal_local_bitwise(study, local_ds, client, tmp_path):
-    batched = dataclasses.replace(study, batch=4)  # 2 tasks: 4 cells + 2 cells
-    assert [len(b) for b in batched.batches(range(batched.n_cells))] == [4, 2]
-    run = run_study(batched, tmp_path / "store", backend=DaskBackend(client=_ready(client)))
-    assert_bitwise_equal(run.dataset, local_ds, ignore_attrs=["study_json"])  # it records the batch size
-    assert run.dataset.attrs["study_fingerprint"] == local_ds.attrs["study_fingerprint"]
+def test_cli_on_an_existing_scheduler_with_batched_tasks_equals_local_bitwise(study, local_ds, client, tmp_path):
+    # `hypoid study --backend dask --scheduler ADDR`: its own Client to a running cluster, closed after.
+    cfg = tmp_path / "study.json"
+    cfg.write_text(json.dumps({**CONFIG, "run": {"batch": 4}}))  # 2 tasks: 4 cells + 2 cells
+    assert [len(b) for b in dataclasses.replace(study, batch=4).batches(range(study.n_cells))] == [4, 2]
+    out = tmp_path / "out.nc"
+    address = _ready(client).scheduler.address
+    assert main(["study", "--config", str(cfg), "-o", str(out), "--backend", "dask", "--scheduler", address,
+                 "--no-progress"]) == 0
+    ds = xr.load_dataset(out)
+    assert_bitwise_equal(ds, local_ds, ignore_attrs=["study_json"])  # it records the batch size
+    assert ds.attrs["study_fingerprint"] == local_ds.attrs["study_fingerprint"]
+    assert not (tmp_path / "out.nc.cells").exists()
 
 
 def test_boundary_map_with_the_dask_runner_equals_the_local_map(bmap, client):

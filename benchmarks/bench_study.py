@@ -1,0 +1,111 @@
+"""Parallel efficiency of a study on dask with 1 and 2 worker processes, and dask's per-task cost.
+
+The same grid study (``--cells`` cells over Tp, zeta; each cell a jump-detecting up/down sweep
+over w = 0.7..1.3 step 0.01) runs on a fresh :class:`distributed.LocalCluster` of 1 and of 2
+single-threaded worker processes, and on the local thread backend with 1 and 2 threads.
+Printed per configuration: wall time (cluster start-up excluded, workers warmed so numba's
+cache is loaded), and efficiency ``E_n = T_1 / (n T_n)`` against the 1-worker run of the same
+backend.  Then the overhead of one dask task (a no-op round trip through scheduler and worker,
+averaged over ``--noop`` tasks on the 2-worker cluster) next to the mean cost of one cell.
+
+All results are checked bitwise equal to the 1-thread local run.  The machine is shared: the
+load average is printed with the results, and ``--repeat`` keeps the best of several runs.
+
+Run: ``python benchmarks/bench_study.py [--cells 8] [--repeat 2] [--noop 400]``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import hypoid
+from hypoid.backends import DaskBackend, LocalBackend
+from hypoid.study import Study, run_study
+
+
+def _warm() -> int:
+    """Load the numba cache in a worker (one tiny sweep), so the timing measures cells only."""
+    import hypoid as h
+
+    h.sweep(h.LoadCase.from_table(2.01), [1.0, 1.01], parallel=False)
+    return os.getpid()
+
+
+def _noop(x):
+    return x
+
+
+def make_study(cells: int) -> Study:
+    zetas = [0.04, 0.06, 0.08, 0.1][: max(1, min(4, cells // 2))]
+    n_tp = -(-cells // len(zetas))
+    tps = np.round(np.linspace(1.37, 2.81, n_tp), 12)
+    return Study.grid({"tp": tps, "zeta": zetas}, frequencies=hypoid.frequency_grid(0.7, 1.3, 0.01))
+
+
+def timed(study: Study, backend, repeat: int) -> tuple[float, object]:
+    best, ds = np.inf, None
+    for _ in range(repeat):
+        d = Path(tempfile.mkdtemp(prefix="bench-study-"))
+        try:
+            t0 = time.perf_counter()
+            ds = run_study(study, d / "store", backend=backend).dataset
+            best = min(best, time.perf_counter() - t0)
+        finally:
+            shutil.rmtree(d)
+    return best, ds
+
+
+def same(a, b) -> bool:
+    return all(a[k].values.tobytes() == b[k].values.tobytes() for k in a.data_vars)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cells", type=int, default=8)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--noop", type=int, default=400)
+    args = ap.parse_args()
+    from distributed import Client, LocalCluster
+
+    study = make_study(args.cells)
+    print(f"study: {study.n_cells} cells ({' x '.join(map(str, study.shape))} over {', '.join(study.dims)}), "
+          f"{study.frequencies.size} frequencies each; cpu_count {os.cpu_count()}; "
+          f"load average before {os.getloadavg()[0]:.2f}")
+    _warm()
+    rows, ref = [], None
+    for n in (1, 2):
+        t, ds = timed(study, LocalBackend(n), args.repeat)
+        ref = ds if ref is None else ref
+        rows.append(("local threads", n, t, same(ds, ref)))
+    overhead = None
+    for n in (1, 2):
+        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+                Client(cluster) as client:
+            client.run(_warm)
+            t, ds = timed(study, DaskBackend(client=client), args.repeat)
+            rows.append(("dask processes", n, t, same(ds, ref)))
+            if n == 2:
+                client.gather(client.map(_noop, range(50), pure=False))  # warm the comms
+                t0 = time.perf_counter()
+                client.gather(client.map(_noop, range(args.noop), pure=False))
+                overhead = (time.perf_counter() - t0) / args.noop
+    print(f"{'backend':<16}{'workers':>8}{'wall s':>9}{'efficiency':>12}{'s/cell':>9}  bitwise = local")
+    base = {}
+    for name, n, t, ok in rows:
+        base.setdefault(name, t)
+        print(f"{name:<16}{n:>8}{t:>9.2f}{base[name] / (n * t):>12.2f}{t * n / study.n_cells:>9.3f}  {ok}")
+    cell = base["dask processes"] / study.n_cells
+    print(f"dask per-task overhead (no-op round trip, 2 workers, {args.noop} tasks): {overhead * 1e3:.1f} ms "
+          f"= {overhead / cell:.2%} of one cell ({cell:.2f} s)")
+    print(f"load average after {os.getloadavg()[0]:.2f} (2 cores shared with other work: efficiency below 1 "
+          "includes that contention)")
+
+
+if __name__ == "__main__":
+    main()
