@@ -25,17 +25,26 @@ CACHE_ITEMS = 64
 
 
 class _Progress:
-    """Progress sink passed to :func:`hypoid.sweep`; excluded from the cache key."""
+    """Progress sink passed to :func:`hypoid.sweep`; excluded from the cache key.
+
+    The sweep reports every 24 points from both branch threads; forwarding each report would
+    send ~20 messages per default sweep, so the bar is updated at most every ``INTERVAL`` s."""
+
+    INTERVAL = 0.25
 
     def __init__(self, runner: "SweepRunner", ticket: int):
         self.runner, self.ticket, self.done = runner, ticket, 0
         self._lock = threading.Lock()
+        self._last = time.perf_counter()
 
     def __call__(self, increment: int) -> None:
         # called from the sweep's worker threads (up and down run concurrently)
         with self._lock:
             self.done += increment
-            done = self.done
+            now = time.perf_counter()
+            if now - self._last < self.INTERVAL:
+                return
+            self._last, done = now, self.done
         if self.ticket == self.runner._latest:
             self.runner.progress = done
 

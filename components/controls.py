@@ -94,7 +94,7 @@ class Controls(Viewer):
                                                   button_style="outline", sizing_mode="stretch_width")
         self.preset.param.watch(self._on_preset, "value")
         self.tp = pn.widgets.FloatSlider.from_param(p.param.tp, step=0.01, throttled=True,
-                                                    sizing_mode="stretch_width")
+                                                    sizing_mode="stretch_width", css_classes=["tp-slider"])
         self.zeta = pn.widgets.FloatSlider.from_param(p.param.zeta, step=0.005, throttled=True,
                                                       sizing_mode="stretch_width")
         self.reset = pn.widgets.Button(name="Reset mesh to Table 2 at this load", button_type="default",

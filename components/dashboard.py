@@ -66,8 +66,11 @@ class Dashboard(Viewer):
         self.gallery = GalleryView(runner=self.runner)
         self.verdict = VerdictView(runner=self.runner)
         self.downloads = DownloadsView(runner=self.runner)
+        # Always shown; only its value changes during a run.  Toggling ``visible`` (or a loading
+        # spinner's classes) makes the browser re-lay out the whole page, measured at ~0.4 s
+        # per toggle in headless Chromium here, which delayed the new spectra by over a second.
         self.progress = pn.indicators.Progress(value=self.runner.param.progress, max=self.runner.param.total,
-                                               visible=self.runner.param.busy, width=200, bar_color="primary")
+                                               width=200, bar_color="primary", margin=(8, 10))
         self.alert = pn.pane.Alert(self.runner.param.error, alert_type="danger",
                                    visible=pn.bind(bool, self.runner.param.error), sizing_mode="stretch_width")
         self.url_alert = pn.pane.Alert(self.url_errors, alert_type="warning", visible=bool(self.url_errors),

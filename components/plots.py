@@ -1,8 +1,8 @@
-"""HoloViews elements for the dashboard, built from engine results (no widgets, no state).
+"""Labels, colours and HoloViews elements for the dashboard, built from engine results.
 
-Every function returns an element or overlay of the *same structure* whatever the data, so a
-``DynamicMap`` re-rendering it updates Bokeh's data sources in place (zoom is kept) instead of
-rebuilding the plot.  The model is dimensionless; the labels say in which unit.
+The time-domain functions return an overlay of the *same structure* whatever the data (also for
+``None``), so a ``DynamicMap`` re-rendering it updates Bokeh's data sources in place (zoom is
+kept) instead of rebuilding the plot.  The model is dimensionless; the labels say in which unit.
 """
 from __future__ import annotations
 
@@ -33,10 +33,6 @@ SHORT = {ImpactType.N1: "no impact, drive side", ImpactType.N2: "no contact",
 BRANCH_DASH = {"up": "solid", "down": "dotted"}
 BRANCH_MARKER = {"up": "circle", "down": "triangle"}
 VARS = {"fd_std": STD_LABEL, "fd_mean": MEAN_LABEL}
-_W = hv.Dimension("frequency", label=W_LABEL)
-_HOVER_COLUMNS = ["frequency", "value", "fd_std", "fd_mean", "branch", "type", "description"]
-_HOVER = [("ω/ωn", "@frequency{0.000}"), ("branch", "@branch"), ("Fd STD", "@fd_std{0.0000}"),
-          ("Fd mean", "@fd_mean{0.0000}"), ("type", "@type"), ("", "@description")]
 
 
 def impact_label(t: ImpactType) -> str:
@@ -58,47 +54,6 @@ def points_frame(result) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
-def _styled(df: pd.DataFrame, var: str) -> pd.DataFrame:
-    out = pd.DataFrame({"frequency": df["frequency"], "value": df[var], "fd_std": df["fd_std"],
-                        "fd_mean": df["fd_mean"], "branch": df["branch"],
-                        "type": [ImpactType(int(c)).name for c in df["impact"]],
-                        "description": [ImpactType(int(c)).description for c in df["impact"]]})
-    return out[_HOVER_COLUMNS]
-
-
-def spectrum(result, jumps=None, var: str = "fd_std") -> hv.Overlay:
-    """Fd STD or mean against frequency: branch curves, impact markers, Fs, jump shading."""
-    label = VARS[var]
-    df = points_frame(result)
-    layers = []
-    for d in ("up", "down"):
-        sub = df[df["branch"] == d] if len(df) else df
-        layers.append(hv.Curve((sub["frequency"], sub[var]), _W, hv.Dimension(var, label=label),
-                               label=f"{d} sweep").opts(color="#333333", line_dash=BRANCH_DASH[d],
-                                                        line_width=1.5))
-    styled = _styled(df, var) if len(df) else pd.DataFrame({c: [] for c in _HOVER_COLUMNS})
-    for t in IMPACTS:
-        pts = styled[styled["type"] == t.name] if len(styled) else styled
-        layers.append(hv.Scatter(pts, _W, [hv.Dimension("value", label=label)] + _HOVER_COLUMNS[2:],
-                                 label=impact_label(t)).opts(
-            color=IMPACT_COLORS[t], size=6, line_color="white", line_width=0.5,
-            marker=hv.dim("branch").categorize(BRANCH_MARKER, default="circle"),
-            tools=["hover"], hover_tooltips=_HOVER, nonselection_alpha=1.0))
-    fs = float("nan") if result is None else result.fs
-    layers.append(hv.HLine(fs, label="Fs").opts(color="#555555", line_dash="dashed", line_width=1.5))
-    layers.append(_shading(jumps))
-    layers.append(_jump_lines(jumps))
-    return hv.Overlay(layers).opts(hv.opts.Overlay(**spectrum_options(var)))
-
-
-def spectrum_options(var: str) -> dict:
-    """Overlay options of a spectrum (legend outside on the right, framewise ranges so the axes
-    follow a new sweep)."""
-    return dict(legend_position="right", responsive=True, height=360, show_grid=True, framewise=True,
-                ylabel=VARS[var], xlabel=W_LABEL, fontsize={"ylabel": "9pt", "xlabel": "10pt"},
-                legend_opts={"label_text_font_size": "8pt"})
-
-
 def hysteresis_spans(jumps) -> list[tuple[float, float]]:
     return [] if jumps is None else [(float(a), float(b)) for a, b in jumps.hysteresis]
 
@@ -109,17 +64,6 @@ def jump_positions(jumps) -> list[float]:
     # w_located is None when the analysis did not refine; then the grid midpoint
     return [float(j.w_located) if j.w_located is not None else 0.5 * (j.w_before + j.w_after)
             for j in jumps.jumps]
-
-
-def _shading(jumps) -> hv.VSpans:
-    spans = hysteresis_spans(jumps)
-    data = pd.DataFrame(spans or [], columns=["x0", "x1"]).astype(float)
-    return hv.VSpans(data, ["x0", "x1"]).opts(color="#ffcc80", alpha=0.35, line_width=0)
-
-
-def _jump_lines(jumps) -> hv.VLines:
-    data = pd.DataFrame({"x": jump_positions(jumps)}, dtype=float)
-    return hv.VLines(data, ["x"]).opts(color="#e65100", line_dash="dashdot", line_width=1)
 
 
 # -- time domain ------------------------------------------------------------------------------

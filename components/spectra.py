@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
-import holoviews as hv
 import panel as pn
 import param
+from bokeh import events
 from panel.viewable import Viewer
 
 from hypoid import ImpactType
@@ -12,6 +12,7 @@ from hypoid import ImpactType
 from . import plots
 from .compute import SweepRunner
 from .parameters import PointSelection
+from .spectrum_figure import SpectrumFigure
 
 
 def nearest_point(result, w: float, value: float, var: str) -> tuple[str, float]:
@@ -24,50 +25,80 @@ def nearest_point(result, w: float, value: float, var: str) -> tuple[str, float]
     return best, float(freqs[i])
 
 
+def on_document(model, fn) -> None:
+    """Run ``fn`` (which edits Bokeh models) where it is safe: on a server, as a callback of
+    the document's event loop (runs may finish on a worker thread); elsewhere, now."""
+    doc = model.document
+    if doc is not None and doc.session_context is not None:
+        doc.add_next_tick_callback(fn)
+    else:
+        fn()
+
+
 class SpectrumView(Viewer):
-    """The two spectra (STD above, mean below, x axes linked), legend and a tap selection."""
+    """The two spectra (STD above, mean below, frequency axes shared), legend text, tap selection."""
 
     runner = param.ClassSelector(class_=SweepRunner)
     selection = param.ClassSelector(class_=PointSelection)
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        run, jumps = self.runner.param.run, self.runner.param.jumps
-        sel = self.selection.param
-        self.dmaps = {}
-        self.taps = {}
-        for var in plots.VARS:
-            base = hv.DynamicMap(pn.bind(self._plot, run=run, jumps=jumps, var=var))
-            marker = hv.DynamicMap(pn.bind(self._marker, run=run, branch=sel.branch, w=sel.w, var=var))
-            # Overlay options go on the combined overlay: the product of two DynamicMaps does not
-            # keep the options of its first operand
-            self.dmaps[var] = (base * marker).opts(hv.opts.Overlay(**plots.spectrum_options(var)))
-            tap = hv.streams.Tap(source=self.dmaps[var], x=None, y=None)
-            tap.add_subscriber(lambda x, y, var=var: self.on_tap(x, y, var))
-            self.taps[var] = tap
-        # two panes, not an hv.Layout: responsive plots size properly on their own, and Panel
-        # links the shared frequency axis across panes (linked_axes)
-        self.panes = {var: pn.pane.HoloViews(d, sizing_mode="stretch_width", linked_axes=True,
-                                             loading=self.runner.param.busy)
-                      for var, d in self.dmaps.items()}
+        std = SpectrumFigure("fd_std")
+        mean = SpectrumFigure("fd_mean", x_range=std.figure.x_range)  # one shared frequency axis
+        self.figures = {"fd_std": std, "fd_mean": mean}
+        for var, f in self.figures.items():
+            f.figure.on_event(events.Tap, lambda e, var=var: self.on_tap(e.x, e.y, var))
+        self.panes = {var: pn.pane.Bokeh(f.figure, sizing_mode="stretch_width") for var, f in self.figures.items()}
         self._legend = pn.pane.Markdown(self._legend_text(), sizing_mode="stretch_width",
                                         css_classes=["impact-legend"])
         self._layout = pn.Column(*self.panes.values(), self._legend, sizing_mode="stretch_width")
+        self._draw_run()
+        self.runner.param.watch(self._on_run, ["run"])
+        self.runner.param.watch(self._on_jumps, ["jumps"])
+        self.selection.param.watch(self._on_select, ["branch", "w"])
 
-    @staticmethod
-    def _plot(run, jumps, var):
-        return plots.spectrum(None if run is None else run.result, jumps, var)
+    # -- updates (data only) -------------------------------------------------------------------
+    def _draw_run(self) -> None:
+        run, jumps = self.runner.run, self.runner.jumps
+        result = None if run is None else run.result
+        for f in self.figures.values():
+            f.update(result, jumps)
+        self._draw_selection()
 
-    @staticmethod
-    def _marker(run, branch, w, var):
-        """The selected point, drawn as a ring on top of the markers."""
-        x, y = [], []
-        if run is not None and branch in run.result.directions:
-            pt = run.result.point(branch, w)
-            x, y = [pt["frequency"]], [pt[var]]
-        return hv.Points((x, y), [plots._W, hv.Dimension(var, label=plots.VARS[var])],
-                         label="selected").opts(color=None, line_color="black", line_width=2, size=14,
-                                                marker="circle")
+    def _draw_selection(self) -> None:
+        run = self.runner.run
+        for var, f in self.figures.items():
+            if run is None or self.selection.branch not in run.result.directions:
+                f.select(None, None)
+            else:
+                pt = run.result.point(self.selection.branch, self.selection.w)
+                f.select(pt["frequency"], pt[var])
+
+    def _apply(self, fn) -> None:
+        on_document(self.figures["fd_std"].figure, fn)
+        self._push_notebook()
+
+    def _push_notebook(self) -> None:
+        """In a notebook the figure's document changes travel only when pushed over the comm
+        (what Panel itself does after updating a model; there is no public hook for a Bokeh
+        pane edited in place)."""
+        from panel.io.notebook import push
+
+        for pane in self.panes.values():
+            for ref in list(pane._models):
+                view = pn.state._views.get(ref)
+                if view is not None and view[3] is not None:  # (viewable, root, doc, comm)
+                    push(view[2], view[3])
+
+    def _on_run(self, *events) -> None:
+        self._apply(self._draw_run)
+
+    def _on_jumps(self, *events) -> None:
+        jumps = self.runner.jumps
+        self._apply(lambda: [f.update_jumps(jumps) for f in self.figures.values()])
+
+    def _on_select(self, *events) -> None:
+        self._apply(self._draw_selection)
 
     def on_tap(self, x, y, var: str) -> None:
         """Select the sweep point nearest a tap on the ``var`` plot (inspector follows)."""
@@ -76,6 +107,9 @@ class SpectrumView(Viewer):
             return
         branch, w = nearest_point(run.result, float(x), float(y), var)
         self.selection.param.update(branch=branch, w=w)
+
+    def plotted(self, var: str) -> dict:
+        return self.figures[var].plotted()
 
     @staticmethod
     def _legend_text() -> str:

@@ -1,0 +1,169 @@
+"""Driving the served dashboard in headless Chromium (shared by tests/test_ui.py and
+benchmarks/bench_dashboard.py).
+
+Panel renders inside shadow DOM, so the page's text is not in ``body.innerText``; Playwright's
+CSS locators pierce open shadow roots, and the plotted data is read from BokehJS itself
+(``Bokeh.documents``), which is what the canvas draws.
+"""
+from __future__ import annotations
+
+import shutil
+import socket
+import time
+from contextlib import contextmanager
+
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--no-first-run", "--disable-sync"]
+
+
+def chromium_path() -> str | None:
+    return shutil.which("chromium") or ("/usr/bin/chromium" if shutil.os.path.exists("/usr/bin/chromium") else None)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def served_dashboard(port: int | None = None, factory=None):
+    """Serve a fresh :class:`Dashboard` per session on a free port (``pn.serve(threaded=True)``);
+    yields ``(url, sessions)`` where ``sessions`` collects the dashboards created."""
+    import panel as pn
+
+    from components.dashboard import Dashboard, ensure_thread_pool
+
+    port = port or free_port()
+    sessions = []
+    had_threads = pn.config.nthreads
+    ensure_thread_pool()
+
+    def app():
+        d = (factory or Dashboard)()
+        sessions.append(d)
+        return d.template()
+
+    pn.serve(app, port=port, address="127.0.0.1", threaded=True, show=False, start=True,
+                      websocket_origin=[f"127.0.0.1:{port}"])
+    try:
+        _wait_listening(port)
+        yield f"http://127.0.0.1:{port}/", sessions
+    finally:
+        pn.state.reset()  # stops this server (kill_all_servers) and clears caches and sessions
+        pn.config.nthreads = had_threads
+
+
+def _wait_listening(port: int, timeout: float = 20.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise TimeoutError(f"server on port {port} did not start")
+
+
+@contextmanager
+def browser_page(viewport=(1500, 1100)):
+    """A Chromium page collecting console errors and page errors in ``page.errors``."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]},
+                                    accept_downloads=True)
+            page.errors = []
+            page.on("console", lambda m: page.errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: page.errors.append(str(e)))
+            yield page
+        finally:
+            browser.close()
+
+
+# -- reading what BokehJS plots ----------------------------------------------------------------
+#: JS: the impact-marker data of a spectrum ('fd_std' or 'fd_mean'), read from its named
+#: ColumnDataSource: {frequency, value, type, branch} or null.
+JS_SPECTRUM = """(v) => {
+  if (!window.Bokeh || !Bokeh.documents) return null;
+  for (const doc of Bokeh.documents) {
+    const m = doc.get_model_by_name('markers-' + v);
+    if (!m) continue;
+    const d = m.data instanceof Map ? Object.fromEntries(m.data) : m.data;
+    return {frequency: Array.from(d.frequency), value: Array.from(d.value), type: Array.from(d.type),
+            branch: Array.from(d.branch)};
+  }
+  return null;
+}"""
+
+#: JS: page coordinates of data point (x, y) on the spectrum figure of ``v``.
+JS_POINT_XY = """([v, x, y]) => {
+  for (const doc of Bokeh.documents) {
+    const fig = doc.get_model_by_name('spectrum-' + v);
+    if (!fig) continue;
+    const view = Bokeh.index.find_one(fig);
+    if (!view) return null;
+    const sx = view.frame.x_scale.compute(x), sy = view.frame.y_scale.compute(y);
+    const rect = view.canvas_view.el.getBoundingClientRect();
+    return [rect.left + sx, rect.top + sy];
+  }
+  return null;
+}"""
+
+#: JS: start timing: the next keydown is t0; t1 is two animation frames after both spectra's
+#: marker sources received new data from the server (the frame that draws them).
+JS_ARM_TIMER = """() => {
+  window.__lat = {t0: null, t1: null, seen: new Set()};
+  if (!window.__lat_installed) {
+    window.__lat_installed = true;
+    document.addEventListener('keydown', () => { __lat.t0 = performance.now(); }, true);
+    for (const doc of Bokeh.documents) doc.on_change((e) => {
+      const L = window.__lat;
+      if (L.t0 === null || L.t1 !== null || e.attr !== 'data' || !e.model || !e.model.name) return;
+      if (!e.model.name.startsWith('markers-')) return;
+      L.seen.add(e.model.name);
+      if (L.seen.size === 2)
+        requestAnimationFrame(() => requestAnimationFrame(() => { L.t1 = performance.now(); }));
+    });
+  }
+}"""
+
+
+def arm_timer(page) -> None:
+    page.evaluate(JS_ARM_TIMER)
+
+
+def timer_result(page, timeout: float = 30.0) -> float:
+    """Seconds from the armed keydown to the spectra drawn with new data."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        r = page.evaluate("() => window.__lat && window.__lat.t1 !== null ? window.__lat.t1 - window.__lat.t0 : null")
+        if r is not None:
+            return r / 1000.0
+        time.sleep(0.01)
+    raise TimeoutError("the spectra did not update")
+
+
+def spectrum_data(page, var: str = "fd_std"):
+    return page.evaluate(JS_SPECTRUM, var)
+
+
+def wait_for_spectra(page, timeout: float = 60.0) -> dict:
+    """Wait until both spectra have data; returns {'fd_std': ..., 'fd_mean': ...}."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        data = {v: spectrum_data(page, v) for v in ("fd_std", "fd_mean")}
+        if all(d and len(d["value"]) > 0 for d in data.values()):
+            return data
+        time.sleep(0.1)
+    raise TimeoutError("spectra did not show data")
+
+
+def point_xy(page, var: str, x: float, y: float):
+    return page.evaluate(JS_POINT_XY, [var, x, y])
+
+
+def slider_handle(page, css_class: str):
+    """The noUiSlider handle of the Panel slider carrying ``css_class``."""
+    return page.locator(f".{css_class} .noUi-handle").first
