@@ -63,10 +63,11 @@ class GalleryView(Viewer):
         for t, branch, sim in items:
             title = f"{t.name} — ω/ωn {sim.w:.2f}, {branch} sweep"
             rows.append(pn.pane.Markdown(f"**{title}**: {t.description}", margin=(10, 5, 0, 5)))
+            # linked_axes off: each example keeps its own ranges (they differ by an order of magnitude)
             rows.append(pn.Row(pn.pane.HoloViews(plots.p_history(sim, title=f"{title}: p(t)"),
-                                                 sizing_mode="stretch_width"),
+                                                 sizing_mode="stretch_width", linked_axes=False),
                                pn.pane.HoloViews(plots.phase_plane(sim, title=f"{title}: phase plane"),
-                                                 sizing_mode="stretch_width"),
+                                                 sizing_mode="stretch_width", linked_axes=False),
                                sizing_mode="stretch_width"))
         return pn.Column(*rows, sizing_mode="stretch_width")
 

@@ -62,7 +62,7 @@ class InspectorView(Viewer):
         self.dmaps = dict(zip(("p", "fd", "phase", "spectrum"), figs))
         opts = hv.opts.Overlay(framewise=True)
         grid = pn.GridBox(*[pn.pane.HoloViews(d.opts(opts) if i < 3 else d.opts(framewise=True),
-                                              sizing_mode="stretch_width")
+                                              sizing_mode="stretch_width", linked_axes=False)
                             for i, d in enumerate(figs)], ncols=2, sizing_mode="stretch_width")
         self._layout = pn.Column(
             pn.Row(pn.pane.Markdown("**Inspect a point** (click a spectrum, or pick):", margin=(12, 5)),

@@ -80,7 +80,7 @@ def p_history(sim, title: str = "") -> hv.Overlay:
     band = hv.HSpan(-1, 1).opts(color="#90a4ae", alpha=0.25)
     curve = hv.Curve((t, p), hv.Dimension("t", label=T_LABEL), hv.Dimension("p", label=P_LABEL))
     return (band * curve.opts(color="#1f4e79", line_width=1.2)).opts(
-        title=title, responsive=True, height=240, show_grid=True)
+        title=title, responsive=True, height=240, show_grid=True, xlabel=T_LABEL, ylabel=P_LABEL)
 
 
 def fd_history(sim, title: str = "") -> hv.Overlay:
@@ -89,7 +89,7 @@ def fd_history(sim, title: str = "") -> hv.Overlay:
     zero = hv.HLine(0).opts(color="#555555", line_dash="dashed", line_width=1)
     curve = hv.Curve((t, fd), hv.Dimension("t", label=T_LABEL), hv.Dimension("fd", label=FD_LABEL))
     return (zero * curve.opts(color="#b71c1c", line_width=1.2)).opts(
-        title=title, responsive=True, height=240, show_grid=True)
+        title=title, responsive=True, height=240, show_grid=True, xlabel=T_LABEL, ylabel=FD_LABEL)
 
 
 def phase_plane(sim, title: str = "") -> hv.Overlay:
@@ -98,7 +98,7 @@ def phase_plane(sim, title: str = "") -> hv.Overlay:
     zone = hv.VSpan(-1, 1).opts(color="#90a4ae", alpha=0.25)
     curve = hv.Curve((p, dp), hv.Dimension("p", label=P_LABEL), hv.Dimension("dp", label=DP_LABEL))
     return (zone * curve.opts(color="#4a148c", line_width=1.2)).opts(
-        title=title, responsive=True, height=240, show_grid=True)
+        title=title, responsive=True, height=240, show_grid=True, xlabel=P_LABEL, ylabel=DP_LABEL)
 
 
 def fd_spectrum(sim, max_order: float = 6.0, title: str = "") -> hv.Spikes:

@@ -1,0 +1,284 @@
+"""Dashboard components without a browser: set parameters, assert on the plotted data."""
+from __future__ import annotations
+
+import io
+import math
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pandas as pd
+import panel as pn
+import param
+import pytest
+
+import hypoid
+from hypoid import ImpactType
+
+from components import compute
+from components.dashboard import Dashboard
+from components.gallery import representatives
+from components.parameters import SweepParameters, case_from_key, table_defaults
+from components.verdict import verdict
+
+
+@pytest.fixture(autouse=True)
+def _reset_panel_state():
+    yield
+    pn.state.reset()
+
+
+@pytest.fixture
+def dash():
+    return Dashboard(sync_url=False)
+
+
+def _plotted(d, var="fd_std"):
+    return d.spectra.plotted(var)
+
+
+def _expected(case, frequencies=None):
+    return hypoid.sweep(case, frequencies)
+
+
+# -- parameters -------------------------------------------------------------------------------
+def test_defaults_are_table2_at_2_01():
+    p = SweepParameters()
+    assert (p.tp, p.zeta) == (2.01, 0.04)
+    assert p.k_a == [0.053] and p.k_phi == [-0.57] and p.e_a == [0.49]
+    case = p.case()
+    ref = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    assert case.mesh.k.amplitudes == pytest.approx(ref.mesh.k.amplitudes)
+    assert case.mesh.k.phases == pytest.approx(ref.mesh.k.phases)  # x pi converted back to rad
+
+
+def test_tp_between_rows_uses_interpolated_mesh():
+    p = SweepParameters()
+    p.tp = 1.7
+    mesh = hypoid.default_table().mesh_at(1.7)
+    assert p.k_a[0] == pytest.approx(mesh.k.amplitudes[0], abs=1e-6)
+    assert p.lambda_p_phi[0] == pytest.approx(mesh.lambda_p.phases[0] / math.pi, abs=1e-6)
+    assert 0.053 < p.k_a[0] < 0.137  # between the neighbouring rows
+
+
+def test_edits_kept_with_tp_in_one_batch_and_reset_restores():
+    p = SweepParameters()
+    p.param.update(tp=1.37, k_a=[0.2])  # as a shared URL applies them
+    assert p.k_a == [0.2]
+    p.reset_mesh()
+    assert p.k_a == [0.137]
+    p.set_harmonic("e", 0, amplitude=0.3, phase=0.5)
+    assert (p.e_a, p.e_phi) == ([0.3], [0.5])
+    p.add_harmonic("k")
+    assert len(p.k_a) == len(p.k_phi) == 2
+    case = p.case()
+    assert case.mesh.k.nharm == 2
+    p.remove_harmonic("k")
+    assert len(p.k_a) == 1
+
+
+# -- spectra ----------------------------------------------------------------------------------
+def test_default_spectra_plot_the_sweep(dash):
+    ref = _expected(hypoid.LoadCase.from_table(2.01, zeta=0.04))
+    for var in ("fd_std", "fd_mean"):
+        pl = _plotted(dash, var)
+        for d in ("up", "down"):
+            np.testing.assert_allclose(pl["lines"][d]["value"], ref.branch(d)[var].values, rtol=1e-12)
+        m = pl["markers"]
+        assert len(m["value"]) == 2 * ref.frequency.size
+        up = m["branch"] == "up"
+        np.testing.assert_allclose(m["value"][up], ref.branch("up")[var].values, rtol=1e-12)
+        assert list(m["type"][up]) == [t.name for t in ref.impacts("up")]
+        assert pl["fs"] == pytest.approx(1.74 * 2.01)
+    # the paper at Tp 2.01: a softening jump with a hysteresis loop just below w = 1
+    pl = _plotted(dash)
+    assert len(pl["hysteresis"]["x0"]) >= 1 and 0.8 < pl["hysteresis"]["x0"][0] < 1.0
+    assert pl["jumps"], "located jumps are drawn"
+
+
+def test_tp_change_replots_with_the_new_sweep(dash):
+    before = _plotted(dash)["markers"]["value"].copy()
+    dash.params.tp = 2.81
+    after = _plotted(dash)["markers"]["value"]
+    assert not np.allclose(before, after)
+    ref = _expected(hypoid.LoadCase.from_table(2.81, zeta=0.04))
+    np.testing.assert_allclose(after[_plotted(dash)["markers"]["branch"] == "up"],
+                               ref.branch("up")["fd_std"].values, rtol=1e-12)
+    assert _plotted(dash)["hysteresis"]["x0"] == []  # Tp 2.81: no jump
+
+
+def test_throttled_slider_release_drives_the_run(dash):
+    slider = dash.controls.tp
+    slider.value = 1.5  # dragging: no run yet
+    assert dash.runner.run.key[0] == 2.01
+    with param.edit_constant(slider):
+        slider.value_throttled = 1.5  # released
+    assert dash.params.tp == 1.5 and dash.runner.run.key[0] == 1.5
+
+
+def test_harmonic_and_grid_controls(dash):
+    amp, phase = dash.controls.harmonics["k"]._sliders[0]
+    with param.edit_constant(amp):
+        amp.value_throttled = 0.2
+    assert dash.params.k_a == [0.2]
+    assert dash.runner.run.result.case.mesh.k.amplitudes == [0.2]
+    dash.params.param.update(w_min=0.5, w_max=1.5, w_step=0.02)
+    assert dash.runner.run.result.frequency.size == 51
+    assert len(_plotted(dash)["markers"]["value"]) == 102
+
+
+def test_invalid_input_shows_message_and_keeps_plot(dash):
+    before = _plotted(dash)["markers"]["value"].copy()
+    dash.params.param.update(lambda_p_a=[0.6, 0.6], lambda_p_phi=[0.0, 0.0])  # radius would go negative
+    assert "Invalid input" in dash.runner.error and "lambda_p" in dash.runner.error
+    assert "Traceback" not in dash.runner.error
+    assert dash.alert.visible
+    np.testing.assert_array_equal(_plotted(dash)["markers"]["value"], before)
+    dash.params.reset_mesh()
+    assert dash.runner.error == "" and not dash.alert.visible
+
+
+def test_results_are_cached_by_parameters(dash):
+    first = dash.runner.run.result
+    dash.params.tp = 1.37
+    dash.params.tp = 2.01
+    assert dash.runner.run.result is first
+
+
+def test_latest_request_wins_over_a_slow_older_one(monkeypatch):
+    runner = compute.SweepRunner()
+    release = threading.Event()
+    real = compute.cached_sweep
+
+    def slow_for_old(key, progress=None):
+        if key[0] == 1.37:
+            release.wait(10)
+        return real(key, progress)
+
+    monkeypatch.setattr(compute, "cached_sweep", slow_for_old)
+    old = SweepParameters(tp=1.37).key()
+    new = SweepParameters(tp=2.81).key()
+    worker = threading.Thread(target=runner.request, args=(old,), kwargs={"threaded": False})
+    worker.start()
+    time.sleep(0.2)
+    runner.request(new, threaded=False)  # newer, finishes first
+    release.set()
+    worker.join(10)
+    assert runner.run.key == new  # the older result did not overwrite it
+    assert runner.jumps is not None and runner.jumps.fs == pytest.approx(1.74 * 2.81)
+
+
+# -- inspector ---------------------------------------------------------------------------------
+def test_tap_selects_nearest_point_and_inspector_names_its_type(dash):
+    res = dash.runner.run.result
+    pt = res.point("down", 0.95)
+    dash.spectra.on_tap(0.951, pt["fd_std"], "fd_std")
+    assert (dash.selection.branch, dash.selection.w) == ("down", 0.95)
+    sim = dash.inspector.sim
+    assert sim.impact == pt["impact_type"] == ImpactType.D  # the paper's Figure 9: D at 0.95 down
+    assert f"### {pt['impact_type'].name} " in dash.inspector.text.object
+    assert pt["impact_type"].description in dash.inspector.text.object
+    assert sim.stats["fd_std"] == pytest.approx(pt["fd_std"], rel=1e-6)
+    # plotted: p with the backlash band, Fd with zero line, the phase plane, the spectrum
+    p_plot = dash.inspector.dmaps["p"][()]
+    band, curve = p_plot.get(0), p_plot.get(1)
+    assert (band.data[0], band.data[1]) == (-1, 1)
+    np.testing.assert_array_equal(curve.dimension_values(1), sim.p)
+    fd_plot = dash.inspector.dmaps["fd"][()]
+    assert fd_plot.get(0).data == 0
+    np.testing.assert_array_equal(fd_plot.get(1).dimension_values(1), sim.fd)
+    phase = dash.inspector.dmaps["phase"][()].get(1)
+    np.testing.assert_array_equal(phase.dimension_values(0), sim.p)
+    np.testing.assert_array_equal(phase.dimension_values(1), sim.dp)
+    spikes = dash.inspector.dmaps["spectrum"][()]
+    order = spikes.dimension_values(0)
+    assert order[np.argmax(spikes.dimension_values(1))] == pytest.approx(1.0)  # mesh harmonic dominates
+    # the selected point is ringed on both spectra
+    assert _plotted(dash)["selected"]["frequency"] == [0.95]
+
+
+def test_up_branch_point_from_the_paper(dash):
+    dash.selection.param.update(branch="up", w=1.0)
+    assert dash.inspector.sim.impact == ImpactType.S1  # Figure 8: up, w = 1.00, S1
+    assert "### S1 " in dash.inspector.text.object
+
+
+# -- gallery, verdict, downloads -------------------------------------------------------------------
+def test_gallery_has_one_representative_per_type_present(dash):
+    res = dash.runner.run.result
+    present = {t for d in res.directions for t in res.impacts(d)} - {ImpactType.UNKNOWN}
+    items = dash.gallery.items(dash.runner.run)
+    assert {t for t, _, _ in items} == present
+    for t, branch, sim in items:
+        assert sim.impact == t  # the time history shown really is of that type
+    layout = dash.gallery.build(dash.runner.run)
+    assert len(layout.objects) == 1 + 2 * len(items)
+    assert representatives(res)[ImpactType.N1][0] in ("up", "down")
+
+
+def test_verdict_jumps_expected_and_linear(dash):
+    v = verdict(dash.runner.run.result, dash.runner.jumps)
+    ref = dash.runner.run.result.summary()
+    assert v["ratio"] == pytest.approx(ref["max_std"] / ref["fs"])
+    assert v["expected"] and v["found"] >= 1
+    assert "Jumps expected" in dash.verdict.text.object
+    assert dash.verdict.ratio.value == pytest.approx(v["ratio"], rel=1e-5)
+    dash.params.tp = 3.27
+    assert "Linear" in dash.verdict.text.object and "no jump found" in dash.verdict.text.object
+
+
+def test_downloads_are_valid_files(dash):
+    csv = dash.downloads._csv().getvalue().decode()
+    df = pd.read_csv(io.StringIO(csv))
+    assert len(df) == 482 and set(df["direction"]) == {"up", "down"}
+    assert set(df["impact"]) <= {t.name for t in ImpactType}
+    import netCDF4
+
+    raw = dash.downloads._netcdf().getvalue()
+    with netCDF4.Dataset("inmemory.nc", memory=raw) as nc:
+        assert nc.variables["fd_std"].shape == (2, 241)
+        np.testing.assert_allclose(nc.variables["fd_std"][0, :], dash.runner.run.result.branch("up")["fd_std"].values)
+    assert dash.downloads.csv.filename == "hypoid_sweep_tp2.01_zeta0.04.csv"
+
+
+def test_case_from_key_rejects_mismatched_phases():
+    key = SweepParameters().key()
+    harm = list(key[2])
+    harm[5] = ()  # k phases removed
+    with pytest.raises(hypoid.ValidationError):
+        case_from_key((*key[:2], tuple(harm), *key[3:]))
+    assert table_defaults(0.99)["k_a"] == [0.231]
+
+
+# -- notebook and CLI --------------------------------------------------------------------------------
+def test_dashboard_displays_in_a_jupyter_cell(tmp_path):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell("import panel as pn\npn.extension()"),
+                nbformat.v4.new_code_cell("from components.dashboard import Dashboard\nd = Dashboard()\nd")]
+    nbclient.NotebookClient(nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": "."}}).execute()
+    outputs = nb.cells[1].outputs
+    assert not [o for o in outputs if o.output_type == "error"]
+    mimes = {m for o in outputs if o.output_type in ("display_data", "execute_result") for m in o.data}
+    assert "application/vnd.holoviews_exec.v0+json" in mimes
+
+
+def test_serve_cli_rejects_bad_input():
+    for args, needle in ((["--port", "abc"], "--port"), (["--port", "70000"], "outside"),
+                         (["--allow-websocket-origin", "bad origin"], "origin")):
+        r = subprocess.run([sys.executable, "-c", "import sys; from hypoid.cli import main; sys.exit(main())",
+                            "serve", *args], capture_output=True, text=True,
+                           timeout=60)
+        assert r.returncode == 2, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr
+
+
+def test_serve_cli_defaults():
+    from hypoid.cli import build_parser
+    from hypoid.cli_serve import check_args
+
+    args = build_parser().parse_args(["serve"])
+    assert check_args(args) == (5006, "127.0.0.1", ["127.0.0.1:5006", "localhost:5006"])
