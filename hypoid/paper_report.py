@@ -19,12 +19,13 @@ GRID_HEIGHT = 300
 LETTERS = "abcdefghijklmnop"
 
 
-def _spectrum(study, var: str, title: str, band=None, xlim=None, marks=None, x_range=None):
+def _spectrum(study, var: str, title: str, band=None, xlim=None, marks=None, x_range=None, tag: str = ""):
     """A study's spectrum; ``band`` shades the paper's range and opens the y axis on it (widened to
     every computed point), ``xlim`` opens a close-up, ``marks`` draws vertical lines."""
     from bokeh.models import BoxAnnotation, Range1d, Span
 
-    fig = spectrum_figure(study.result, study.jumps, var, x_range=x_range, height=GRID_HEIGHT)
+    fig = spectrum_figure(study.result, study.jumps, var, x_range=x_range, height=GRID_HEIGHT,
+                          name_suffix=f"-{tag or 'fig'}-tp{study.tp:g}-zeta{study.zeta:g}")
     fig.title.text = title
     if band is not None:
         fig.add_layout(BoxAnnotation(bottom=band[0], top=band[1], fill_color="#1f4e79", fill_alpha=0.08,
@@ -51,14 +52,15 @@ def claims_table(doc: OfflineDocument, rep: Reproduction) -> None:
 
 def _study_figures(doc, studies: dict, label, fig_std: str, fig_mean: str, bands=None) -> None:
     doc.heading(f"Figure {fig_std}: dynamic mesh force (STD)", anchor=f"fig{fig_std[0]}")
-    stds = [_spectrum(s, "fd_std", f"Fig. {fig_std[0]}({LETTERS[i]}) {label(k)}: Fd STD")
+    stds = [_spectrum(s, "fd_std", f"Fig. {fig_std[0]}({LETTERS[i]}) {label(k)}: Fd STD", tag=f"fig{fig_std[0]}")
             for i, (k, s) in enumerate(studies.items())]
     doc.plots(stds, ncols=2)
     doc.heading(f"Figure {fig_mean}: mean mesh force", anchor=f"fig{fig_mean[-1]}")
     n = len(studies)
     # each mean plot shares its STD plot's frequency axis
     doc.plots([_spectrum(s, "fd_mean", f"Fig. {fig_mean[0]}({LETTERS[n + i]}) {label(k)}: Fd mean",
-                         band=bands.get(k) if bands else _default_band(s), x_range=std.x_range)
+                         band=bands.get(k) if bands else _default_band(s), x_range=std.x_range,
+                         tag=f"fig{fig_std[0]}")
                for i, ((k, s), std) in enumerate(zip(studies.items(), stds))], ncols=2)
 
 
@@ -109,7 +111,7 @@ def render(rep: Reproduction, path=None) -> str:
     doc.heading(f"Figure 7: Fd STD at Tp {CLOSE_UP_LOAD} near the primary resonance", anchor="fig7")
     doc.text("Dotted purple lines: the frequencies of Figures 8 and 9.", css="note")
     doc.plot(_spectrum(rep.loads[CLOSE_UP_LOAD], "fd_std", f"Fig. 7: Tp {CLOSE_UP_LOAD}, ζ 0.04, Fd STD",
-                       xlim=(0.75, 1.25), marks=sorted(set(FIGURE8_UP) | set(FIGURE9_DOWN))))
+                       xlim=(0.75, 1.25), tag="fig7", marks=sorted(set(FIGURE8_UP) | set(FIGURE9_DOWN))))
     _time_domain(doc, rep, "8", "up", FIGURE8_UP, rep.up)
     _time_domain(doc, rep, "9", "down", FIGURE9_DOWN, rep.down)
 

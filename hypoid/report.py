@@ -73,9 +73,13 @@ def representative_simulations(result: SweepResult, periods: int = HISTORY_PERIO
     return out
 
 
-def spectrum_figure(result: SweepResult, jumps, var: str, x_range=None, height: int | None = None):
+def spectrum_figure(result: SweepResult, jumps, var: str, x_range=None, height: int | None = None,
+                    name_suffix: str = ""):
     """The dashboard's spectrum (:class:`components.spectrum_figure.SpectrumFigure`, plain Bokeh)
-    showing ``result``, without its "selected point" ring (nothing is selected in a report)."""
+    showing ``result``, without its "selected point" ring (nothing is selected in a report).
+
+    ``name_suffix`` keeps the Bokeh model names (``spectrum-fd_std``, ``markers-fd_std``) unique
+    when one page holds several spectra of the same variable."""
     from components.spectrum_figure import SpectrumFigure
 
     sf = SpectrumFigure(var, x_range=x_range)
@@ -87,6 +91,9 @@ def spectrum_figure(result: SweepResult, jumps, var: str, x_range=None, height: 
     fig.renderers = [r for r in fig.renderers if getattr(r, "data_source", None) is not sf.selected]
     if height is not None:
         fig.height = height
+    if name_suffix:
+        fig.name += name_suffix
+        sf.markers.name += name_suffix
     return fig
 
 
