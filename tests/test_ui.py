@@ -1,0 +1,135 @@
+"""The dashboard in a real browser: Playwright on Debian's Chromium, served with
+``pn.serve(..., threaded=True)``.  What a person sees is read from the page (Panel's shadow DOM
+is pierced by Playwright's CSS locators) and from BokehJS's data sources (what the canvases draw)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dashboard_browser import (browser_page, chromium_path, point_xy, served_dashboard, slider_handle,
+                               spectrum_data, wait_for_spectra)
+
+pytestmark = [pytest.mark.ui,
+              pytest.mark.skipif(chromium_path() is None, reason="needs Debian's chromium (apt-get install chromium)")]
+pytest.importorskip("playwright")
+
+
+@pytest.fixture(scope="module")
+def app():
+    """One server and one browser page for the module (each costs seconds to start)."""
+    with served_dashboard() as (url, sessions), browser_page() as page:
+        page.goto(url)
+        wait_for_spectra(page)
+        yield url, sessions, page
+
+
+def _session(sessions):
+    assert len(sessions) >= 1
+    return sessions[-1]
+
+
+def _wait(predicate, timeout=30.0, what="condition"):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_page_loads_without_errors_and_shows_both_spectra(app):
+    url, sessions, page = app
+    d = _session(sessions)
+    assert page.errors == []
+    res = d.runner.run.result
+    for var in ("fd_std", "fd_mean"):
+        shown = spectrum_data(page, var)
+        assert len(shown["value"]) == 2 * res.frequency.size
+        branch = np.array(shown["branch"])
+        np.testing.assert_allclose(np.array(shown["value"])[branch == "up"], res.branch("up")[var].values)
+        assert set(shown["type"]) >= {"N1", "S1", "D"}  # Tp 2.01 has impacts near resonance
+    assert page.locator("canvas").count() >= 4  # two canvases per Bokeh plot
+    assert "Jumps expected" in page.locator(".verdict-text h3").first.inner_text()
+
+
+def test_moving_the_tp_slider_changes_the_plotted_data(app):
+    url, sessions, page = app
+    d = _session(sessions)
+    before = spectrum_data(page, "fd_std")["value"]
+    handle = slider_handle(page, "tp-slider")
+    box = handle.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 45, y, steps=6)
+    page.mouse.up()
+    after = _wait(lambda: (v := spectrum_data(page, "fd_std")["value"]) != before and v, what="new spectra")
+    assert d.params.tp > 2.01
+    _wait(lambda: d.runner.run.key[0] == d.params.tp and not d.runner.busy, what="run of the new load")
+    after = _wait(lambda: (v := spectrum_data(page, "fd_std")["value"]) and
+                  np.allclose(np.array(v)[np.array(spectrum_data(page, "fd_std")["branch"]) == "up"],
+                              d.runner.run.result.branch("up")["fd_std"].values) and v, what="plotted = new sweep")
+    assert not np.allclose(before, after)
+    assert f"tp={d.params.tp:g}"[:6] in page.url  # the URL follows the parameters
+    assert page.errors == []
+
+
+def test_clicking_a_spectrum_point_updates_the_inspector(app):
+    url, sessions, page = app
+    d = _session(sessions)
+    res = d.runner.run.result
+    # a point on the down branch whose impact type differs from the inspector's current one
+    current = d.inspector.sim.impact
+    shown = spectrum_data(page, "fd_std")
+    down = [(w, v, t) for w, v, t, b in zip(shown["frequency"], shown["value"], shown["type"], shown["branch"])
+            if b == "down" and t != current.name]
+    assert down, "the sweep shows more than one impact type"
+    impacting = [c for c in down if c[2] in ("D", "S1", "S2")]
+    w, v, t = max(impacting or down, key=lambda c: c[1])  # the highest is clear of the other branch
+    page.mouse.click(*point_xy(page, "fd_std", w, v))
+    _wait(lambda: (d.selection.branch, d.selection.w) == ("down", w), what="selection")
+    text = _wait(lambda: (s := page.locator(".inspector-text h3").first.inner_text()) and s.startswith(t) and s,
+                 what="inspector text")
+    assert text.startswith(f"{t} — ")
+    assert res.point("down", w)["impact_type"].name == t == d.inspector.sim.impact.name
+    assert page.errors == []
+
+
+def test_downloads_yield_valid_files(app, tmp_path):
+    url, sessions, page = app
+    d = _session(sessions)
+    res = d.runner.run.result
+    with page.expect_download() as info:
+        page.locator("button:has-text('Download CSV')").click()
+    path = tmp_path / info.value.suggested_filename
+    info.value.save_as(path)
+    df = pd.read_csv(path)
+    assert path.suffix == ".csv" and len(df) == 2 * res.frequency.size
+    np.testing.assert_allclose(df[df.direction == "up"]["fd_std"], res.branch("up")["fd_std"].values)
+    with page.expect_download() as info:
+        page.locator("button:has-text('Download netCDF')").click()
+    path = tmp_path / info.value.suggested_filename
+    info.value.save_as(path)
+    import xarray as xr
+
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        assert ds["fd_std"].shape == (2, res.frequency.size)
+        assert float(ds.attrs["tp"]) == pytest.approx(d.params.tp)
+    assert page.errors == []
+
+
+def test_shared_url_restores_the_view(app):
+    url, sessions, page = app
+    page.goto(url + "?tp=2.81&zeta=0.08&w=1.2&branch=down")
+    wait_for_spectra(page)
+    d = _session(sessions)
+    assert (d.params.tp, d.params.zeta, d.selection.branch, d.selection.w) == (2.81, 0.08, "down", 1.2)
+    assert d.runner.run.key[:2] == (2.81, 0.08)
+    shown = spectrum_data(page, "fd_std")
+    np.testing.assert_allclose(np.array(shown["value"])[np.array(shown["branch"]) == "down"],
+                               d.runner.run.result.branch("down")["fd_std"].values)
+    assert page.errors == []
