@@ -85,7 +85,7 @@ def main() -> None:
         rows.append(("local threads", n, t, same(ds, ref)))
     overhead = None
     for n in (1, 2):
-        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
                 Client(cluster) as client:
             client.run(_warm)
             t, ds = timed(study, DaskBackend(client=client), args.repeat)

@@ -93,9 +93,11 @@ class DaskBackend:
         else:
             # Processes, one thread each: the cells are CPU-bound numba code, and a process per
             # worker is what a real cluster has (so worker loss is exercised for real).
+            # dashboard_address=":0": the scheduler's HTTP server always starts (None still means
+            # port 8787), so take a free port rather than warn when another cluster holds 8787.
             n = self.workers or os.cpu_count() or 1
             self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                         dashboard_address=None)
+                                         dashboard_address=":0")
             self.client = Client(self._cluster)
         return self
 

@@ -65,7 +65,7 @@ def client():
     """One real LocalCluster of 2 single-threaded worker *processes* for the module, always closed."""
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             Client(cluster) as c:
         yield c
 
@@ -144,6 +144,30 @@ def test_worker_killed_mid_study_completes_and_equals_local(study, local_ds, cli
     # the nanny replaced the dead process
     new = _ready(client).run(os.getpid)
     assert killed["pid"] not in new.values()
+
+
+def test_task_the_scheduler_gives_up_on_is_resubmitted(study, local_ds, tmp_path):
+    # allowed-failures = 0: the first worker death marks its tasks KilledWorker at once (the
+    # scheduler's own rescheduling exhausted), so only the backend's resubmission can finish.
+    import dask
+    from distributed import Client, LocalCluster
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as c:
+        pids = c.run(os.getpid)
+        backend = DaskBackend(client=c)
+        killed = []
+
+        def kill_once(i):
+            for addr, keys in c.processing().items():
+                if not killed and keys and addr in pids:
+                    os.kill(pids[addr], signal.SIGKILL)
+                    killed.append(addr)
+
+        run = run_study(study, tmp_path / "store", backend=backend, on_cell=kill_once)
+    assert killed and backend.resubmitted >= 1
+    assert_bitwise_equal(run.dataset, local_ds)
 
 
 # -- interrupt and resume -----------------------------------------------------------------------
