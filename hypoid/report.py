@@ -8,13 +8,15 @@ impact type that occurs, and the provenance (version, solver settings, grid, dat
 Bokeh (zoom, pan, hover) with BokehJS inlined; the page makes no network request
 (:mod:`hypoid.offline`).
 
-For the dashboard's "Export report" button pass what it already has::
+For the dashboard's "Export report" button pass what it already has (no recomputation)::
 
-    html = case_report(result=runner.result, jumps=runner.jumps)   # no recomputation
+    pn.widgets.FileDownload(callback=lambda: report_file(runner.result, runner.jumps),
+                            filename=report_filename(runner.result))
 """
 from __future__ import annotations
 
 import html as _html
+import io
 import math
 import platform
 import time
@@ -283,6 +285,17 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     return page
 
 
+def report_file(result: SweepResult, jumps=None) -> io.BytesIO:
+    """The case report of a finished sweep as an in-memory file (a ``FileDownload`` callback);
+    ``jumps`` (the dashboard's refined analysis) is reused when given."""
+    return io.BytesIO(case_report(result=result, jumps=jumps).encode("utf-8"))
+
+
+def report_filename(result: SweepResult) -> str:
+    a = result.dataset.attrs
+    return f"hypoid_report_tp{float(a['tp']):g}_zeta{float(a['zeta']):g}.html"
+
+
 def _spans(ws: list[float]) -> str:
     """Grid frequencies as contiguous ranges (``0.93–1.01, 1.50``)."""
     if not ws:
@@ -299,4 +312,5 @@ def _spans(ws: list[float]) -> str:
     return ", ".join(f"{a:.2f}" if a == b else f"{a:.2f}–{b:.2f}" for a, b in out)
 
 
-__all__ = ["case_report", "representative_simulations", "versions"]
+__all__ = ["case_report", "report_file", "report_filename", "representative_simulations", "spectrum_figure",
+           "versions"]

@@ -191,6 +191,25 @@ def test_case_report_from_a_case_runs_the_sweep_it_describes():
         case_report("not a case")
 
 
+def test_report_file_for_the_dashboard_export_reuses_the_given_analysis():
+    """What an "Export report" button downloads: the same page, from the dashboard's own sweep
+    and jump analysis (a hand-made analysis with no jumps shows through, so it was not recomputed)."""
+    import io
+
+    from hypoid.report import report_file, report_filename
+
+    result = hypoid.sweep(hypoid.LoadCase.from_table(2.81), hypoid.frequency_grid(0.8, 1.2, 0.05))
+    jumps = find_jumps(result, refine=False)
+    jumps.criterion_agrees = False  # marker: the report must show this object, not a fresh analysis
+    f = report_file(result, jumps)
+    assert isinstance(f, io.BytesIO)
+    page = f.getvalue().decode("utf-8")
+    assert_self_contained(page)
+    assert embedded_json(page, "hypoid-report")["criterion_agrees"] is False
+    assert "does NOT agree" in page
+    assert report_filename(result) == "hypoid_report_tp2.81_zeta0.04.html"
+
+
 # -- in a browser -------------------------------------------------------------------------------
 def open_offline(path, expect_roots: int, drag: bool = False, timeout_ms: int = 60000) -> dict:
     """Open ``path`` from file:// in headless Chromium; what it requested, logged and drew."""
