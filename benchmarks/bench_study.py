@@ -1,7 +1,7 @@
 """Parallel efficiency of a study on dask with 1 and 2 worker processes, and dask's per-task cost.
 
 The same grid study (``--cells`` cells over Tp, zeta; each cell a jump-detecting up/down sweep
-over w = 0.7..1.3 step 0.01) runs on a fresh :class:`distributed.LocalCluster` of 1 and of 2
+over w = 0.5..1.5 step 0.01 by default) runs on a fresh :class:`distributed.LocalCluster` of 1 and of 2
 single-threaded worker processes, and on the local thread backend with 1 and 2 threads.
 Printed per configuration: wall time (cluster start-up excluded, workers warmed so numba's
 cache is loaded), and efficiency ``E_n = T_1 / (n T_n)`` against the 1-worker run of the same
@@ -11,7 +11,7 @@ averaged over ``--noop`` tasks on the 2-worker cluster) next to the mean cost of
 All results are checked bitwise equal to the 1-thread local run.  The machine is shared: the
 load average is printed with the results, and ``--repeat`` keeps the best of several runs.
 
-Run: ``python benchmarks/bench_study.py [--cells 8] [--repeat 2] [--noop 400]``.
+Run: ``python benchmarks/bench_study.py [--cells 8] [--repeat 2] [--noop 400] [--w-min 0.5 --w-max 1.5]``.
 """
 from __future__ import annotations
 
@@ -41,11 +41,11 @@ def _noop(x):
     return x
 
 
-def make_study(cells: int) -> Study:
+def make_study(cells: int, w_min: float, w_max: float) -> Study:
     zetas = [0.04, 0.06, 0.08, 0.1][: max(1, min(4, cells // 2))]
     n_tp = -(-cells // len(zetas))
     tps = np.round(np.linspace(1.37, 2.81, n_tp), 12)
-    return Study.grid({"tp": tps, "zeta": zetas}, frequencies=hypoid.frequency_grid(0.7, 1.3, 0.01))
+    return Study.grid({"tp": tps, "zeta": zetas}, frequencies=hypoid.frequency_grid(w_min, w_max, 0.01))
 
 
 def timed(study: Study, backend, repeat: int) -> tuple[float, object]:
@@ -70,10 +70,12 @@ def main() -> None:
     ap.add_argument("--cells", type=int, default=8)
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--noop", type=int, default=400)
+    ap.add_argument("--w-min", type=float, default=0.5)
+    ap.add_argument("--w-max", type=float, default=1.5)
     args = ap.parse_args()
     from distributed import Client, LocalCluster
 
-    study = make_study(args.cells)
+    study = make_study(args.cells, args.w_min, args.w_max)
     print(f"study: {study.n_cells} cells ({' x '.join(map(str, study.shape))} over {', '.join(study.dims)}), "
           f"{study.frequencies.size} frequencies each; cpu_count {os.cpu_count()}; "
           f"load average before {os.getloadavg()[0]:.2f}")
@@ -83,6 +85,7 @@ def main() -> None:
         t, ds = timed(study, LocalBackend(n), args.repeat)
         ref = ds if ref is None else ref
         rows.append(("local threads", n, t, same(ds, ref)))
+        print(f"  local {n} thread(s): {t:.2f} s, load average {os.getloadavg()[0]:.2f}", flush=True)
     overhead = None
     for n in (1, 2):
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
@@ -90,6 +93,7 @@ def main() -> None:
             client.run(_warm)
             t, ds = timed(study, DaskBackend(client=client), args.repeat)
             rows.append(("dask processes", n, t, same(ds, ref)))
+            print(f"  dask {n} worker(s): {t:.2f} s, load average {os.getloadavg()[0]:.2f}", flush=True)
             if n == 2:
                 client.gather(client.map(_noop, range(50), pure=False))  # warm the comms
                 t0 = time.perf_counter()

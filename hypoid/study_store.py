@@ -58,6 +58,8 @@ class CellStore:
                                       f"{str(path)!r} holds a different study (fingerprint {old.get('fingerprint')}, "
                                       f"this one {fp}); use another store or remove it")
             store = cls(path, study.n_cells)
+            for stale in path.glob(".cell-*.tmp"):  # a write cut short by a crash: never counted
+                stale.unlink(missing_ok=True)
             if not resume and store.done():
                 raise ValidationError("store", f"{str(path)!r} already holds {len(store.done())} finished cells of "
                                                "this study; pass resume to continue it, or remove it")
