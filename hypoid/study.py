@@ -122,12 +122,18 @@ class Scatter:
     size: float
     relative: bool = False
 
+    def __post_init__(self):
+        if self.dist not in ("normal", "uniform"):
+            raise ValidationError("dist", f"expected normal or uniform, got {self.dist!r}")
+        if not (isinstance(self.size, numbers.Real) and math.isfinite(self.size) and self.size > 0):
+            raise ValidationError("sd" if self.dist == "normal" else "half_width", f"must be > 0, got {self.size!r}")
+
     def draw(self, rng: np.random.Generator, nominal: float, n: int) -> np.ndarray:
         z = rng.standard_normal(n) if self.dist == "normal" else rng.uniform(-1.0, 1.0, n)
         return nominal * (1.0 + self.size * z) if self.relative else nominal + self.size * z
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # eq=False: arrays inside; identity is fingerprint()
 class Study:
     """A parameter study: a base case, what to vary, the frequencies and the solver.
 
