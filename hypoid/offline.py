@@ -144,7 +144,7 @@ class OfflineDocument:
     def table(self, header: list[str], rows: list[list], caption: str | None = None,
               css: str | None = None) -> None:
         """A table; cells are escaped, numbers right-aligned.  A cell may be ``(text, class)``."""
-        out = [f'<table{f" class={chr(34)}{css}{chr(34)}" if css else ""}>']
+        out = [f'<table class="{html.escape(css)}">' if css else "<table>"]
         if caption:
             out.append(f"<caption>{html.escape(caption)}</caption>")
         out.append("<tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in header) + "</tr>")
