@@ -69,8 +69,18 @@ class InspectorView(Viewer):
                    self.w_input, self.branch_input),
             self.text, grid, sizing_mode="stretch_width")
         self.selection.param.watch(self._update, ["branch", "w"])
-        self.runner.param.watch(self._update, ["run"])
+        self.runner.param.watch(self._on_run, ["run"])
         self._update()
+
+    def _on_run(self, *events) -> None:
+        """A new sweep: redraw the selected point after the spectra.  On a server the run lands
+        on a worker thread; queuing the update on the document's event loop puts it behind the
+        spectra's redraw instead of competing with it for the interpreter."""
+        doc = pn.state.curdoc
+        if doc is not None and doc.session_context is not None:
+            doc.add_next_tick_callback(self._update)
+        else:
+            self._update()
 
     def _update(self, *events) -> None:
         run = self.runner.run

@@ -37,8 +37,20 @@ class VerdictView(Viewer):
                                           font_size="28pt", title_size="10pt")
         self.text = pn.pane.Markdown("", sizing_mode="stretch_width", css_classes=["verdict-text"])
         self._layout = pn.Row(self.ratio, self.text, sizing_mode="stretch_width", css_classes=["verdict"])
-        self.runner.param.watch(self._update, ["run", "jumps", "locating"])
+        # Redrawn when the jump analysis lands (a moment after the spectra), not also when the
+        # sweep does: each text change re-lays out the page in the browser, and one arriving
+        # together with the new spectra delays their first paint.
+        self.runner.param.watch(self._on_jumps, ["jumps"])
+        self.runner.param.watch(self._on_run, ["run"])
         self._update()
+
+    def _on_jumps(self, *events) -> None:
+        if self.runner.jumps is not None or not self.runner.locating:
+            self._update()
+
+    def _on_run(self, *events) -> None:
+        if not self.runner.locating:  # no analysis coming (unavailable): draw from the sweep now
+            self._update()
 
     def _update(self, *events) -> None:
         run = self.runner.run

@@ -114,7 +114,7 @@ JS_POINT_XY = """([v, x, y]) => {
 #: JS: start timing: the next keydown is t0; t1 is two animation frames after both spectra's
 #: marker sources received new data from the server (the frame that draws them).
 JS_ARM_TIMER = """() => {
-  window.__lat = {t0: null, t1: null, seen: new Set()};
+  window.__lat = {t0: null, t1: null, tdata: null, seen: new Set()};
   if (!window.__lat_installed) {
     window.__lat_installed = true;
     document.addEventListener('keydown', () => { __lat.t0 = performance.now(); }, true);
@@ -123,6 +123,7 @@ JS_ARM_TIMER = """() => {
       if (L.t0 === null || L.t1 !== null || e.attr !== 'data' || !e.model || !e.model.name) return;
       if (!e.model.name.startsWith('markers-')) return;
       L.seen.add(e.model.name);
+      if (L.seen.size === 2 && L.tdata === null) L.tdata = performance.now();
       if (L.seen.size === 2)
         requestAnimationFrame(() => requestAnimationFrame(() => { L.t1 = performance.now(); }));
     });
@@ -134,13 +135,15 @@ def arm_timer(page) -> None:
     page.evaluate(JS_ARM_TIMER)
 
 
-def timer_result(page, timeout: float = 30.0) -> float:
-    """Seconds from the armed keydown to the spectra drawn with new data."""
+def timer_result(page, timeout: float = 30.0, split: bool = False):
+    """Seconds from the armed keydown to the spectra drawn with new data (with ``split``:
+    also the part until the new data had arrived in the page, before painting)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        r = page.evaluate("() => window.__lat && window.__lat.t1 !== null ? window.__lat.t1 - window.__lat.t0 : null")
+        r = page.evaluate("() => window.__lat && window.__lat.t1 !== null ? "
+                          "[window.__lat.t1 - window.__lat.t0, window.__lat.tdata - window.__lat.t0] : null")
         if r is not None:
-            return r / 1000.0
+            return (r[0] / 1000.0, r[1] / 1000.0) if split else r[0] / 1000.0
         time.sleep(0.01)
     raise TimeoutError("the spectra did not update")
 
