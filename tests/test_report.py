@@ -3,6 +3,7 @@ by headless Chromium from file:// with no console error and no request; the pape
 claims computed and all reproduced; the ``hypoid report`` command."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import shutil
@@ -19,7 +20,9 @@ from hypoid import ImpactType
 from hypoid.cli import main
 from hypoid.jumps import find_jumps
 from hypoid.offline import OfflineDocument, Reference, find_references
-from hypoid.paper import DAMPING_RATIOS, FIGURE3_BANDS, FIGURE8_UP, FIGURE9_DOWN, PAPER_LOADS
+from hypoid.paper import (DAMPING_RATIOS, FIGURE3_BANDS, FIGURE8_UP, FIGURE9_DOWN, PAPER_LOADS, evaluate_claims,
+                          reproduce)
+from hypoid.paper_report import render as render_paper
 from hypoid.report import case_report
 
 MB = 1e6
@@ -97,13 +100,18 @@ def default_report(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def paper_report(tmp_path_factory):
-    """``hypoid report --paper`` (the full reproduction), run once."""
+def reproduction():
+    """The full paper reproduction (both studies on the paper's grid, jumps located), run once."""
+    return reproduce()
+
+
+@pytest.fixture(scope="module")
+def paper_report(reproduction, tmp_path_factory):
+    """The paper reproduction page, as ``hypoid report --paper`` writes it."""
     path = tmp_path_factory.mktemp("paper") / "paper.html"
     t0 = time.perf_counter()
-    assert main(["report", "--paper", "--output", str(path)]) == 0
-    seconds = time.perf_counter() - t0
-    page = path.read_text(encoding="utf-8")
+    page = render_paper(reproduction, path=path)
+    seconds = reproduction.seconds + time.perf_counter() - t0
     return SimpleNamespace(page=page, path=path, seconds=seconds, claims=embedded_json(page, "hypoid-claims"))
 
 
@@ -299,7 +307,7 @@ def test_paper_report_is_self_contained_and_has_every_figure(paper_report):
         assert f">{fig}" in page, fig
     # 5 loads and 4 damping ratios x (STD, mean), Fig. 7, 11 time points x (p, Fd)
     assert roots(page) == 2 * 5 + 2 * 4 + 1 + 2 * 11
-    assert paper_report.seconds < 90
+    assert paper_report.seconds < 60
 
 
 def test_paper_report_claims_table_shows_every_claim_reproduced(paper_report):
@@ -361,6 +369,23 @@ def test_paper_claims_computed_values(paper_report):
             assert (v["branch"], v["sweep"], v["history"]) == (branch, t, t)
 
 
+def test_paper_claims_fail_on_results_that_contradict_the_paper(reproduction):
+    """The verdicts are computed: the same rules on the wrong runs (loads swapped light <-> heavy,
+    damping ratios reversed) reject the claims those runs contradict."""
+    swapped = dataclasses.replace(reproduction,
+                                  loads=dict(zip(PAPER_LOADS, [reproduction.loads[t] for t in PAPER_LOADS[::-1]])),
+                                  damping=dict(zip(DAMPING_RATIOS,
+                                                   [reproduction.damping[z] for z in DAMPING_RATIOS[::-1]])))
+    verdict = {c.ident: c.agrees for c in evaluate_claims(swapped)}
+    for ident in ("jumps-0.99", "jumps-1.37", "jumps-2.81", "jumps-3.27", "impacts-0.99", "impacts-3.27",
+                  "mean-band-0.99", "mean-band-3.27", "mean-variation-load", "damping-std", "damping-jumps",
+                  "damping-impacts", "damping-mean-variation"):
+        assert verdict[ident] is False, ident
+    # what does not depend on which run is which still holds
+    assert verdict["jumps-2.01"] and verdict["mean-contact"] and verdict["damping-mean"]
+    assert all(v for k, v in verdict.items() if k.startswith(("boundary-", "fig8-", "fig9-")))
+
+
 @pytest.mark.ui
 def test_paper_report_renders_offline_in_chromium(paper_report):
     n = roots(paper_report.page)
@@ -381,6 +406,22 @@ def test_cli_report_writes_a_case_report(tmp_path, capsys):
     assert data["settings"]["steps_per_period"] == 128 and data["frequency"]["points"] == 26
     assert "hypoid report --load 1.37 --zeta 0.05" in page
     assert "case report Tp 1.37" in capsys.readouterr().err
+
+
+def test_cli_report_paper_writes_the_reproduction(tmp_path, capsys):
+    """``--paper`` on a coarse grid (fast): the page and its summary line agree; on this grid
+    some claims need not hold, and the summary says how many do."""
+    out = tmp_path / "p.html"
+    assert main(["report", "--paper", "--w-min", "0.8", "--w-max", "1.2", "--w-step", "0.05",
+                 "--output", str(out)]) == 0
+    page = out.read_text(encoding="utf-8")
+    assert_self_contained(page)
+    claims = embedded_json(page, "hypoid-claims")
+    ok = sum(c["agrees"] for c in claims)
+    assert f"{ok} of {len(claims)} claims reproduced" in capsys.readouterr().err
+    assert embedded_json(page, "hypoid-paper")["frequency_points"] == 9
+    rows = [r for r in parse(page).rows if len(r) == 6 and r[0].isdigit()]
+    assert [r[5] == "agrees" for r in rows] == [c["agrees"] for c in claims]
 
 
 @pytest.mark.parametrize("argv, message", [
