@@ -11,6 +11,7 @@ import numpy as np
 
 from .cli import (UsageError, add_solver_options, add_sweep_options, case_from_args, finite_float,
                   frequencies_from_args, progress_bar, solver_from_args)
+from .cli_study import add_backend_options, runner_from_args
 
 
 def _check_output(path: str, suffix: str, stdout_ok: bool) -> None:
@@ -88,6 +89,7 @@ def cmd_map(args) -> int:
         raise UsageError(f"--tp-star-tol: must be > 0, got {args.tp_star_tol}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers: must be >= 1, got {args.workers}")
+    runner = runner_from_args(args)  # --backend local|dask [--scheduler] [--workers]
     settings = solver_from_args(args)
     w = frequency_grid(args.w_min, args.w_max, args.w_step)
     tps, zetas = args.tp, args.zeta
@@ -97,14 +99,14 @@ def cmd_map(args) -> int:
             raise UsageError("--zeta: the regime map takes one damping ratio")
         with progress_bar(tps.size, "regime map", enabled=show) as bar:
             ds = regime_map(tps, float(zetas[0]), w, settings, progress=bar.update, max_workers=args.workers,
-                            extrapolate=args.extrapolate)
+                            extrapolate=args.extrapolate, runner=runner)
         ds.to_netcdf(args.output)
         print(f"regime map: {tps.size} loads x {w.size} frequencies at zeta {zetas[0]:g} -> {args.output}",
               file=sys.stderr)
         return 0
     with progress_bar(tps.size * zetas.size, "boundary map", enabled=show) as bar:
         ds = boundary_map(tps, zetas, w, settings, refine=not args.no_refine, tol=args.tol, progress=bar.update,
-                          max_workers=args.workers, extrapolate=args.extrapolate)
+                          max_workers=args.workers, extrapolate=args.extrapolate, runner=runner)
     lo_name, hi_name = "tp_star_lo", "tp_star_hi"
     if args.tp_star_tol is not None:
         ds = add_refined_critical_load(ds, w, settings, tol_tp=args.tp_star_tol, extrapolate=args.extrapolate)
@@ -138,7 +140,7 @@ def register(sub) -> None:
     p.add_argument("--no-refine", action="store_true", help="judge jumps from the grid only")
     p.add_argument("--tp-star-tol", type=finite_float, metavar="DTP",
                    help="also narrow each bracketed Tp* by bisection on Tp to DTP (extra sweeps)")
-    p.add_argument("--workers", type=int, help="threads (default: all cores)")
+    add_backend_options(p)
     add_solver_options(p)
     p.add_argument("--output", "-o", required=True, metavar="FILE.nc")
     p.add_argument("--progress", action="store_true", default=None, help="show a progress bar on stderr")

@@ -122,6 +122,18 @@ def test_boundary_map_with_the_dask_runner_equals_the_local_map(bmap, client):
         assert ds[k].values.tobytes() == bmap[k].values.tobytes(), k
 
 
+def test_hypoid_map_on_the_dask_backend_equals_the_local_map(client, tmp_path):
+    out = tmp_path / "map.nc"
+    assert main(["map", "--tp", "1.37:2.01:2", "--zeta", "0.04:0.08:2", "--w-min", "0.8", "--w-max", "1.2",
+                 "--w-step", "0.02", "--backend", "dask", "--scheduler", _ready(client).scheduler.address,
+                 "-o", str(out)]) == 0
+    ds = xr.load_dataset(out)
+    ref = boundary.boundary_map([1.37, 2.01], [0.04, 0.08], W)
+    for k in ref.data_vars:
+        assert ds[k].values.tobytes() == ref[k].values.tobytes(), k
+    assert main(["map", "--tp", "2.01", "--scheduler", "tcp://127.0.0.1:1", "-o", str(out)]) == 2  # needs dask
+
+
 # -- a worker dies ------------------------------------------------------------------------------
 def test_worker_killed_mid_study_completes_and_equals_local(study, local_ds, client, tmp_path):
     pids = _ready(client).run(os.getpid)  # worker address -> pid
