@@ -17,6 +17,7 @@ import panel as pn
 import param
 
 import hypoid
+from hypoid.jumps import find_jumps
 
 from .parameters import case_from_key
 
@@ -65,21 +66,11 @@ def _jumps(key: tuple, result: hypoid.SweepResult):
     """Jump analysis of a sweep, refined: grid-only detection flags steep flanks as jumps (8
     candidates at Tp 2.01 against the 2 that survive refinement), so the dashboard pays for
     refinement (0.15 s at Tp 2.01, 0.6 s at 0.99 on 2 cores) but applies it after the spectra."""
-    from hypoid.jumps import find_jumps
-
     return find_jumps(result, refine=True)
 
 
 cached_jumps = pn.cache(_jumps, max_items=CACHE_ITEMS, policy="LRU",
                         hash_funcs={hypoid.SweepResult: lambda _: b"result"})
-
-
-def jumps_available() -> bool:
-    try:
-        import hypoid.jumps  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 @dataclass(frozen=True)
@@ -147,10 +138,7 @@ class SweepRunner(param.Parameterized):
                 self.param.update(error=error, busy=False)
                 self._requested_key = None  # allow retrying the same input
                 return
-            self.param.update(run=run, jumps=None, locating=jumps_available(), error="", busy=False,
-                              progress=self.total)
-        if not jumps_available():
-            return
+            self.param.update(run=run, jumps=None, locating=True, error="", busy=False, progress=self.total)
         try:
             jumps, jerror = cached_jumps(key, result), ""
         except Exception as err:

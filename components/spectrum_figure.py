@@ -10,7 +10,7 @@ keeps the user's zoom (ranges are ``DataRange1d`` and follow the data until the 
 from __future__ import annotations
 
 import numpy as np
-from bokeh.models import (ColumnDataSource, DataRange1d, HoverTool, Legend, LegendItem, Span, TapTool)
+from bokeh.models import ColumnDataSource, DataRange1d, HoverTool, Legend, LegendItem, TapTool
 from bokeh.plotting import figure
 from bokeh.transform import factor_cmap, factor_mark
 
@@ -69,11 +69,11 @@ class SpectrumFigure:
             r = fig.line("frequency", "value", source=self.lines[d], color="#333333", line_width=1.5,
                          line_dash=plots.BRANCH_DASH[d])
             legend.append(LegendItem(label=f"{d} sweep ({plots.BRANCH_MARKER[d]} markers)", renderers=[r]))
-        self.fs = Span(location=float("nan"), dimension="width", line_color="#555555", line_dash="dashed",
-                       line_width=1.5)
-        fig.add_layout(self.fs)
-        fs_proxy = fig.line([], [], line_color="#555555", line_dash="dashed", line_width=1.5)
-        legend.append(LegendItem(label="Fs = (1 + η) Tp", renderers=[fs_proxy]))
+        # Fs as a line across the swept range (not a Span annotation: a glyph shows in the legend)
+        self.fs = ColumnDataSource({"frequency": [], "value": []})
+        fs_line = fig.line("frequency", "value", source=self.fs, line_color="#555555", line_dash="dashed",
+                           line_width=1.5)
+        legend.append(LegendItem(label="Fs = (1 + η) Tp", renderers=[fs_line]))
         self.markers = ColumnDataSource(marker_columns(None, var), name=f"markers-{var}")
         labels = [plots.impact_label(t) for t in plots.IMPACTS] + ["unknown"]
         colors = [plots.IMPACT_COLORS[t] for t in plots.IMPACTS] + [plots.IMPACT_COLORS[ImpactType.UNKNOWN]]
@@ -99,7 +99,8 @@ class SpectrumFigure:
         for d, src in self.lines.items():
             src.data = branch_columns(result, self.var, d)
         self.markers.data = marker_columns(result, self.var)
-        self.fs.location = float("nan") if result is None else float(result.fs)
+        self.fs.data = ({"frequency": [], "value": []} if result is None else
+                        {"frequency": [result.frequency[0], result.frequency[-1]], "value": [result.fs] * 2})
         self.update_jumps(jumps)
 
     def update_jumps(self, jumps) -> None:
@@ -113,5 +114,5 @@ class SpectrumFigure:
         """What the figure shows, as numpy arrays (for tests and the benchmark)."""
         return {"lines": {d: {k: np.asarray(v) for k, v in s.data.items()} for d, s in self.lines.items()},
                 "markers": {k: np.asarray(v) for k, v in self.markers.data.items()},
-                "fs": self.fs.location, "hysteresis": dict(self.strips.data), "jumps": list(self.jump_lines.data["x"]),
+                "fs": self.fs.data["value"][0] if len(self.fs.data["value"]) else float("nan"), "hysteresis": dict(self.strips.data), "jumps": list(self.jump_lines.data["x"]),
                 "selected": dict(self.selected.data)}

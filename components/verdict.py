@@ -40,16 +40,11 @@ class VerdictView(Viewer):
         # Redrawn when the jump analysis lands (a moment after the spectra), not also when the
         # sweep does: each text change re-lays out the page in the browser, and one arriving
         # together with the new spectra delays their first paint.
-        self.runner.param.watch(self._on_jumps, ["jumps"])
-        self.runner.param.watch(self._on_run, ["run"])
+        self.runner.param.watch(self._on_jumps, ["jumps", "locating"])
         self._update()
 
     def _on_jumps(self, *events) -> None:
         if self.runner.jumps is not None or not self.runner.locating:
-            self._update()
-
-    def _on_run(self, *events) -> None:
-        if not self.runner.locating:  # no analysis coming (unavailable): draw from the sweep now
             self._update()
 
     def _update(self, *events) -> None:
@@ -63,7 +58,7 @@ class VerdictView(Viewer):
         why = (f"max STD {v['max_std']:.3f} {'exceeds' if v['expected'] else 'stays below'} "
                f"Fs = {v['fs']:.3f}")
         if v["found"] is None:
-            found = "locating jumps…" if self.runner.locating else "jump analysis not available"
+            found = "locating jumps…" if self.runner.locating else "jump analysis failed (see the message above)"
         elif v["found"] == 0:
             found = "no jump found in this sweep"
         else:
