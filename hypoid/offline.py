@@ -182,6 +182,7 @@ class OfflineDocument:
 
     def render(self) -> str:
         """The page as one string; raises ``RuntimeError`` if anything would be fetched."""
+        from bokeh.document import Document
         from bokeh.embed import components
         from bokeh.embed.bundle import bundle_for_objs_and_resources
         from bokeh.resources import INLINE
@@ -193,6 +194,13 @@ class OfflineDocument:
         css_raw: list[str] = []
         if models:
             _check_bokeh_only(models)
+            # One document for all plots, roots added with the model index frozen: otherwise
+            # every add_root re-walks the whole document (quadratic; 20 s for the paper's 41
+            # plots).  components() then embeds this document as it is.
+            document = Document()
+            with document.models.freeze():
+                for m in models:
+                    document.add_root(m)
             script, divs = components(models)
             bundle = bundle_for_objs_and_resources(models, INLINE)
             # bundle.js_files / css_files are the unused extension files (see module docstring)
