@@ -170,9 +170,9 @@ def mean_claims(rep: Reproduction) -> list[Claim]:
                          f"{'all' if outside_d else 'NOT all'} double-sided (ω {ws.min():.2f}–{ws.max():.2f}): "
                          f"the paper's axis would clip them")
         out.append(Claim(f"mean-band-{tp}", "3", f"Tp {tp}: mean mesh force stays near Fs",
-                         f"mean within about {lo:.2f} … {hi:.2f}"
-                         + ("; several per cent below Fs at light load with double-sided impacts"
-                            if tp == min(PAPER_LOADS) else ""), computed, agrees, values))
+                         f"mean within about {lo:.2f} … {hi:.2f} (Fig. 3 axis)"
+                         + ("; and (shared/model.md) several per cent below Fs at light load with "
+                            "double-sided impacts" if tp == min(PAPER_LOADS) else ""), computed, agrees, values))
     worst = {}
     for tp, s in rep.loads.items():
         _, mean, codes, _ = _arrays(s.result)
