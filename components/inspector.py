@@ -93,6 +93,10 @@ class InspectorView(Viewer):
             self.text.object = f"**No time history at this point** — {err}"
             self.sim = None
             return
+        except Exception as err:  # a message in the page, never a traceback
+            self.text.object = f"**The time history failed** — {type(err).__name__}: {err}"
+            self.sim = None
+            return
         self.text.object = describe(sim, branch)
         self.sim = sim
 

@@ -109,6 +109,14 @@ def test_tp_change_replots_with_the_new_sweep(dash):
     assert _plotted(dash)["hysteresis"]["x0"] == []  # Tp 2.81: no jump
 
 
+def test_table2_preset_buttons_set_the_load(dash):
+    dash.controls.preset.value = "1.37"
+    assert dash.params.tp == 1.37 and dash.params.k_a == [0.137]
+    assert dash.runner.run.key[0] == 1.37
+    dash.params.tp = 1.5  # between rows: no preset highlighted
+    assert dash.controls.preset.value is None
+
+
 def test_throttled_slider_release_drives_the_run(dash):
     slider = dash.controls.tp
     slider.value = 1.5  # dragging: no run yet
@@ -274,6 +282,31 @@ def test_serve_cli_rejects_bad_input():
                            timeout=60)
         assert r.returncode == 2, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr
+
+
+def test_serve_cli_serves_the_dashboard():
+    import urllib.request
+
+    from dashboard_browser import free_port
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; from hypoid.cli import main; sys.exit(main())",
+                             "serve", "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        end = time.monotonic() + 90
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=30) as r:
+                    body = r.read().decode()
+                break
+            except OSError:
+                if time.monotonic() > end or proc.poll() is not None:
+                    raise
+                time.sleep(0.3)
+        assert r.status == 200 and "hypoid" in body
+    finally:
+        proc.terminate()
+        proc.wait(20)
 
 
 def test_serve_cli_defaults():

@@ -133,3 +133,15 @@ def test_shared_url_restores_the_view(app):
     np.testing.assert_allclose(np.array(shown["value"])[np.array(shown["branch"]) == "down"],
                                d.runner.run.result.branch("down")["fd_std"].values)
     assert page.errors == []
+
+
+def test_bad_url_parameters_show_a_message_not_a_traceback(app):
+    url, sessions, page = app
+    page.goto(url + "?tp=9&zeta=0.04")
+    wait_for_spectra(page)
+    d = _session(sessions)
+    assert d.params.tp == 2.01  # the default view, not a broken one
+    warning = page.locator(".alert-warning p").first.inner_text()
+    assert "not applied" in warning and "tp" in warning
+    assert "Traceback" not in warning
+    assert page.errors == []
