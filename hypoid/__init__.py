@@ -23,3 +23,18 @@ __all__ = [
     "SolverSettings", "SweepResult", "ValidationError", "classify", "default_table",
     "frequency_grid", "simulate", "sweep", "sweep_many", "table_loads",
 ]
+
+_LAZY_MODULES = {"report", "jumps", "boundary", "orbits", "continuation", "study", "units", "paper"}
+_LAZY_NAMES = {"find_jumps": "jumps", "case_report": "report", "shoot": "orbits",
+               "compute_branches": "continuation", "PhysicalSystem": "units"}
+
+
+def __getattr__(name):
+    """Heavy parts (plotting, reports, dask) load on first use, so ``import hypoid`` stays fast."""
+    import importlib
+
+    if name in _LAZY_MODULES:
+        return importlib.import_module(f".{name}", __name__)
+    if name in _LAZY_NAMES:
+        return getattr(importlib.import_module(f".{_LAZY_NAMES[name]}", __name__), name)
+    raise AttributeError(f"module 'hypoid' has no attribute {name!r}")

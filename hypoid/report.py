@@ -19,6 +19,7 @@ import html as _html
 import io
 import math
 import platform
+import sys
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -314,3 +315,13 @@ def _spans(ws: list[float]) -> str:
 
 __all__ = ["case_report", "report_file", "report_filename", "representative_simulations", "spectrum_figure",
            "versions"]
+
+
+class _CallableModule(type(sys.modules[__name__])):
+    """``hypoid.report(case, ...)`` is :func:`case_report`; the module stays importable as is."""
+
+    def __call__(self, *args, **kwargs):
+        return case_report(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
