@@ -1,0 +1,11 @@
+"""The hypoid dashboard's Panel components (``components.dashboard.Dashboard`` composes them).
+
+parameters  SweepParameters (inputs, URL-synced), PointSelection (inspected point)
+compute     SweepRunner: cached sweeps in Panel's thread pool, latest request wins
+controls    Controls, HarmonicControls: sidebar widgets (throttled)
+spectra     SpectrumView: Fd STD and mean against frequency (Bokeh, spectrum_figure)
+inspector   InspectorView: time histories, phase plane and spectrum of one point
+gallery     GalleryView: one example per impact type (the paper's Figs 8 and 9)
+verdict     VerdictView: max STD / Fs, "jumps expected" or "linear"
+downloads   DownloadsView: CSV and netCDF, generated in memory
+"""

@@ -135,6 +135,22 @@ def test_shared_url_restores_the_view(app):
     assert page.errors == []
 
 
+def test_gallery_tab_shows_each_impact_type_of_the_sweep(app):
+    url, sessions, page = app
+    page.goto(url)
+    wait_for_spectra(page)
+    d = _session(sessions)
+    res = d.runner.run.result
+    present = sorted({t.name for b in res.directions for t in res.impacts(b)} - {"UNKNOWN"})
+    page.locator(".bk-tab:has-text('Impact gallery')").click()
+    titles = _wait(lambda: [t for t in (page.locator(".markdown p strong").all_inner_texts()) if " — ω/ωn " in t]
+                   or None, what="gallery titles")
+    assert sorted(t.split(" — ")[0] for t in titles) == present
+    _wait(lambda: page.locator("canvas").count() >= 4 * len(present), what="gallery plots")
+    page.locator(".bk-tab:has-text('Spectra')").click()
+    assert page.errors == []
+
+
 def test_bad_url_parameters_show_a_message_not_a_traceback(app):
     url, sessions, page = app
     page.goto(url + "?tp=9&zeta=0.04")
