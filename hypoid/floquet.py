@@ -25,9 +25,9 @@ import numpy as np
 from numba import njit
 
 from .equation import ETA, NCOEF, NSTATE, TP, acceleration, coefficients, regime_of
-from .kernels import (MAX_SWITCHES_PER_STEP, NPS, PS_EVENTS, PS_FDMAX, PS_FDMIN, PS_IFD, PS_IFD2,
-                      PS_ILFD, PS_MASK, PS_PMAX, PS_PMIN, build_affine_maps, direct_step, hermite_root,
-                      leaves, regime_after, rk4_period, switch_boundary, tabulate)
+from .kernels import (MAX_SWITCHES_PER_STEP, NPS, build_affine_maps, direct_step, leaves,
+                      locate_switch, regime_after, rk4_period, switch_boundary, tabulate,
+                      window_statistics)
 from .steady import RK4_A, RK4_B, RK4_C, steps_per_period
 
 #: Imaginary step of the complex-step derivative; any tiny value works (no subtraction occurs).
@@ -159,20 +159,8 @@ def period_jacobian(x, prm, w, h, table, maps, built, A, B, C, J, sw):
                     r = ra
                     break
                 b = switch_boundary(ra, pb)
-                theta = hermite_root(pa, va * rem, pb, vb * rem, b)
-                theta0 = theta
-                for _ in range(4):
-                    y[0] = pa
-                    y[1] = va
-                    direct_step(t_n + tau, y, theta * rem, ra, w, prm, 0.0, A, B, C, stage_cf, K, ytmp, yout)
-                    gg = yout[0] - b
-                    slope = yout[1] * rem
-                    if abs(gg) <= 1e-13 or slope == 0.0:
-                        break
-                    step = gg / slope
-                    if theta - step < 0.5 * theta0 or theta - step > min(1.0, 2.0 * theta0):
-                        break
-                    theta -= step
+                theta = locate_switch(t_n + tau, pa, va, pb, vb, rem, b, ra, w, prm, 0.0, A, B, C,
+                                      stage_cf, K, ytmp, y, yout)
                 ve = yout[1]
                 # switch correction: the partial step length s is fixed by p(s) = b
                 sl = theta * rem
@@ -269,38 +257,12 @@ def orbit_statistics(x0, prm, w, n_min, n_periods, out):
     table = tabulate(w, prm, n_steps)
     maps = np.zeros((3, n_steps, 6))
     built = np.zeros(3, dtype=np.int64)
-    ps = np.empty(NPS)
+    pst = np.empty((n_periods, NPS))
     empty = np.zeros((0, 3))
     x = x0.copy()
-    ifd = 0.0
-    ifd2 = 0.0
-    ilfd = 0.0
-    fdmin = np.inf
-    fdmax = -np.inf
-    pmin = np.inf
-    pmax = -np.inf
-    mask = 0
-    events = 0.0
-    for _ in range(n_periods):
-        rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, empty, 0)
-        ifd += ps[PS_IFD]
-        ifd2 += ps[PS_IFD2]
-        ilfd += ps[PS_ILFD]
-        fdmin = min(fdmin, ps[PS_FDMIN])
-        fdmax = max(fdmax, ps[PS_FDMAX])
-        pmin = min(pmin, ps[PS_PMIN])
-        pmax = max(pmax, ps[PS_PMAX])
-        mask |= int(ps[PS_MASK])
-        events += ps[PS_EVENTS]
-    tw = n_periods * period
-    mean = ifd / tw
-    out[0] = np.sqrt(max(ifd2 / tw - (mean - shift) ** 2, 0.0))
-    out[1] = mean
-    out[2] = fdmin
-    out[3] = fdmax
-    out[4] = pmin
-    out[5] = pmax
+    for j in range(n_periods):
+        rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pst[j], empty, 0)
+    (out[0], out[1], out[2], out[3], out[4], out[5], mask, out[7], out[8]) = window_statistics(
+        pst, 0, n_periods, period, shift)
     out[6] = mask
-    out[7] = events / n_periods
-    out[8] = ilfd / tw
     out[9] = max(abs(x[0] - x0[0]), abs(x[1] - x0[1]))

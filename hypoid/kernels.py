@@ -223,6 +223,40 @@ def observe(ps, p, fd, r):
 
 
 @njit(cache=True, nogil=True)
+def window_statistics(pstats, lo, hi, period, shift):
+    """Combine per-period records ``pstats[lo:hi]`` into steady-window statistics.
+
+    Returns ``(fd_std, fd_mean, fd_min, fd_max, p_min, p_max, mask, switches_per_period,
+    lfd_mean)``: time averages over the whole periods of the window (the integrals are exact per
+    regime segment, so the STD converges at the integrator's order).
+    """
+    ifd = 0.0
+    ifd2 = 0.0
+    ilfd = 0.0
+    fdmin = np.inf
+    fdmax = -np.inf
+    pmin = np.inf
+    pmax = -np.inf
+    mask = 0
+    events = 0.0
+    for j in range(lo, hi):
+        ifd += pstats[j, PS_IFD]
+        ifd2 += pstats[j, PS_IFD2]
+        ilfd += pstats[j, PS_ILFD]
+        fdmin = min(fdmin, pstats[j, PS_FDMIN])
+        fdmax = max(fdmax, pstats[j, PS_FDMAX])
+        pmin = min(pmin, pstats[j, PS_PMIN])
+        pmax = max(pmax, pstats[j, PS_PMAX])
+        mask |= int(pstats[j, PS_MASK])
+        events += pstats[j, PS_EVENTS]
+    nwin = hi - lo
+    tw = nwin * period
+    mean = ifd / tw
+    std = np.sqrt(max(ifd2 / tw - (mean - shift) ** 2, 0.0))
+    return std, mean, fdmin, fdmax, pmin, pmax, mask, events / nwin, ilfd / tw
+
+
+@njit(cache=True, nogil=True)
 def hermite_root(p0, d0, p1, d1, b):
     """First crossing of ``b`` in (0, 1] by the cubic Hermite interpolant of a step.
 
@@ -256,6 +290,32 @@ def hermite_root(p0, d0, p1, d1, b):
         else:
             hi = th
     return hi
+
+
+@njit(cache=True, nogil=True)
+def locate_switch(t0, pa, va, pb, vb, rem, b, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, y, yout):
+    """Fraction ``theta`` of the sub-step ``[t0, t0 + rem]`` at which p reaches ``b``.
+
+    Cubic Hermite estimate from the step's end points, then Newton on the direct partial RK
+    step (kept inside a bracket around the estimate, so grazing double roots cannot pull it
+    away).  On return ``yout`` holds the partial step's state at the switch (its p is b to
+    ~1e-13); ``y`` is scratch.
+    """
+    theta = hermite_root(pa, va * rem, pb, vb * rem, b)
+    theta0 = theta
+    for _ in range(4):
+        y[0] = pa
+        y[1] = va
+        direct_step(t0, y, theta * rem, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, yout)
+        g = yout[0] - b
+        slope = yout[1] * rem
+        if abs(g) <= 1e-13 or slope == 0.0:
+            break
+        step = g / slope
+        if theta - step < 0.5 * theta0 or theta - step > min(1.0, 2.0 * theta0):
+            break
+        theta -= step
+    return theta
 
 
 @njit(cache=True, nogil=True)
@@ -317,20 +377,8 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                     r = ra
                     break
                 b = switch_boundary(ra, pb)
-                theta = hermite_root(pa, va * rem, pb, vb * rem, b)
-                theta0 = theta
-                for _ in range(4):
-                    y[0] = pa
-                    y[1] = va
-                    direct_step(t_n + tau, y, theta * rem, ra, w, prm, shift, A, B, C, stage_cf, K, ytmp, yout)
-                    g = yout[0] - b
-                    slope = yout[1] * rem
-                    if abs(g) <= 1e-13 or slope == 0.0:
-                        break
-                    step = g / slope
-                    if theta - step < 0.5 * theta0 or theta - step > min(1.0, 2.0 * theta0):
-                        break
-                    theta -= step
+                theta = locate_switch(t_n + tau, pa, va, pb, vb, rem, b, ra, w, prm, shift, A, B, C,
+                                      stage_cf, K, ytmp, y, yout)
                 ve = yout[1]
                 t_e = t_n + tau + theta * rem
                 coefficient_row(t_e, w, prm, cfe)

@@ -20,20 +20,13 @@ from .equation import ETA, TP, coefficients, mesh_force, regime_of
 from .impact import impact_from_mask
 from .kernels import (
     NPS,
-    PS_EVENTS,
-    PS_FDMAX,
-    PS_FDMIN,
-    PS_IFD,
-    PS_IFD2,
-    PS_ILFD,
     PS_MASK,
     PS_PMAX,
     PS_PMIN,
-    build_affine_maps,
     dp5_period,
-    regime_bit,
     rk4_period,
     tabulate,
+    window_statistics,
 )
 from .tableau import DOPRI5, RK4
 
@@ -232,38 +225,10 @@ def solve_frequency(prm, w, x0, settings, n_record):
         stats[ST_IMPACT] = 0
         stats[ST_TRANSIENT] = k
         return stats, x, np.zeros((0, 3))
-    ifd = 0.0
-    ifd2 = 0.0
-    ilfd = 0.0
-    fdmin = np.inf
-    fdmax = -np.inf
-    pmin = np.inf
-    pmax = -np.inf
-    mask = 0
-    events = 0.0
-    for j in range(win_lo, win_hi):
-        ifd += pstats[j, PS_IFD]
-        ifd2 += pstats[j, PS_IFD2]
-        ilfd += pstats[j, PS_ILFD]
-        fdmin = min(fdmin, pstats[j, PS_FDMIN])
-        fdmax = max(fdmax, pstats[j, PS_FDMAX])
-        pmin = min(pmin, pstats[j, PS_PMIN])
-        pmax = max(pmax, pstats[j, PS_PMAX])
-        mask |= int(pstats[j, PS_MASK])
-        events += pstats[j, PS_EVENTS]
-    nwin = win_hi - win_lo
-    tw = nwin * period
-    mean = ifd / tw
-    var = ifd2 / tw - (mean - shift) ** 2
-    stats[ST_FD_MEAN] = mean
-    stats[ST_FD_STD] = np.sqrt(max(var, 0.0))
-    stats[ST_FD_MIN] = fdmin
-    stats[ST_FD_MAX] = fdmax
-    stats[ST_P_MIN] = pmin
-    stats[ST_P_MAX] = pmax
+    (stats[ST_FD_STD], stats[ST_FD_MEAN], stats[ST_FD_MIN], stats[ST_FD_MAX], stats[ST_P_MIN],
+     stats[ST_P_MAX], mask, stats[ST_SWITCHES], stats[ST_LFD_MEAN]) = window_statistics(
+        pstats, win_lo, win_hi, period, shift)
     stats[ST_IMPACT] = impact_from_mask(mask)
-    stats[ST_LFD_MEAN] = ilfd / tw
-    stats[ST_SWITCHES] = events / nwin
 
     if n_record <= 0:
         return stats, x, np.zeros((0, 3))

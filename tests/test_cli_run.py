@@ -4,7 +4,6 @@ from __future__ import annotations
 import io
 import json
 import subprocess
-import sys
 
 import pandas as pd
 import pytest

@@ -10,7 +10,6 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +19,7 @@ import hypoid
 from hypoid import boundary
 from hypoid.backends import DaskBackend, LocalBackend, make_runner
 from hypoid.cli import main
-from hypoid.study import Scatter, Study, build_case, run_study
+from hypoid.study import Study, build_case, run_study
 from hypoid.study_config import MAX_CONFIG_BYTES, load_config, study_from_config
 from hypoid.study_store import CellStore
 
