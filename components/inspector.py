@@ -13,6 +13,8 @@ from .compute import CACHE_ITEMS, SweepRunner
 from .parameters import PointSelection
 
 PERIODS = 8
+#: Delay of the inspector's redraw after a new sweep on a server (see ``InspectorView._on_run``).
+FLUSH_DELAY_MS = 60
 
 
 def _simulate(key: tuple, result: hypoid.SweepResult, branch: str, w: float) -> hypoid.Simulation:
@@ -73,12 +75,16 @@ class InspectorView(Viewer):
         self._update()
 
     def _on_run(self, *events) -> None:
-        """A new sweep: redraw the selected point after the spectra.  On a server the run lands
-        on a worker thread; queuing the update on the document's event loop puts it behind the
-        spectra's redraw instead of competing with it for the interpreter."""
+        """A new sweep: redraw the selected point after the spectra.
+
+        On a server the run lands on a worker thread.  The update is queued on the document's
+        event loop with a short delay: behind the spectra's redraw, and late enough that the
+        loop has written the spectra's patch to the websocket first (the four plot refreshes
+        hold the loop for 0.2-0.8 s here; run right after the redraw they delayed its
+        delivery by that much)."""
         doc = pn.state.curdoc
         if doc is not None and doc.session_context is not None:
-            doc.add_next_tick_callback(self._update)
+            doc.add_timeout_callback(self._update, FLUSH_DELAY_MS)
         else:
             self._update()
 
