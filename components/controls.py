@@ -37,8 +37,8 @@ class HarmonicControls(Viewer):
         super().__init__(**kw)
         q = self.quantity
         self._rows = pn.Column(sizing_mode="stretch_width", margin=0)
-        add = pn.widgets.Button(name="+ harmonic", button_type="light", width=95, margin=(2, 4))
-        remove = pn.widgets.Button(name="− harmonic", button_type="light", width=95, margin=(2, 4))
+        self.add = add = pn.widgets.Button(name="+ harmonic", button_type="light", width=95, margin=(2, 4))
+        self.remove = remove = pn.widgets.Button(name="− harmonic", button_type="light", width=95, margin=(2, 4))
         add.on_click(lambda _: self.params.add_harmonic(q))
         remove.on_click(lambda _: self.params.remove_harmonic(q))
         self._sliders: list[tuple[pn.widgets.EditableFloatSlider, pn.widgets.EditableFloatSlider]] = []
@@ -66,6 +66,8 @@ class HarmonicControls(Viewer):
             self._sliders.append((amp, phase))
             rows += [amp, phase]
         self._rows.objects = rows
+        self.add.disabled = len(amps) >= MAX_UI_HARMONICS
+        self.remove.disabled = len(amps) <= 1
 
     def _sync(self, *events) -> None:
         amps, phs = self.params.harmonics(self.quantity)

@@ -137,6 +137,20 @@ def test_harmonic_and_grid_controls(dash):
     assert len(_plotted(dash)["markers"]["value"]) == 102
 
 
+def test_harmonic_buttons_add_and_remove_sliders(dash):
+    k = dash.controls.harmonics["k"]
+    assert len(k._sliders) == 1 and k.remove.disabled
+    k.add.clicks += 1
+    assert len(k._sliders) == 2 and dash.params.k_a == [0.053, 0.0]
+    assert dash.runner.run.result.case.mesh.k.nharm == 2
+    amp2, _ = k._sliders[1]
+    with param.edit_constant(amp2):
+        amp2.value_throttled = 0.02
+    assert dash.runner.run.result.case.mesh.k.amplitudes == pytest.approx([0.053, 0.02])
+    k.remove.clicks += 1
+    assert len(k._sliders) == 1 and dash.runner.run.result.case.mesh.k.nharm == 1
+
+
 def test_invalid_input_shows_message_and_keeps_plot(dash):
     before = _plotted(dash)["markers"]["value"].copy()
     dash.params.param.update(lambda_p_a=[0.6, 0.6], lambda_p_phi=[0.0, 0.0])  # radius would go negative
