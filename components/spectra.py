@@ -61,9 +61,16 @@ class SpectrumView(Viewer):
     def _draw_run(self) -> None:
         run, jumps = self.runner.run, self.runner.jumps
         result = None if run is None else run.result
-        for f in self.figures.values():
-            f.update(result, jumps)
-        self._draw_selection()
+        doc = self.figures["fd_std"].figure.document
+        if doc is not None:
+            doc.hold("combine")  # one patch message for both figures: one repaint in the browser
+        try:
+            for f in self.figures.values():
+                f.update(result, jumps)
+            self._draw_selection()
+        finally:
+            if doc is not None:
+                doc.unhold()
 
     def _draw_selection(self) -> None:
         run = self.runner.run
