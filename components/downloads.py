@@ -1,5 +1,6 @@
 """Downloads of the current sweep, generated in memory when clicked (nothing is written on the
-server): CSV (one row per point and branch) and netCDF (the full dataset with its attributes)."""
+server): CSV (one row per point and branch), netCDF (the full dataset with its attributes) and
+the offline HTML report of the same run (``hypoid.report``)."""
 from __future__ import annotations
 
 import io
@@ -7,6 +8,8 @@ import io
 import panel as pn
 import param
 from panel.viewable import Viewer
+
+from hypoid.report import report_file, report_filename
 
 from .compute import SweepRunner
 
@@ -38,23 +41,31 @@ class DownloadsView(Viewer):
         self.netcdf = pn.widgets.FileDownload(callback=self._netcdf, filename="hypoid_sweep.nc",
                                               label="Download netCDF", button_type="primary",
                                               button_style="outline", width=160)
+        self.report = pn.widgets.FileDownload(callback=self._report, filename="hypoid_report.html",
+                                              label="Export report", button_type="primary",
+                                              button_style="outline", width=160)
         self.runner.param.watch(self._names, ["run"])
         self._names()
-        self._layout = pn.Row(self.csv, self.netcdf)
+        self._layout = pn.Row(self.csv, self.netcdf, self.report)
 
     def _names(self, *events) -> None:
         run = self.runner.run
         ok = run is not None
-        self.csv.disabled = self.netcdf.disabled = not ok
+        self.csv.disabled = self.netcdf.disabled = self.report.disabled = not ok
         if ok:
             stem = file_stem(run.result)
             self.csv.filename, self.netcdf.filename = f"{stem}.csv", f"{stem}.nc"
+            self.report.filename = report_filename(run.result)
 
     def _csv(self):
         return csv_bytes(self.runner.run.result)
 
     def _netcdf(self):
         return netcdf_bytes(self.runner.run.result)
+
+    def _report(self):
+        # the same report as `hypoid report` for these settings, reusing the jumps already located
+        return report_file(self.runner.run.result, self.runner.jumps)
 
     def __panel__(self):
         return self._layout
