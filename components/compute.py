@@ -5,10 +5,16 @@ with ``config.nthreads`` set it goes to Panel's thread pool (the numba kernels r
 so the event loop stays responsive), elsewhere (a notebook, tests) it runs inline.  Every
 request takes a ticket; a finished run is applied only if its ticket is still the newest, under
 a lock, so a slow old run can never overwrite a newer result.
+
+A request whose work (points x maximum transient periods per point) exceeds :func:`work_limit`
+is refused before it runs, with a message, and the current result stays: one user's huge grid
+cannot hold the server's threads for everyone.  The limit is ``MAX_WORK`` if set (``hypoid serve
+--max-work``), else the environment variable ``HYPOID_MAX_WORK``, else ``DEFAULT_MAX_WORK``.
 """
 from __future__ import annotations
 
 import itertools
+import os
 import threading
 import time
 from dataclasses import dataclass
@@ -18,11 +24,45 @@ import param
 
 import hypoid
 from hypoid.jumps import find_jumps
+from hypoid.solver import resolve_settings
 
 from .parameters import case_from_key
 
 #: Sweeps kept in memory (each is ~100 kB at the default resolution).
 CACHE_ITEMS = 64
+#: Default limit of one request's work, points (frequencies x 2 branches) x max transient
+#: periods: 1e6 is ~1000 frequencies at the solver's 500 periods (the default sweep is 241k;
+#: the finest grid the URL allows, 0.05..4 step 0.001, is 3.95M).
+DEFAULT_MAX_WORK = 1_000_000
+#: The limit in force when set (``hypoid serve --max-work``); None: environment, then default.
+MAX_WORK: int | None = None
+ENV_MAX_WORK = "HYPOID_MAX_WORK"
+
+
+def parse_work_limit(text, what: str = ENV_MAX_WORK) -> int:
+    """A positive integer work limit (``1e6`` and ``1_000_000`` accepted), else ValidationError."""
+    try:
+        value = float(str(text).replace("_", ""))
+    except ValueError:
+        raise hypoid.ValidationError(what, f"not a number: {text!r}") from None
+    if not (value == value and 1 <= value < 1e15 and value == int(value)):
+        raise hypoid.ValidationError(what, f"expected a positive integer (points x periods), got {text!r}")
+    return int(value)
+
+
+def work_limit() -> int:
+    """The work limit in force (see the module docstring)."""
+    if MAX_WORK is not None:
+        return MAX_WORK
+    env = os.environ.get(ENV_MAX_WORK)
+    return parse_work_limit(env) if env else DEFAULT_MAX_WORK
+
+
+def request_work(key: tuple) -> tuple[int, int, int]:
+    """(points, max periods per point, work) of a request; ValidationError for a bad grid."""
+    points = hypoid.frequency_grid(key[3], key[4], key[5]).size * 2
+    periods = resolve_settings(method=key[6]).max_periods
+    return points, periods, points * periods
 
 
 class _Progress:
@@ -104,13 +144,21 @@ class SweepRunner(param.Parameterized):
         """Start a run for ``key`` (a :meth:`SweepParameters.key`); repeated keys are ignored."""
         if key == self._requested_key:
             return
-        self._requested_key = key
         ticket = next(self._tickets)
-        self._latest = ticket
+        self._latest = ticket  # also drops any run still in flight: this request supersedes it
         try:
-            n = hypoid.frequency_grid(key[3], key[4], key[5]).size * 2
+            n, periods, work = request_work(key)
+            limit = work_limit()
         except hypoid.ValidationError:
-            n = 1
+            n, periods, work, limit = 1, 0, 0, 1
+        if work > limit:
+            self._requested_key = None  # the same input may be retried (e.g. after a new limit)
+            self.param.update(busy=False, progress=0, error=(
+                f"Request refused — {n} points × {periods} periods = {work:,} exceeds this server's "
+                f"work limit of {limit:,}; choose a coarser resolution or a narrower frequency range "
+                "(the plots show the last result)."))
+            return
+        self._requested_key = key
         self.param.update(busy=True, progress=0, total=max(n, 1))
         if threaded is None:
             doc = pn.state.curdoc
@@ -146,6 +194,14 @@ class SweepRunner(param.Parameterized):
         with self._apply_lock:
             if ticket == self._latest:
                 self.param.update(jumps=jumps, locating=False, error=jerror)
+
+    def close(self) -> None:
+        """Drop this session's state (its session was destroyed): runs still in flight are
+        discarded when they finish and the held result is released (the cache keeps its own)."""
+        with self._apply_lock:
+            self._latest = -1
+            self._requested_key = None
+            self.param.update(run=None, jumps=None, busy=False, locating=False)
 
     @property
     def result(self) -> hypoid.SweepResult | None:

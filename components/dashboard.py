@@ -57,6 +57,9 @@ class Dashboard(Viewer):
         self.url_errors = ""
         if sync_url:
             self._sync_url()
+        if pn.state.curdoc is not None and pn.state.curdoc.session_context is not None:
+            # served: drop this session's runs and results when its session is destroyed
+            pn.state.on_session_destroyed(self._on_session_destroyed)
         # the first sweep runs inline, so the page opens with data (0.2 s at the defaults)
         self.runner.request(self.params.key(), threaded=False)
         self.params.param.watch(self._request, list(URL_PARAMS))
@@ -81,6 +84,10 @@ class Dashboard(Viewer):
         self.main = pn.Column(pn.Row(self.verdict, pn.Column(self.downloads, self.progress),
                                      sizing_mode="stretch_width"),
                               self.alert, self.url_alert, self.tabs, sizing_mode="stretch_width")
+
+    def _on_session_destroyed(self, session_context) -> None:
+        self.runner.close()
+        self.inspector.sim = None
 
     def _request(self, *events) -> None:
         self.runner.request(self.params.key())

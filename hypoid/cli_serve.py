@@ -1,11 +1,32 @@
-"""``hypoid serve``: the dashboard on a local Panel server."""
+"""``hypoid serve``: the dashboard on a Panel server, with safe defaults.
+
+- Binds 127.0.0.1 unless told otherwise; bound to any other address it refuses to start
+  until the websocket origins (the host names clients will use) are given explicitly.
+- Sweeps run on Panel's thread pool (``config.nthreads``), so one user's sweep does not block
+  the event loop for the others.
+- Sessions whose browser tab is gone are discarded after ``--unused-session-lifetime`` ms
+  (checked every ``--check-unused-sessions`` ms); each dashboard drops its state when its
+  session is destroyed, and memory the interpreter freed is handed back to the OS then.
+  Shared caches are bounded (``components.compute.CACHE_ITEMS``).
+- A request above ``--max-work`` (points x transient periods) is refused in the page.
+- Writes no files: downloads and reports are built in memory.
+- ``GET /hypoid/status`` answers ``{"sessions": N, "max_work": W}`` (for monitoring and tests).
+"""
 from __future__ import annotations
 
+import gc
+import ipaddress
+import json
 import re
 
 from .cli import UsageError
+from .errors import ValidationError
 
 DEFAULT_PORT = 5006
+#: Bokeh's defaults are 17 s / 15 s; closed tabs are released a bit sooner here.
+CHECK_UNUSED_MS = 5000
+UNUSED_LIFETIME_MS = 10000
+STATUS_PATH = "/hypoid/status"
 _ORIGIN = re.compile(r"^[A-Za-z0-9.\-\[\]:*]+(:\d{1,5})?$")
 
 
@@ -17,6 +38,25 @@ def _port(text: str) -> int:
     if not 0 <= port <= 65535:
         raise UsageError(f"hypoid serve: --port: {port} is outside 0..65535 (0 picks a free port)")
     return port
+
+
+def _milliseconds(flag: str, text: str, low: int = 100) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise UsageError(f"hypoid serve: {flag}: not an integer number of milliseconds: {text!r}") from None
+    if not low <= value <= 86_400_000:
+        raise UsageError(f"hypoid serve: {flag}: {value} is outside {low}..86400000 ms")
+    return value
+
+
+def is_loopback(address: str) -> bool:
+    if address == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(address.strip("[]")).is_loopback
+    except ValueError:
+        return False
 
 
 def check_args(args) -> tuple[int, str, list[str]]:
@@ -31,24 +71,73 @@ def check_args(args) -> tuple[int, str, list[str]]:
             raise UsageError(f"hypoid serve: --allow-websocket-origin: expected HOST[:PORT], got {origin!r}")
         origins.append(origin)
     if not origins:
+        if not is_loopback(address):
+            raise UsageError(f"hypoid serve: --address {address} is reachable from other machines: give "
+                             "--allow-websocket-origin HOST[:PORT] for each name clients will use")
         origins = [f"{address}:{port}", f"localhost:{port}"] if port else None
     return port, address, origins
 
 
+def _max_work(args) -> int:
+    from components.compute import parse_work_limit, work_limit
+
+    try:
+        if args.max_work is not None:
+            return parse_work_limit(args.max_work, "--max-work")
+        return work_limit()  # HYPOID_MAX_WORK or the default
+    except ValidationError as err:  # names the flag or the variable
+        raise UsageError(f"hypoid serve: {err}") from None
+
+
+def release_memory(session_context) -> None:
+    """After a session is destroyed: collect its cycles and hand freed heap back to the OS
+    (glibc keeps freed arenas otherwise, so RSS would only ever grow)."""
+    gc.collect()
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc
+        pass
+
+
+def status_handler():
+    from tornado.web import RequestHandler
+
+    from components import compute
+
+    class StatusHandler(RequestHandler):
+        def get(self):
+            app = self.application  # the BokehTornado application
+            n = sum(len(app.get_sessions(path)) for path in app.app_paths)
+            self.set_header("Content-Type", "application/json")
+            self.set_header("Cache-Control", "no-store")
+            self.write(json.dumps({"sessions": n, "max_work": compute.work_limit()}))
+
+    return StatusHandler
+
+
 def cmd_serve(args) -> int:
     port, address, origins = check_args(args)
+    check_ms = _milliseconds("--check-unused-sessions", args.check_unused_sessions)
+    lifetime_ms = _milliseconds("--unused-session-lifetime", args.unused_session_lifetime)
+    max_work = _max_work(args)
     import panel as pn
 
+    from components import compute
     from components.dashboard import THREADS, Dashboard, ensure_thread_pool
 
+    compute.MAX_WORK = max_work
     ensure_thread_pool(THREADS)
 
     def app():
+        pn.state.on_session_destroyed(release_memory)
         return Dashboard().template()
 
     try:
         pn.serve(app, port=port, address=address, websocket_origin=origins, show=args.show,
-                 title="hypoid dashboard", threaded=False)
+                 title="hypoid dashboard", threaded=False, check_unused_sessions_milliseconds=check_ms,
+                 unused_session_lifetime_milliseconds=lifetime_ms, extra_patterns=[(STATUS_PATH, status_handler())])
     except OSError as err:  # e.g. port in use: one line, exit 2
         raise UsageError(f"hypoid serve: cannot listen on {address}:{port}: {err.strerror or err}") from None
     return 0
@@ -57,8 +146,16 @@ def cmd_serve(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("serve", help="open the dashboard (Panel server)")
     p.add_argument("--port", default=str(DEFAULT_PORT), metavar="P", help=f"port (default {DEFAULT_PORT}; 0: any free port)")
-    p.add_argument("--address", default="127.0.0.1", metavar="A", help="address to listen on (default 127.0.0.1)")
+    p.add_argument("--address", default="127.0.0.1", metavar="A",
+                   help="address to listen on (default 127.0.0.1; any other needs --allow-websocket-origin)")
     p.add_argument("--allow-websocket-origin", action="append", metavar="O",
                    help="allowed websocket origin HOST[:PORT] (repeatable; default this address and localhost)")
+    p.add_argument("--max-work", metavar="W", default=None,
+                   help="refuse a sweep of more than W points x transient periods "
+                        f"(default ${{HYPOID_MAX_WORK}} or 1000000)")
+    p.add_argument("--check-unused-sessions", default=str(CHECK_UNUSED_MS), metavar="MS",
+                   help=f"how often to look for closed sessions (default {CHECK_UNUSED_MS} ms)")
+    p.add_argument("--unused-session-lifetime", default=str(UNUSED_LIFETIME_MS), metavar="MS",
+                   help=f"discard a session this long after its last tab closed (default {UNUSED_LIFETIME_MS} ms)")
     p.add_argument("--show", action="store_true", help="open a browser tab")
     p.set_defaults(func=cmd_serve)
