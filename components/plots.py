@@ -20,6 +20,14 @@ P_LABEL = "p (half backlash b)"
 DP_LABEL = "p′ (b ωn)"
 T_LABEL = "t (1/ωn)"
 ORDER_LABEL = "harmonic order (× mesh frequency)"
+#: Dimensions of the time-domain plots.  The shaded band / zero line of each overlay carries the
+#: same dimensions as its curve: an annotation's default dimensions are (x, y), and as the first
+#: element of the overlay they would name the axes wherever the overlay's own ``xlabel`` /
+#: ``ylabel`` options are not applied (a new overlay built from it, options dropped).
+T_DIM = hv.Dimension("t", label=T_LABEL)
+P_DIM = hv.Dimension("p", label=P_LABEL)
+DP_DIM = hv.Dimension("dp", label=DP_LABEL)
+FD_DIM = hv.Dimension("fd", label=FD_LABEL)
 AMP_LABEL = "|Fd| amplitude (–)"
 
 IMPACTS = [t for t in ImpactType if t.value]
@@ -77,8 +85,9 @@ def _sim_arrays(sim):
 def p_history(sim, title: str = "") -> hv.Overlay:
     """p(t) with the backlash zone |p| < 1 shaded (contact is lost inside it)."""
     t, p, _, _ = _sim_arrays(sim)
-    band = hv.HSpan(-1, 1).opts(color="#90a4ae", alpha=0.25)
-    curve = hv.Curve((t, p), hv.Dimension("t", label=T_LABEL), hv.Dimension("p", label=P_LABEL))
+    dims = [T_DIM, P_DIM]
+    band = hv.HSpan(-1, 1, kdims=dims).opts(color="#90a4ae", alpha=0.25)
+    curve = hv.Curve((t, p), *dims)
     return (band * curve.opts(color="#1f4e79", line_width=1.2)).opts(
         title=title, responsive=True, height=240, show_grid=True, xlabel=T_LABEL, ylabel=P_LABEL)
 
@@ -86,8 +95,9 @@ def p_history(sim, title: str = "") -> hv.Overlay:
 def fd_history(sim, title: str = "") -> hv.Overlay:
     """Fd(t) with the zero line (Fd = 0 while the teeth are apart)."""
     t, _, _, fd = _sim_arrays(sim)
-    zero = hv.HLine(0).opts(color="#555555", line_dash="dashed", line_width=1)
-    curve = hv.Curve((t, fd), hv.Dimension("t", label=T_LABEL), hv.Dimension("fd", label=FD_LABEL))
+    dims = [T_DIM, FD_DIM]
+    zero = hv.HLine(0, kdims=dims).opts(color="#555555", line_dash="dashed", line_width=1)
+    curve = hv.Curve((t, fd), *dims)
     return (zero * curve.opts(color="#b71c1c", line_width=1.2)).opts(
         title=title, responsive=True, height=240, show_grid=True, xlabel=T_LABEL, ylabel=FD_LABEL)
 
@@ -95,8 +105,9 @@ def fd_history(sim, title: str = "") -> hv.Overlay:
 def phase_plane(sim, title: str = "") -> hv.Overlay:
     """The orbit in the p–p′ plane with the backlash zone -1 < p < 1 shaded."""
     _, p, dp, _ = _sim_arrays(sim)
-    zone = hv.VSpan(-1, 1).opts(color="#90a4ae", alpha=0.25)
-    curve = hv.Curve((p, dp), hv.Dimension("p", label=P_LABEL), hv.Dimension("dp", label=DP_LABEL))
+    dims = [P_DIM, DP_DIM]
+    zone = hv.VSpan(-1, 1, kdims=dims).opts(color="#90a4ae", alpha=0.25)
+    curve = hv.Curve((p, dp), *dims)
     return (zone * curve.opts(color="#4a148c", line_width=1.2)).opts(
         title=title, responsive=True, height=240, show_grid=True, xlabel=P_LABEL, ylabel=DP_LABEL)
 
