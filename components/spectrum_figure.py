@@ -20,19 +20,28 @@ from . import plots
 
 TYPE_NAMES = [t.name for t in ImpactType]
 _MARKERS = ["circle", "triangle"]
+#: Sweep point status (``SweepResult.dataset["status"]``) as shown in the hover and legend.
+STATUS_NAMES = {0: "ok", 1: "not converged", 2: "diverged"}
+FLAG_COLOR = "#616161"
 
 
 def marker_columns(result, var: str) -> dict:
     """Columns of the marker source: one row per point and branch."""
-    cols = {k: [] for k in ("frequency", "value", "fd_std", "fd_mean", "branch", "type", "label")}
+    cols = {k: [] for k in ("frequency", "value", "fd_std", "fd_mean", "branch", "type", "label", "status",
+                            "fill", "edge")}
     if result is None:
         return cols
     df = plots.points_frame(result)
     names = [ImpactType(int(c)).name for c in df["impact"]]
+    # a flagged point (not converged / diverged) is a hollow grey marker labelled by its flag
+    status = np.concatenate([result.branch(d)["status"].values for d in result.directions]).astype(int)
+    flags = [STATUS_NAMES.get(int(c), "not converged") for c in status]
+    labels = [plots.impact_label(ImpactType[n]) if n != "UNKNOWN" else "unknown" for n in names]
     return {"frequency": df["frequency"].to_numpy(), "value": df[var].to_numpy(),
             "fd_std": df["fd_std"].to_numpy(), "fd_mean": df["fd_mean"].to_numpy(),
             "branch": df["branch"].tolist(), "type": names,
-            "label": [plots.impact_label(ImpactType[n]) if n != "UNKNOWN" else "unknown" for n in names]}
+            "label": [lab if c == 0 else f for lab, c, f in zip(labels, status, flags)], "status": flags,
+            "fill": np.where(status == 0, 1.0, 0.0), "edge": np.where(status == 0, "white", FLAG_COLOR).tolist()}
 
 
 def branch_columns(result, var: str, branch: str) -> dict:
@@ -75,10 +84,12 @@ class SpectrumFigure:
                            line_width=1.5)
         legend.append(LegendItem(label="Fs = (1 + η) Tp", renderers=[fs_line]))
         self.markers = ColumnDataSource(marker_columns(None, var), name=f"markers-{var}")
-        labels = [plots.impact_label(t) for t in plots.IMPACTS] + ["unknown"]
-        colors = [plots.IMPACT_COLORS[t] for t in plots.IMPACTS] + [plots.IMPACT_COLORS[ImpactType.UNKNOWN]]
+        labels = [plots.impact_label(t) for t in plots.IMPACTS] + ["unknown", "not converged", "diverged"]
+        colors = [plots.IMPACT_COLORS[t] for t in plots.IMPACTS] + [plots.IMPACT_COLORS[ImpactType.UNKNOWN]] \
+            + [FLAG_COLOR] * 2
         self.marker_renderer = fig.scatter(
-            "frequency", "value", source=self.markers, size=7, line_color="white", line_width=0.5,
+            "frequency", "value", source=self.markers, size=7, line_color="edge", line_width=0.5,
+            fill_alpha="fill",
             color=factor_cmap("label", palette=colors, factors=labels),
             marker=factor_mark("branch", markers=_MARKERS, factors=["up", "down"]),
             nonselection_alpha=1.0, selection_alpha=1.0)
@@ -91,7 +102,7 @@ class SpectrumFigure:
         fig.add_layout(Legend(items=legend, label_text_font_size="8pt", spacing=0, click_policy="none"), "right")
         fig.add_tools(HoverTool(renderers=[self.marker_renderer], tooltips=[
             ("ω/ωn", "@frequency{0.000}"), ("branch", "@branch"), ("Fd STD", "@fd_std{0.0000}"),
-            ("Fd mean", "@fd_mean{0.0000}"), ("impact type", "@label")]))
+            ("Fd mean", "@fd_mean{0.0000}"), ("impact type", "@label"), ("status", "@status")]))
         fig.add_tools(TapTool(renderers=[self.marker_renderer], behavior="inspect"))
 
     def update(self, result, jumps=None) -> None:
