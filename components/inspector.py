@@ -45,6 +45,21 @@ def describe(sim: hypoid.Simulation, branch: str) -> str:
             f"· {period}")
 
 
+def _flag(run, branch: str, w: float) -> str:
+    """A warning line for a flagged sweep point ('' for an ok one)."""
+    if branch not in run.result.directions:
+        return ""
+    pt = run.result.point(branch, w)
+    status = int(pt.get("status", 0))
+    if status == 2:
+        return (f"**diverged** at ω/ωn = {pt['frequency']:.3f} on the {branch} sweep — the state left the "
+                "sane bound, no value is shown; the sweep went on from the static state.")
+    if status:
+        return (f"**not converged** — no steady state within {run.result.settings.max_periods} periods at "
+                f"ω/ωn = {pt['frequency']:.3f}; the numbers below are not a steady response.\n\n")
+    return ""
+
+
 class InspectorView(Viewer):
     """Time histories of p (backlash band) and Fd (zero line), phase plane, Fd spectrum."""
 
@@ -93,6 +108,10 @@ class InspectorView(Viewer):
         if run is None:
             return
         branch, w = self.selection.branch, self.selection.w
+        flag = _flag(run, branch, w)
+        if flag.startswith("**diverged"):  # no finite state to start a time history from
+            self.text.object, self.sim = flag, None
+            return
         try:
             sim = point_simulation(run, branch, w)
         except hypoid.ValidationError as err:
@@ -103,7 +122,7 @@ class InspectorView(Viewer):
             self.text.object = f"**The time history failed** — {type(err).__name__}: {err}"
             self.sim = None
             return
-        self.text.object = describe(sim, branch)
+        self.text.object = flag + describe(sim, branch)
         self.sim = sim
 
     def __panel__(self):
