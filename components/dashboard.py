@@ -41,6 +41,18 @@ def ensure_thread_pool(n: int = THREADS) -> None:
         pn.config.nthreads = n
 
 
+def flag_text(run) -> str:
+    """'' when every point of the run converged; else how many did not, and how they are drawn."""
+    if run is None:
+        return ""
+    s = run.result.summary()
+    parts = [f"{s[k]} {k.replace('_', ' ')}" for k in ("not_converged", "diverged") if s[k]]
+    if not parts:
+        return ""
+    return (f"Flagged points: {' and '.join(parts)} of {s['points']} — hollow grey markers; their values "
+            "are not a steady response (diverged points have none).")
+
+
 class Dashboard(Viewer):
     """The whole app. Attributes are the components: ``controls``, ``spectra``, ``inspector``,
     ``gallery``, ``verdict``, ``downloads``; the state is ``params``, ``selection``, ``runner``."""
@@ -76,6 +88,9 @@ class Dashboard(Viewer):
                                                width=200, bar_color="primary", margin=(8, 10))
         self.alert = pn.pane.Alert(self.runner.param.error, alert_type="danger",
                                    visible=pn.bind(bool, self.runner.param.error), sizing_mode="stretch_width")
+        self.flags = pn.pane.Alert(pn.bind(flag_text, self.runner.param.run), alert_type="secondary",
+                                   visible=pn.bind(lambda run: bool(flag_text(run)), self.runner.param.run),
+                                   sizing_mode="stretch_width", css_classes=["flag-alert"])
         self.url_alert = pn.pane.Alert(self.url_errors, alert_type="warning", visible=bool(self.url_errors),
                                        sizing_mode="stretch_width")
         self.tabs = pn.Tabs(("Spectra & inspector", pn.Column(self.spectra, self.inspector,
@@ -83,7 +98,7 @@ class Dashboard(Viewer):
                             ("Impact gallery", self.gallery), dynamic=True, sizing_mode="stretch_width")
         self.main = pn.Column(pn.Row(self.verdict, pn.Column(self.downloads, self.progress),
                                      sizing_mode="stretch_width"),
-                              self.alert, self.url_alert, self.tabs, sizing_mode="stretch_width")
+                              self.alert, self.flags, self.url_alert, self.tabs, sizing_mode="stretch_width")
 
     def _on_session_destroyed(self, session_context) -> None:
         self.runner.close()
