@@ -129,6 +129,18 @@ def impact_counts(result: SweepResult) -> dict[str, dict[str, int]]:
             for d in result.directions}
 
 
+def flagged_rows(result: SweepResult) -> list[list]:
+    """Points that did not converge or diverged: their flag in place of their values."""
+    ds, rows = result.dataset, []
+    for d in result.directions:
+        b = ds.sel(direction=d)
+        for w, st in zip(result.frequency, b["status"].values):
+            if st:
+                flag = "diverged" if st == 2 else "not converged"
+                rows.append([d, f"{w:.4f}", flag, flag, flag])
+    return rows
+
+
 def jump_rows(jumps) -> list[list]:
     rows = []
     for j in jumps.jumps:
@@ -246,6 +258,10 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     doc.table(["type", "meaning"] + [f"{d} points" for d in result.directions],
               [[t.name, t.description] + [counts[d][t.name] for d in result.directions] for t in present],
               caption="Impact types in this sweep")
+    flagged = flagged_rows(result)
+    if flagged:
+        doc.table(["branch", "ω/ωn", "status", "Fd STD", "Fd mean"], flagged,
+                  caption=f"Flagged points ({len(flagged)}): hollow grey markers above; not a steady response")
 
     doc.heading("Boundary verdict and jumps", anchor="jumps")
     doc.table(["criterion", "value"], [
