@@ -1,0 +1,189 @@
+"""A battery of bad invocations across every ``hypoid`` command: each exits with status 2 and
+exactly one line on stderr naming the problem, never a traceback, and writes no output file.
+
+Run in-process through :func:`hypoid.cli.main` (each call is milliseconds; the inputs are
+rejected before any sweep starts), plus a few through the installed ``hypoid`` console script.
+"""
+from __future__ import annotations
+
+import socket
+import subprocess
+import time
+
+import pytest
+
+from hypoid.cli import main
+from hypoid.study_config import MAX_CONFIG_BYTES
+
+GOOD_CONVERT = ["--ip", "0.001", "--ig", "0.005", "--lambda-pm", "0.03", "--lambda-gm", "0.09",
+                "--kmm", "3e8", "--backlash", "5e-5", "--torque", "100", "--pinion-teeth", "11"]
+GOOD_STUDY = """task = "sweep"
+[case]
+tp = 2.01
+[frequencies]
+w_min = 0.9
+w_max = 1.1
+w_step = 0.1
+[grid]
+zeta = [0.03, 0.04]
+"""
+
+#: (id, argv with {tmp} for the scratch directory, text the one line must contain)
+CASES = [
+    # -- top level
+    ("no-command", [], "command is required"),
+    ("unknown-command", ["frobnicate"], "invalid choice"),
+    ("unknown-option", ["--bogus"], "unrecognized"),
+    # -- sweep
+    ("sweep-missing-required", ["sweep"], "required"),
+    ("sweep-nan-load", ["sweep", "--load", "nan", "-o", "{tmp}/s.csv"], "finite"),
+    ("sweep-load-outside-table", ["sweep", "--load", "9", "-o", "{tmp}/s.csv"], "load range"),
+    ("sweep-zero-damping", ["sweep", "--load", "2.01", "--zeta", "0", "-o", "{tmp}/s.csv"], "zeta"),
+    ("sweep-negative-damping", ["sweep", "--load", "2.01", "--zeta", "-0.1", "-o", "{tmp}/s.csv"], "zeta"),
+    ("sweep-reversed-range", ["sweep", "--load", "2.01", "--w-min", "2", "--w-max", "1", "-o", "{tmp}/s.csv"],
+     "w_max"),
+    ("sweep-zero-step", ["sweep", "--load", "2.01", "--w-step", "0", "-o", "{tmp}/s.csv"], "w_step"),
+    ("sweep-absurd-step-count", ["sweep", "--load", "2.01", "--w-min", "0.1", "--w-max", "100",
+                                 "--w-step", "1e-6", "-o", "{tmp}/s.csv"], "frequencies requested"),
+    ("sweep-zero-frequency", ["sweep", "--load", "2.01", "--w-min", "0", "-o", "{tmp}/s.csv"], "w_min"),
+    ("sweep-unknown-file-type", ["sweep", "--load", "2.01", "-o", "{tmp}/s.xlsx"], "--output"),
+    ("sweep-missing-directory", ["sweep", "--load", "2.01", "-o", "{tmp}/no/such/dir/s.csv"], "directory"),
+    ("sweep-unknown-method", ["sweep", "--load", "2.01", "--method", "euler", "-o", "{tmp}/s.csv"], "method"),
+    ("sweep-too-few-steps", ["sweep", "--load", "2.01", "--steps-per-period", "3", "-o", "{tmp}/s.csv"],
+     "steps_per_period"),
+    ("sweep-bad-max-periods", ["sweep", "--load", "2.01", "--max-periods", "abc", "-o", "{tmp}/s.csv"],
+     "--max-periods"),
+    ("sweep-bad-phase", ["sweep", "--load", "2.01", "--phi-k", "zz", "-o", "{tmp}/s.csv"], "phase"),
+    ("sweep-infinite-amplitude", ["sweep", "--load", "2.01", "--ka", "inf", "-o", "{tmp}/s.csv"], "finite"),
+    ("sweep-negative-amplitude", ["sweep", "--load", "2.01", "--ea", "-1", "-o", "{tmp}/s.csv"], "e.amplitudes[0]"),
+    # -- simulate
+    ("simulate-zero-w", ["simulate", "--load", "2.01", "--w", "0", "-o", "{tmp}/t.csv"], "w: 0.0 is outside"),
+    ("simulate-negative-w", ["simulate", "--load", "2.01", "--w", "-1", "-o", "{tmp}/t.csv"], "w: -1.0 is outside"),
+    ("simulate-zero-periods", ["simulate", "--load", "2.01", "--w", "1", "--periods", "0", "-o", "{tmp}/t.csv"],
+     "periods"),
+    ("simulate-absurd-periods", ["simulate", "--load", "2.01", "--w", "1", "--periods", "100000000",
+                                 "-o", "{tmp}/t.csv"], "periods"),
+    # -- jumps
+    ("jumps-zero-tol", ["jumps", "--load", "2.01", "--tol", "0", "-o", "{tmp}/j.json"], "--tol"),
+    ("jumps-wrong-suffix", ["jumps", "--load", "2.01", "-o", "{tmp}/j.csv"], "--output"),
+    ("jumps-reversed-range", ["jumps", "--load", "2.01", "--w-min", "3", "--w-max", "1", "-o", "{tmp}/j.json"],
+     "w_max"),
+    # -- map
+    ("map-bad-grid", ["map", "--tp", "1:2", "-o", "{tmp}/m.nc"], "--tp"),
+    ("map-empty-grid", ["map", "--tp", "1:2:0", "-o", "{tmp}/m.nc"], "--tp"),
+    ("map-regime-two-zetas", ["map", "--tp", "1:3:3", "--zeta", "0.01:0.1:3", "--regime", "-o", "{tmp}/m.nc"],
+     "one damping ratio"),
+    ("map-zero-workers", ["map", "--tp", "1:3:3", "--workers", "0", "-o", "{tmp}/m.nc"], "--workers"),
+    ("map-negative-tp-star-tol", ["map", "--tp", "1:3:3", "--tp-star-tol", "-1", "-o", "{tmp}/m.nc"],
+     "--tp-star-tol"),
+    # -- branches
+    ("branches-reversed-range", ["branches", "--load", "2.01", "--w-min", "1.2", "--w-max", "1.0",
+                                 "-o", "{tmp}/b.json"], "--w-min"),
+    ("branches-period-too-long", ["branches", "--load", "2.01", "--w-min", "0.9", "--w-max", "1.1",
+                                  "--max-period", "9", "-o", "{tmp}/b.json"], "--max-period"),
+    ("branches-wrong-suffix", ["branches", "--load", "2.01", "--w-min", "0.9", "--w-max", "1.1",
+                               "-o", "{tmp}/b.csv"], "--output"),
+    ("branches-huge-seed-step", ["branches", "--load", "2.01", "--w-min", "0.9", "--w-max", "1.1",
+                                 "--seed-step", "5", "-o", "{tmp}/b.json"], "--seed-step"),
+    # -- report
+    ("report-no-load", ["report", "-o", "{tmp}/r.html"], "--load"),
+    ("report-paper-and-load", ["report", "--paper", "--load", "2.01", "-o", "{tmp}/r.html"], "--paper"),
+    ("report-wrong-suffix", ["report", "--load", "2.01", "-o", "{tmp}/r.pdf"], "html"),
+    # -- convert
+    ("convert-missing-options", ["convert"], "required"),
+    ("convert-negative-inertia", ["convert", *GOOD_CONVERT, "--ip", "-0.001"], "ip: -0.001"),
+    ("convert-zero-teeth", ["convert", *GOOD_CONVERT, "--pinion-teeth", "0"], "teeth"),
+    ("convert-nan-stiffness", ["convert", *GOOD_CONVERT, "--kmm", "nan"], "finite"),
+    # -- study (config files)
+    ("study-missing-config", ["study", "--config", "{tmp}/none.toml", "-o", "{tmp}/s.nc"], "does not exist"),
+    ("study-malformed-config", ["study", "--config", "{tmp}/malformed.toml", "-o", "{tmp}/s.nc"], "not valid TOML"),
+    ("study-huge-config", ["study", "--config", "{tmp}/huge.toml", "-o", "{tmp}/s.nc"], "bytes"),
+    ("study-binary-config", ["study", "--config", "{tmp}/binary.json", "-o", "{tmp}/s.nc"], "UTF-8"),
+    ("study-wrong-config-type", ["study", "--config", "{tmp}/study.yaml", "-o", "{tmp}/s.nc"], ".toml"),
+    ("study-bad-grid", ["study", "--config", "{tmp}/badgrid.toml", "-o", "{tmp}/s.nc"], "grid"),
+    ("study-wrong-output", ["study", "--config", "{tmp}/good.toml", "-o", "{tmp}/s.csv"], "--output"),
+    ("study-zero-workers", ["study", "--config", "{tmp}/good.toml", "-o", "{tmp}/s.nc", "--workers", "0"],
+     "--workers"),
+    ("study-scheduler-without-dask", ["study", "--config", "{tmp}/good.toml", "-o", "{tmp}/s.nc",
+                                      "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
+    # -- serve (all rejected before anything listens)
+    ("serve-bad-port", ["serve", "--port", "abc"], "--port"),
+    ("serve-port-out-of-range", ["serve", "--port", "70000"], "outside"),
+    ("serve-public-without-origin", ["serve", "--address", "0.0.0.0"], "--allow-websocket-origin"),
+    ("serve-bad-origin", ["serve", "--allow-websocket-origin", "bad origin"], "origin"),
+    ("serve-bad-address", ["serve", "--address", "a b"], "--address"),
+    ("serve-zero-max-work", ["serve", "--max-work", "0"], "--max-work"),
+    ("serve-text-max-work", ["serve", "--max-work", "lots"], "--max-work"),
+    ("serve-tiny-session-check", ["serve", "--check-unused-sessions", "5"], "--check-unused-sessions"),
+    ("serve-bad-session-lifetime", ["serve", "--unused-session-lifetime", "soon"], "--unused-session-lifetime"),
+]
+
+
+@pytest.fixture
+def scratch(tmp_path):
+    (tmp_path / "malformed.toml").write_text('task = "sweep"\n[case\ntp = 2.01\n')
+    (tmp_path / "huge.toml").write_text("# padding\n" * (MAX_CONFIG_BYTES // 10 + 10))
+    (tmp_path / "binary.json").write_bytes(b"\xff\xfe\x00garbage\x80")
+    (tmp_path / "study.yaml").write_text("task: sweep\n")
+    (tmp_path / "good.toml").write_text(GOOD_STUDY)
+    (tmp_path / "badgrid.toml").write_text(GOOD_STUDY.replace("zeta = [0.03, 0.04]", "zeta = {lo = 0.1, hi = 0.05, n = 3}"))
+    return tmp_path
+
+
+def _argv(argv, tmp):
+    return [a.replace("{tmp}", str(tmp)) for a in argv]
+
+
+def _check_one_line(code, out, err, needle):
+    lines = err.strip().splitlines()
+    assert code == 2, (code, err)
+    assert len(lines) == 1, err
+    assert "Traceback" not in err + out
+    assert needle.lower() in lines[0].lower(), lines[0]
+
+
+def test_battery_has_at_least_30_cases_covering_every_command():
+    assert len(CASES) >= 30
+    commands = {c[1][0] for c in CASES if c[1] and not c[1][0].startswith("-")}
+    assert commands >= {"sweep", "simulate", "jumps", "map", "branches", "report", "convert", "study", "serve"}
+
+
+@pytest.mark.parametrize("argv,needle", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_invocation_exits_2_with_one_line(argv, needle, scratch, capsys):
+    before = sorted(p.name for p in scratch.iterdir())
+    t0 = time.perf_counter()
+    code = main(_argv(argv, scratch))
+    elapsed = time.perf_counter() - t0
+    out, err = capsys.readouterr()
+    _check_one_line(code, out, err, needle)
+    assert sorted(p.name for p in scratch.iterdir()) == before  # nothing written
+    assert elapsed < 10, f"rejected only after {elapsed:.1f} s"
+
+
+def test_bad_max_work_in_the_environment_is_one_line(monkeypatch, capsys):
+    monkeypatch.setenv("HYPOID_MAX_WORK", "plenty")
+    assert main(["serve"]) == 2
+    out, err = capsys.readouterr()
+    _check_one_line(2, out, err, "HYPOID_MAX_WORK")
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["sweep", "--load", "2.01", "--zeta", "0", "-o", "-"], "zeta"),
+    (["simulate", "--load", "2.01", "--w", "-1", "-o", "-"], "w: -1.0"),
+    (["map", "--tp", "1:2", "-o", "m.nc"], "--tp"),
+    (["serve", "--address", "0.0.0.0"], "--allow-websocket-origin"),
+], ids=["sweep", "simulate", "map", "serve-public"])
+def test_console_script_bad_invocations(argv, needle, tmp_path):
+    r = subprocess.run(["hypoid", *argv], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    _check_one_line(r.returncode, r.stdout, r.stderr, needle)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_console_script_serve_on_a_port_in_use(tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        r = subprocess.run(["hypoid", "serve", "--port", str(port)], capture_output=True, text=True,
+                           timeout=120, cwd=tmp_path)
+    _check_one_line(r.returncode, r.stdout, r.stderr, "cannot listen")
