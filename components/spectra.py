@@ -10,6 +10,7 @@ from panel.viewable import Viewer
 from hypoid import ImpactType
 
 from . import plots
+from .branches import BranchRunner
 from .compute import SweepRunner
 from .parameters import PointSelection
 from .spectrum_figure import SpectrumFigure
@@ -36,23 +37,36 @@ def on_document(model, fn) -> None:
 
 
 class SpectrumView(Viewer):
-    """The two spectra (STD above, mean below, frequency axes shared), legend text, tap selection."""
+    """The two spectra (STD above, mean below, frequency axes shared), legend text, tap selection,
+    and on request the periodic-orbit branches overlaid (``orbits``, a :class:`BranchRunner`)."""
 
     runner = param.ClassSelector(class_=SweepRunner)
     selection = param.ClassSelector(class_=PointSelection)
+    orbits = param.ClassSelector(class_=BranchRunner, doc="Branches of the overlay (toggle: ``orbits.enabled``)")
 
     def __init__(self, **kw):
         super().__init__(**kw)
+        if self.orbits is None:
+            self.orbits = BranchRunner(runner=self.runner)
         std = SpectrumFigure("fd_std")
         mean = SpectrumFigure("fd_mean", x_range=std.figure.x_range)  # one shared frequency axis
         self.figures = {"fd_std": std, "fd_mean": mean}
+        for f in self.figures.values():
+            f.add_orbit_layer()
         for var, f in self.figures.items():
             f.figure.on_event(events.Tap, lambda e, var=var: self.on_tap(e.x, e.y, var))
         self.panes = {var: pn.pane.Bokeh(f.figure, sizing_mode="stretch_width") for var, f in self.figures.items()}
         self._legend = pn.pane.Markdown(self._legend_text(), sizing_mode="stretch_width",
                                         css_classes=["impact-legend"])
-        self._layout = pn.Column(*self.panes.values(), self._legend, sizing_mode="stretch_width")
+        self.orbits_toggle = pn.widgets.Toggle.from_param(self.orbits.param.enabled, button_type="default",
+                                                          width=330, css_classes=["orbits-toggle"])
+        # the status changes text only (no visibility toggling: that re-lays out the page)
+        self.orbits_status = pn.pane.Markdown(self.orbits.param.status, sizing_mode="stretch_width",
+                                              css_classes=["orbits-status"], margin=(12, 10, 0, 10))
+        self._layout = pn.Column(pn.Row(self.orbits_toggle, self.orbits_status, sizing_mode="stretch_width"),
+                                 *self.panes.values(), self._legend, sizing_mode="stretch_width")
         self._draw_run()
+        self.orbits.param.watch(self._on_orbits, ["branches"])
         self.runner.param.watch(self._on_run, ["run"])
         self.runner.param.watch(self._on_jumps, ["jumps"])
         self.selection.param.watch(self._on_select, ["branch", "w"])
@@ -104,6 +118,21 @@ class SpectrumView(Viewer):
         jumps = self.runner.jumps
         self._apply(lambda: [f.update_jumps(jumps) for f in self.figures.values()])
 
+    def _draw_orbits(self) -> None:
+        branches = self.orbits.branches
+        doc = self.figures["fd_std"].figure.document
+        if doc is not None:
+            doc.hold("combine")
+        try:
+            for f in self.figures.values():
+                f.update_orbits(branches)
+        finally:
+            if doc is not None:
+                doc.unhold()
+
+    def _on_orbits(self, *events) -> None:
+        self._apply(self._draw_orbits)
+
     def _on_select(self, *events) -> None:
         self._apply(self._draw_selection)
 
@@ -124,7 +153,8 @@ class SpectrumView(Viewer):
                          for t in ImpactType if t.value)
         return ("Up sweep: solid line, ● markers; down sweep: dotted line, ▲ markers. Fs = (1 + η) Tp "
                 "dashed (a jump is expected where STD exceeds it). Shaded: hysteresis (up ≠ down); "
-                "dash-dot: located jumps. Click a point to inspect it.\n\n"
+                "dash-dot: located jumps. Click a point to inspect it. Periodic orbits (on request): "
+                "stable solid, unstable dashed; ◆ fold, ■ period doubling, ⬢ torus.\n\n"
                 "| type | meaning |\n|---|---|\n" + rows)
 
     def __panel__(self):

@@ -50,6 +50,68 @@ def branch_columns(result, var: str, branch: str) -> dict:
     return {"frequency": result.frequency, "value": result.branch(branch)[var].values}
 
 
+#: Periodic-orbit overlay: colour of the branches, and a marker per bifurcation type.
+ORBIT_COLOR = "#c2185b"
+BIFURCATION_STYLE = {"fold": ("diamond", "#ffd600", "fold (saddle-node, μ = +1)"),
+                     "period_doubling": ("square", "#00e5ff", "period doubling (μ = −1)"),
+                     "torus": ("hex", "#76ff03", "torus (complex pair |μ| = 1)")}
+_EMPTY_LINES = {"xs": [], "ys": [], "branch": [], "n_periods": []}
+_POINT_COLS = ("w", "value", "fd_std", "fd_mean", "stability", "mu_max", "multipliers", "impact", "n_periods")
+_BIF_COLS = ("w", "value", "fd_std", "fd_mean", "type", "label", "multipliers", "n_periods")
+
+
+def _multipliers_text(pairs) -> str:
+    """'|μ| 1.0000, 0.4120 (real)' from [(re, im), ...]."""
+    mods = [abs(complex(re, im)) for re, im in pairs]
+    kind = "complex pair" if any(abs(im) > 1e-12 for _, im in pairs) else "real"
+    return ", ".join(f"{m:.4f}" for m in mods) + f" ({kind})"
+
+
+def orbit_columns(branches, var: str) -> dict:
+    """Columns of the periodic-orbit overlay of one spectrum from a
+    :class:`hypoid.continuation.BranchSet` (or None: all empty).
+
+    ``stable`` / ``unstable``: one polyline per run of equal stability (the ``segment`` of
+    ``BranchSet.to_dataframe``), each extended to the first orbit of the next run of its branch
+    so the solid and dashed parts join; ``points``: every orbit (for hover); ``bifurcations``:
+    the located folds, period doublings and tori."""
+    out = {"stable": {k: [] for k in _EMPTY_LINES}, "unstable": {k: [] for k in _EMPTY_LINES},
+           "points": {k: [] for k in _POINT_COLS}, "bifurcations": {k: [] for k in _BIF_COLS}}
+    if branches is None:
+        return out
+    df = branches.to_dataframe()
+    if len(df):
+        for b, rows in df.groupby("branch", sort=True):
+            rows = rows.sort_values("point")
+            segs = [g for _, g in rows.groupby("segment", sort=True)]
+            for i, g in enumerate(segs):
+                w, v = g["w"].to_numpy(), g[var].to_numpy()
+                if i + 1 < len(segs):
+                    nxt = segs[i + 1].iloc[0]
+                    w, v = np.r_[w, nxt["w"]], np.r_[v, nxt[var]]
+                part = out["stable" if bool(g["stable"].iloc[0]) else "unstable"]
+                part["xs"].append(w)
+                part["ys"].append(v)
+                part["branch"].append(int(b))
+                part["n_periods"].append(int(g["n_periods"].iloc[0]))
+        mu = [[(r.mu1_re, r.mu1_im), (r.mu2_re, r.mu2_im)] for r in df.itertuples()]
+        out["points"] = {"w": df["w"].to_numpy(), "value": df[var].to_numpy(),
+                         "fd_std": df["fd_std"].to_numpy(), "fd_mean": df["fd_mean"].to_numpy(),
+                         "stability": np.where(df["stable"].to_numpy(), "stable", "unstable").tolist(),
+                         "mu_max": df["mu_max"].to_numpy(), "multipliers": [_multipliers_text(m) for m in mu],
+                         "impact": df["impact"].tolist(), "n_periods": df["n_periods"].to_numpy()}
+    bifs = [b.to_dict() for b in branches.bifurcations]
+    out["bifurcations"] = {"w": np.array([b["w"] for b in bifs], float),
+                           "value": np.array([b[var] for b in bifs], float),
+                           "fd_std": np.array([b["fd_std"] for b in bifs], float),
+                           "fd_mean": np.array([b["fd_mean"] for b in bifs], float),
+                           "type": [b["type"] for b in bifs],
+                           "label": [BIFURCATION_STYLE[b["type"]][2] for b in bifs],
+                           "multipliers": [_multipliers_text(b["multipliers"]) for b in bifs],
+                           "n_periods": np.array([b["n_periods"] for b in bifs], int)}
+    return out
+
+
 def span_columns(jumps) -> tuple[dict, dict]:
     spans = plots.hysteresis_spans(jumps)
     return ({"x0": [a for a, _ in spans], "x1": [b for _, b in spans]}, {"x": plots.jump_positions(jumps)})
@@ -99,11 +161,57 @@ class SpectrumFigure:
         sel = fig.scatter("frequency", "value", source=self.selected, size=16, fill_alpha=0, line_color="black",
                           line_width=2)
         legend.append(LegendItem(label="selected point", renderers=[sel]))
-        fig.add_layout(Legend(items=legend, label_text_font_size="8pt", spacing=0, click_policy="none"), "right")
+        self.legend = Legend(items=legend, label_text_font_size="8pt", spacing=0, click_policy="none")
+        fig.add_layout(self.legend, "right")
         fig.add_tools(HoverTool(renderers=[self.marker_renderer], tooltips=[
             ("ω/ωn", "@frequency{0.000}"), ("branch", "@branch"), ("Fd STD", "@fd_std{0.0000}"),
             ("Fd mean", "@fd_mean{0.0000}"), ("impact type", "@label"), ("status", "@status")]))
         fig.add_tools(TapTool(renderers=[self.marker_renderer], behavior="inspect"))
+
+    # -- periodic-orbit overlay (the dashboard adds it; the offline report does not) ------------
+    def add_orbit_layer(self) -> None:
+        """Renderers for the periodic-orbit branches: stable runs solid, unstable dashed, the
+        bifurcations as markers (one per type), hover on orbits and bifurcations.  Empty until
+        :meth:`update_orbits`; their legend entries show only while there is data."""
+        fig, var = self.figure, self.var
+        self.orbit_sources = {s: ColumnDataSource({k: [] for k in _EMPTY_LINES}, name=f"orbits-{s}-{var}")
+                              for s in ("stable", "unstable")}
+        self.orbit_points = ColumnDataSource({k: [] for k in _POINT_COLS}, name=f"orbit-points-{var}")
+        self.bifurcation_source = ColumnDataSource({k: [] for k in _BIF_COLS}, name=f"bifurcations-{var}")
+        stable = fig.multi_line("xs", "ys", source=self.orbit_sources["stable"], line_color=ORBIT_COLOR,
+                                line_width=2.5, line_alpha=0.85, line_dash="solid")
+        unstable = fig.multi_line("xs", "ys", source=self.orbit_sources["unstable"], line_color=ORBIT_COLOR,
+                                  line_width=2.5, line_alpha=0.85, line_dash="dashed")
+        # hover targets on the orbits (transparent; the lines above are what is seen)
+        points = fig.scatter("w", "value", source=self.orbit_points, size=6, fill_alpha=0, line_alpha=0,
+                             hover_fill_color=ORBIT_COLOR, hover_fill_alpha=1.0, hover_line_alpha=0)
+        types = list(BIFURCATION_STYLE)
+        bifs = fig.scatter("w", "value", source=self.bifurcation_source, size=13, line_color="black",
+                           line_width=1.2, marker=factor_mark("type", [BIFURCATION_STYLE[t][0] for t in types], types),
+                           color=factor_cmap("type", [BIFURCATION_STYLE[t][1] for t in types], types))
+        self.orbit_renderers = {"stable": stable, "unstable": unstable, "points": points, "bifurcations": bifs}
+        self.orbit_legend = [LegendItem(label="periodic orbits: stable", renderers=[stable], visible=False),
+                             LegendItem(label="periodic orbits: unstable", renderers=[unstable], visible=False),
+                             LegendItem(label={"field": "label"}, renderers=[bifs], visible=False)]
+        self.legend.items = list(self.legend.items) + self.orbit_legend
+        fig.add_tools(HoverTool(renderers=[points], tooltips=[
+            ("ω/ωn", "@w{0.00000}"), ("Fd STD", "@fd_std{0.0000}"), ("Fd mean", "@fd_mean{0.0000}"),
+            ("orbit", "@stability, period @n_periods"), ("|μ| max", "@mu_max{0.0000}"),
+            ("multipliers |μ|", "@multipliers"), ("impact type", "@impact")]))
+        fig.add_tools(HoverTool(renderers=[bifs], tooltips=[
+            ("bifurcation", "@label"), ("ω/ωn", "@w{0.000000}"), ("Fd STD", "@fd_std{0.0000}"),
+            ("Fd mean", "@fd_mean{0.0000}"), ("multipliers |μ|", "@multipliers"), ("period", "@n_periods")]))
+
+    def update_orbits(self, branches) -> None:
+        """Show the branches of a :class:`hypoid.continuation.BranchSet` (None: clear)."""
+        cols = orbit_columns(branches, self.var)
+        for s, src in self.orbit_sources.items():
+            src.data = cols[s]
+        self.orbit_points.data = cols["points"]
+        self.bifurcation_source.data = cols["bifurcations"]
+        for item, n in zip(self.orbit_legend, (len(cols["stable"]["xs"]), len(cols["unstable"]["xs"]),
+                                                len(cols["bifurcations"]["w"]))):
+            item.visible = n > 0
 
     def update(self, result, jumps=None) -> None:
         """Show a new sweep (data only; the figure's models stay)."""
@@ -126,4 +234,14 @@ class SpectrumFigure:
         return {"lines": {d: {k: np.asarray(v) for k, v in s.data.items()} for d, s in self.lines.items()},
                 "markers": {k: np.asarray(v) for k, v in self.markers.data.items()},
                 "fs": self.fs.data["value"][0] if len(self.fs.data["value"]) else float("nan"), "hysteresis": dict(self.strips.data), "jumps": list(self.jump_lines.data["x"]),
-                "selected": dict(self.selected.data)}
+                "selected": dict(self.selected.data),
+                "orbits": self.plotted_orbits() if hasattr(self, "orbit_sources") else None}
+
+    def plotted_orbits(self) -> dict:
+        """The overlay's data: stable/unstable polylines (lists of arrays), orbit points and
+        bifurcations (arrays)."""
+        lines = {s: {"xs": [np.asarray(x) for x in src.data["xs"]], "ys": [np.asarray(y) for y in src.data["ys"]]}
+                 for s, src in self.orbit_sources.items()}
+        return {**lines, "points": {k: np.asarray(v) for k, v in self.orbit_points.data.items()},
+                "bifurcations": {k: np.asarray(v) for k, v in self.bifurcation_source.data.items()},
+                "legend": [i.visible for i in self.orbit_legend]}
