@@ -198,7 +198,7 @@ class SweepRunner(param.Parameterized):
     def close(self) -> None:
         """Drop this session's state (its session was destroyed): runs still in flight are
         discarded when they finish and the held result is released (the cache keeps its own)."""
-        with self._apply_lock:
+        with self._apply_lock, param.discard_events(self):  # the views' documents are gone
             self._latest = -1
             self._requested_key = None
             self.param.update(run=None, jumps=None, busy=False, locating=False)

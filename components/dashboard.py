@@ -74,6 +74,9 @@ class Dashboard(Viewer):
             pn.state.on_session_destroyed(self._on_session_destroyed)
         # the first sweep runs inline, so the page opens with data (0.2 s at the defaults)
         self.runner.request(self.params.key(), threaded=False)
+        if self.runner.run is None and self.runner.error:
+            # values each valid alone but rejected together (a shared URL): open on the defaults
+            self._open_on_defaults(self.runner.error)
         self.params.param.watch(self._request, list(URL_PARAMS))
         self.controls = Controls(params=self.params)
         self.spectra = SpectrumView(runner=self.runner, selection=self.selection)
@@ -100,9 +103,17 @@ class Dashboard(Viewer):
                                      sizing_mode="stretch_width"),
                               self.alert, self.flags, self.url_alert, self.tabs, sizing_mode="stretch_width")
 
+    def _open_on_defaults(self, error: str) -> None:
+        defaults = SweepParameters()
+        self.params.param.update(**{n: getattr(defaults, n) for n in URL_PARAMS})
+        self.runner.request(self.params.key(), threaded=False)
+        note = f"The URL's parameters were not applied ({error}); showing the defaults."
+        self.url_errors = f"{self.url_errors} {note}".strip()
+
     def _on_session_destroyed(self, session_context) -> None:
         self.runner.close()
-        self.inspector.sim = None
+        with param.discard_events(self.inspector):
+            self.inspector.sim = None
 
     def _request(self, *events) -> None:
         self.runner.request(self.params.key())
