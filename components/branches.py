@@ -142,6 +142,8 @@ class BranchRunner(param.Parameterized):
             return
         key = branch_key(run.key)
         if key == self._requested:
+            if self.branches is not None and self.key == key:  # e.g. only the integrator changed
+                self.status = summary(self.branches, self.seconds, run.key[6])
             return
         self._requested = key
         with self._apply_lock:

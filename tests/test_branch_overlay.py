@@ -180,6 +180,10 @@ def test_cached_by_parameters(dash):
     dash.spectra.orbits.enabled = True
     assert dash.spectra.orbits.branches is bs  # from the cache
     assert time.perf_counter() - t0 < 0.3
+    # the integrator is not part of the key (the orbits are those of the RK4 map): kept, and said
+    dash.params.method = "dopri5"
+    assert dash.runner.run.key[6] == "dopri5"
+    assert dash.spectra.orbits.branches is bs and "RK4 period map" in dash.spectra.orbits.status
 
 
 def test_failures_are_messages_and_clear_the_overlay(dash, monkeypatch):
