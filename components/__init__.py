@@ -4,6 +4,7 @@ parameters  SweepParameters (inputs, URL-synced), PointSelection (inspected poin
 compute     SweepRunner: cached sweeps in Panel's thread pool, latest request wins
 controls    Controls, HarmonicControls: sidebar widgets (throttled)
 spectra     SpectrumView: Fd STD and mean against frequency (Bokeh, spectrum_figure)
+branches    BranchRunner: periodic-orbit branches for the spectra overlay, on request
 inspector   InspectorView: time histories, phase plane and spectrum of one point
 gallery     GalleryView: one example per impact type (the paper's Figs 8 and 9)
 verdict     VerdictView: max STD / Fs, "jumps expected" or "linear"
