@@ -273,7 +273,7 @@ JS_ORBITS = """(v) => {
 @pytest.mark.ui
 def test_browser_toggle_draws_the_overlay_without_errors():
     pytest.importorskip("playwright")
-    from dashboard_browser import browser_page, chromium_path, served_dashboard, wait_for_spectra
+    from dashboard_browser import browser_page, chromium_path, point_xy, served_dashboard, wait_for_spectra
 
     if chromium_path() is None:
         pytest.skip("needs Debian's chromium (apt-get install chromium)")
@@ -305,6 +305,13 @@ def test_browser_toggle_draws_the_overlay_without_errors():
         status = wait(lambda: (s := page.locator(".orbits-status p").first.inner_text()) and "fold" in s and s,
                       "status text")
         assert "2 folds" in status and "Traceback" not in status
+        # hovering the first fold marker names it and gives its multipliers (one is +1)
+        fold = d.spectra.orbits.branches.bifurcations[0]
+        page.mouse.move(*point_xy(page, "fd_std", fold.w, fold.orbit.fd_std))
+        tip = wait(lambda: [t for t in page.locator(".bk-tooltip-content").all_inner_texts() if "bifurcation" in t],
+                   "fold tooltip", timeout=10)[0]
+        assert "fold (saddle-node" in tip and f"{fold.w:.6f}" in tip and "1.0000" in tip
+        page.mouse.move(5, 5)
         page.locator(".orbits-toggle button").first.click()  # off again: cleared in the page
         wait(lambda: page.evaluate(JS_ORBITS, "fd_mean")["points"] == 0, "overlay cleared")
         assert page.errors == []
