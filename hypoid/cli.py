@@ -121,11 +121,30 @@ def frequencies_from_args(args):
     return frequency_grid(args.w_min, args.w_max, args.w_step)
 
 
-def progress_bar(total: int, desc: str, enabled: bool = True):
+def progress_bar(total: int, desc: str, enabled: bool = True, unit: str = "pt"):
     """A tqdm bar on stderr (disabled when stderr is not a terminal unless forced)."""
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc=desc, unit="pt", file=sys.stderr, disable=not enabled, leave=False)
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=not enabled, leave=False)
+
+
+def show_progress(args) -> bool:
+    """``--progress`` / ``--no-progress`` when given, else whether stderr is a terminal."""
+    flag = getattr(args, "progress", None)
+    return flag if flag is not None else sys.stderr.isatty()
+
+
+def sweep_from_args(args):
+    """The case, the solver settings and the up/down sweep the shared options describe."""
+    from .sweep import sweep
+
+    case = case_from_args(args)
+    settings = solver_from_args(args)
+    w = frequencies_from_args(args)
+    n_dirs = 2 if args.direction == "both" else 1
+    with progress_bar(w.size * n_dirs, "sweep", enabled=show_progress(args)) as bar:
+        result = sweep(case, w, direction=args.direction, settings=settings, progress=bar.update)
+    return case, settings, result
 
 
 def emit_json(obj) -> None:

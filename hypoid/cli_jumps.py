@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import (UsageError, add_solver_options, add_sweep_options, case_from_args, finite_float,
-                  frequencies_from_args, progress_bar, solver_from_args)
+from .cli import (UsageError, add_solver_options, add_sweep_options, finite_float, progress_bar,
+                  show_progress, solver_from_args, sweep_from_args)
 from .cli_study import add_backend_options, runner_from_args
 
 
@@ -54,18 +54,11 @@ def _json_default(o):
 
 def cmd_jumps(args) -> int:
     from .jumps import find_jumps
-    from .sweep import sweep
 
     _check_output(args.output, ".json", stdout_ok=True)
     if not (math.isfinite(args.tol) and args.tol > 0):
         raise UsageError(f"--tol: must be > 0, got {args.tol}")
-    case = case_from_args(args)
-    settings = solver_from_args(args)
-    w = frequencies_from_args(args)
-    n_dirs = 2 if args.direction == "both" else 1
-    show = args.progress if args.progress is not None else sys.stderr.isatty()
-    with progress_bar(w.size * n_dirs, "sweep", enabled=show) as bar:
-        result = sweep(case, w, direction=args.direction, settings=settings, progress=bar.update)
+    case, settings, result = sweep_from_args(args)
     analysis = find_jumps(result, refine=not args.no_refine, tol=args.tol)
     text = json.dumps(analysis.to_dict(), default=_json_default, indent=1)
     if args.output == "-":
@@ -93,18 +86,18 @@ def cmd_map(args) -> int:
     settings = solver_from_args(args)
     w = frequency_grid(args.w_min, args.w_max, args.w_step)
     tps, zetas = args.tp, args.zeta
-    show = args.progress if args.progress is not None else sys.stderr.isatty()
+    show = show_progress(args)
     if args.regime:
         if zetas.size != 1:
             raise UsageError("--zeta: the regime map takes one damping ratio")
-        with progress_bar(tps.size, "regime map", enabled=show) as bar:
+        with progress_bar(tps.size, "regime map", enabled=show, unit="cell") as bar:
             ds = regime_map(tps, float(zetas[0]), w, settings, progress=bar.update, max_workers=args.workers,
                             extrapolate=args.extrapolate, runner=runner)
         ds.to_netcdf(args.output)
         print(f"regime map: {tps.size} loads x {w.size} frequencies at zeta {zetas[0]:g} -> {args.output}",
               file=sys.stderr)
         return 0
-    with progress_bar(tps.size * zetas.size, "boundary map", enabled=show) as bar:
+    with progress_bar(tps.size * zetas.size, "boundary map", enabled=show, unit="cell") as bar:
         ds = boundary_map(tps, zetas, w, settings, refine=not args.no_refine, tol=args.tol, progress=bar.update,
                           max_workers=args.workers, extrapolate=args.extrapolate, runner=runner)
     lo_name, hi_name = "tp_star_lo", "tp_star_hi"

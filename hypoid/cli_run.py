@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 from .cli import (UsageError, add_case_options, add_solver_options, add_sweep_options, case_from_args,
-                  emit_json, finite_float, frequencies_from_args, progress_bar, solver_from_args)
+                  emit_json, finite_float, solver_from_args, sweep_from_args)
 
 OUTPUT_TYPES = (".csv", ".nc", ".json")
 
@@ -23,16 +23,8 @@ def _check_output(path: str, allowed=OUTPUT_TYPES, stdout_ok=True) -> None:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import sweep
-
     _check_output(args.output)
-    case = case_from_args(args)
-    settings = solver_from_args(args)
-    w = frequencies_from_args(args)
-    n_dirs = 2 if args.direction == "both" else 1
-    show = args.progress if args.progress is not None else sys.stderr.isatty()
-    with progress_bar(w.size * n_dirs, "sweep", enabled=show) as bar:
-        result = sweep(case, w, direction=args.direction, settings=settings, progress=bar.update)
+    _, _, result = sweep_from_args(args)
     if args.output == "-":
         sys.stdout.write(result.to_csv())
     else:
