@@ -17,6 +17,7 @@ from __future__ import annotations
 import gc
 import ipaddress
 import json
+import logging
 import re
 
 from .cli import UsageError
@@ -117,6 +118,22 @@ def status_handler():
     return StatusHandler
 
 
+class ClosedTabFilter(logging.Filter):
+    """Drop asyncio's "Task exception was never retrieved" for a write to a closed websocket.
+
+    When a tab closes while the server is pushing an update to it, tornado's write task fails
+    with ``WebSocketClosedError`` and nobody awaits it; that is a client leaving, not a server
+    error, and it would bury real errors in the log.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        from tornado.iostream import StreamClosedError
+        from tornado.websocket import WebSocketClosedError
+
+        exc = record.exc_info[1] if record.exc_info else None
+        return not isinstance(exc, (WebSocketClosedError, StreamClosedError))
+
+
 def cmd_serve(args) -> int:
     port, address, origins = check_args(args)
     check_ms = _milliseconds("--check-unused-sessions", args.check_unused_sessions)
@@ -129,6 +146,7 @@ def cmd_serve(args) -> int:
 
     compute.MAX_WORK = max_work
     ensure_thread_pool(THREADS)
+    logging.getLogger("asyncio").addFilter(ClosedTabFilter())
 
     def app():
         pn.state.on_session_destroyed(release_memory)
@@ -152,7 +170,7 @@ def register(sub) -> None:
                    help="allowed websocket origin HOST[:PORT] (repeatable; default this address and localhost)")
     p.add_argument("--max-work", metavar="W", default=None,
                    help="refuse a sweep of more than W points x transient periods "
-                        f"(default ${{HYPOID_MAX_WORK}} or 1000000)")
+                        "(default ${HYPOID_MAX_WORK} or 1000000)")
     p.add_argument("--check-unused-sessions", default=str(CHECK_UNUSED_MS), metavar="MS",
                    help=f"how often to look for closed sessions (default {CHECK_UNUSED_MS} ms)")
     p.add_argument("--unused-session-lifetime", default=str(UNUSED_LIFETIME_MS), metavar="MS",

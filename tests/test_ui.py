@@ -90,8 +90,14 @@ def test_clicking_a_spectrum_point_updates_the_inspector(app):
     assert down, "the sweep shows more than one impact type"
     impacting = [c for c in down if c[2] in ("D", "S1", "S2")]
     w, v, t = max(impacting or down, key=lambda c: c[1])  # the highest is clear of the other branch
-    page.mouse.click(*point_xy(page, "fd_std", w, v))
-    _wait(lambda: (d.selection.branch, d.selection.w) == ("down", w), what="selection")
+    for attempt in range(3):  # a click can be lost while the page is still laying out
+        page.mouse.click(*point_xy(page, "fd_std", w, v))
+        try:
+            _wait(lambda: (d.selection.branch, d.selection.w) == ("down", w), timeout=10.0, what="selection")
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise
     text = _wait(lambda: (s := page.locator(".inspector-text h3").first.inner_text()) and s.startswith(t) and s,
                  what="inspector text")
     assert text.startswith(f"{t} — ")

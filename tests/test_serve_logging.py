@@ -1,0 +1,24 @@
+"""A tab closing mid-update is not a server error: its unretrieved-task record is dropped."""
+from __future__ import annotations
+
+import logging
+import sys
+
+from tornado.websocket import WebSocketClosedError
+
+from hypoid.cli_serve import ClosedTabFilter
+
+
+def record_of(exc: BaseException) -> logging.LogRecord:
+    try:
+        raise exc
+    except BaseException:
+        return logging.LogRecord("asyncio", logging.ERROR, __file__, 1, "Task exception was never retrieved",
+                                 (), sys.exc_info())
+
+
+def test_closed_websocket_writes_are_dropped_and_real_errors_kept():
+    f = ClosedTabFilter()
+    assert f.filter(record_of(WebSocketClosedError())) is False
+    assert f.filter(record_of(ValueError("a real bug"))) is True
+    assert f.filter(logging.LogRecord("asyncio", logging.WARNING, __file__, 1, "plain", (), None)) is True
