@@ -12,7 +12,6 @@ import json
 import os
 import statistics
 import subprocess
-import sys
 import time
 import urllib.request
 from urllib.parse import parse_qs, urlparse
