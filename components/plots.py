@@ -82,14 +82,20 @@ def _sim_arrays(sim):
     return sim.t, sim.p, sim.dp, sim.fd
 
 
+def _guided_curve(guide, x, y, dims, color: str, labels: tuple[str, str], title: str) -> hv.Overlay:
+    """A curve over a guide element (band or line) sharing its dimensions, so the axis labels
+    are the curve's whatever the overlay is later combined with."""
+    curve = hv.Curve((x, y), *dims).opts(color=color, line_width=1.2)
+    return (guide * curve).opts(title=title, responsive=True, height=240, show_grid=True,
+                                xlabel=labels[0], ylabel=labels[1])
+
+
 def p_history(sim, title: str = "") -> hv.Overlay:
     """p(t) with the backlash zone |p| < 1 shaded (contact is lost inside it)."""
     t, p, _, _ = _sim_arrays(sim)
     dims = [T_DIM, P_DIM]
     band = hv.HSpan(-1, 1, kdims=dims).opts(color="#90a4ae", alpha=0.25)
-    curve = hv.Curve((t, p), *dims)
-    return (band * curve.opts(color="#1f4e79", line_width=1.2)).opts(
-        title=title, responsive=True, height=240, show_grid=True, xlabel=T_LABEL, ylabel=P_LABEL)
+    return _guided_curve(band, t, p, dims, "#1f4e79", (T_LABEL, P_LABEL), title)
 
 
 def fd_history(sim, title: str = "") -> hv.Overlay:
@@ -97,9 +103,7 @@ def fd_history(sim, title: str = "") -> hv.Overlay:
     t, _, _, fd = _sim_arrays(sim)
     dims = [T_DIM, FD_DIM]
     zero = hv.HLine(0, kdims=dims).opts(color="#555555", line_dash="dashed", line_width=1)
-    curve = hv.Curve((t, fd), *dims)
-    return (zero * curve.opts(color="#b71c1c", line_width=1.2)).opts(
-        title=title, responsive=True, height=240, show_grid=True, xlabel=T_LABEL, ylabel=FD_LABEL)
+    return _guided_curve(zero, t, fd, dims, "#b71c1c", (T_LABEL, FD_LABEL), title)
 
 
 def phase_plane(sim, title: str = "") -> hv.Overlay:
@@ -107,9 +111,7 @@ def phase_plane(sim, title: str = "") -> hv.Overlay:
     _, p, dp, _ = _sim_arrays(sim)
     dims = [P_DIM, DP_DIM]
     zone = hv.VSpan(-1, 1, kdims=dims).opts(color="#90a4ae", alpha=0.25)
-    curve = hv.Curve((p, dp), *dims)
-    return (zone * curve.opts(color="#4a148c", line_width=1.2)).opts(
-        title=title, responsive=True, height=240, show_grid=True, xlabel=P_LABEL, ylabel=DP_LABEL)
+    return _guided_curve(zone, p, dp, dims, "#4a148c", (P_LABEL, DP_LABEL), title)
 
 
 def fd_spectrum(sim, max_order: float = 6.0, title: str = "") -> hv.Spikes:
