@@ -2,7 +2,8 @@
 
 The time-domain functions return an overlay of the *same structure* whatever the data (also for
 ``None``), so a ``DynamicMap`` re-rendering it updates Bokeh's data sources in place (zoom is
-kept) instead of rebuilding the plot.  The model is dimensionless; the labels say in which unit.
+kept) instead of rebuilding the plot.  The model is dimensionless; each function draws in the
+``units`` it is given (:class:`hypoid.display.DisplayUnits`) and its labels say in which unit.
 """
 from __future__ import annotations
 
@@ -11,24 +12,33 @@ import pandas as pd
 import holoviews as hv
 
 from hypoid import ImpactType
+from hypoid.display import DIMENSIONLESS, DisplayUnits
 
-W_LABEL = "ω/ωn (–)"
-STD_LABEL = "Fd STD (–, dimensionless mesh force)"
-MEAN_LABEL = "Fd mean (–, dimensionless mesh force)"
-FD_LABEL = "Fd (–, dimensionless mesh force)"
-P_LABEL = "p (half backlash b)"
-DP_LABEL = "p′ (b ωn)"
-T_LABEL = "t (1/ωn)"
+#: The dimensionless labels (the model's quantities); every label and scale, physical ones
+#: included, comes from :mod:`hypoid.display`.
+W_LABEL = DIMENSIONLESS.frequency.title
+STD_LABEL = DIMENSIONLESS.fd_std.title
+MEAN_LABEL = DIMENSIONLESS.fd_mean.title
+FD_LABEL = DIMENSIONLESS.force.title
+P_LABEL = DIMENSIONLESS.displacement.title
+DP_LABEL = DIMENSIONLESS.velocity.title
+T_LABEL = DIMENSIONLESS.time.title
+AMP_LABEL = DIMENSIONLESS.amplitude.title
 ORDER_LABEL = "harmonic order (× mesh frequency)"
-#: Dimensions of the time-domain plots.  The shaded band / zero line of each overlay carries the
-#: same dimensions as its curve: an annotation's default dimensions are (x, y), and as the first
-#: element of the overlay they would name the axes wherever the overlay's own ``xlabel`` /
-#: ``ylabel`` options are not applied (a new overlay built from it, options dropped).
-T_DIM = hv.Dimension("t", label=T_LABEL)
-P_DIM = hv.Dimension("p", label=P_LABEL)
-DP_DIM = hv.Dimension("dp", label=DP_LABEL)
-FD_DIM = hv.Dimension("fd", label=FD_LABEL)
-AMP_LABEL = "|Fd| amplitude (–)"
+
+
+def time_dims(units: DisplayUnits = DIMENSIONLESS) -> dict[str, hv.Dimension]:
+    """Dimensions of the time-domain plots in ``units``.  The shaded band / zero line of each
+    overlay carries the same dimensions as its curve: an annotation's default dimensions are
+    (x, y), and as the first element of the overlay they would name the axes wherever the
+    overlay's own ``xlabel`` / ``ylabel`` options are not applied (a new overlay built from it,
+    options dropped)."""
+    return {k: hv.Dimension(k, label=getattr(units, ax).title)
+            for k, ax in (("t", "time"), ("p", "displacement"), ("dp", "velocity"), ("fd", "force"))}
+
+
+_DIMS = time_dims()
+T_DIM, P_DIM, DP_DIM, FD_DIM = _DIMS["t"], _DIMS["p"], _DIMS["dp"], _DIMS["fd"]
 
 IMPACTS = [t for t in ImpactType if t.value]
 #: Colour per impact type: blues for no impact, warm for single-sided, red for double-sided.
@@ -75,46 +85,46 @@ def jump_positions(jumps) -> list[float]:
 
 
 # -- time domain ------------------------------------------------------------------------------
-def _sim_arrays(sim):
+def _sim_arrays(sim, units: DisplayUnits = DIMENSIONLESS) -> dict[str, np.ndarray]:
+    """t, p, p', Fd of a simulation in ``units`` (empty arrays for None)."""
     if sim is None:
-        e = np.zeros(0)
-        return e, e, e, e
-    return sim.t, sim.p, sim.dp, sim.fd
+        return {k: np.zeros(0) for k in ("t", "p", "dp", "fd")}
+    return {"t": units.time.to_display(sim.t), "p": units.displacement.to_display(sim.p),
+            "dp": units.velocity.to_display(sim.dp), "fd": units.force.to_display(sim.fd)}
 
 
-def _guided_curve(guide, x, y, dims, color: str, labels: tuple[str, str], title: str) -> hv.Overlay:
-    """A curve over a guide element (band or line) sharing its dimensions, so the axis labels
-    are the curve's whatever the overlay is later combined with."""
-    curve = hv.Curve((x, y), *dims).opts(color=color, line_width=1.2)
-    return (guide * curve).opts(title=title, responsive=True, height=240, show_grid=True,
-                                xlabel=labels[0], ylabel=labels[1])
+def _guided_curve(sim, units: DisplayUnits, x: str, y: str, guide, color: str, title: str) -> hv.Overlay:
+    """The curve ``y`` against ``x`` (of t, p, dp, fd) over a guide element (band or line,
+    ``guide(dims)``) sharing its dimensions, so the axis labels are the curve's whatever the
+    overlay is later combined with."""
+    data, d = _sim_arrays(sim, units), time_dims(units)
+    dims = [d[x], d[y]]
+    curve = hv.Curve((data[x], data[y]), *dims).opts(color=color, line_width=1.2)
+    return (guide(dims) * curve).opts(title=title, responsive=True, height=240, show_grid=True,
+                                      xlabel=dims[0].label, ylabel=dims[1].label)
 
 
-def p_history(sim, title: str = "") -> hv.Overlay:
-    """p(t) with the backlash zone |p| < 1 shaded (contact is lost inside it)."""
-    t, p, _, _ = _sim_arrays(sim)
-    dims = [T_DIM, P_DIM]
-    band = hv.HSpan(-1, 1, kdims=dims).opts(color="#90a4ae", alpha=0.25)
-    return _guided_curve(band, t, p, dims, "#1f4e79", (T_LABEL, P_LABEL), title)
+def p_history(sim, title: str = "", units: DisplayUnits = DIMENSIONLESS) -> hv.Overlay:
+    """p(t) with the backlash zone |p| < b shaded (contact is lost inside it)."""
+    b = units.displacement.scale
+    return _guided_curve(sim, units, "t", "p", lambda dims: hv.HSpan(-b, b, kdims=dims).opts(
+        color="#90a4ae", alpha=0.25), "#1f4e79", title)
 
 
-def fd_history(sim, title: str = "") -> hv.Overlay:
+def fd_history(sim, title: str = "", units: DisplayUnits = DIMENSIONLESS) -> hv.Overlay:
     """Fd(t) with the zero line (Fd = 0 while the teeth are apart)."""
-    t, _, _, fd = _sim_arrays(sim)
-    dims = [T_DIM, FD_DIM]
-    zero = hv.HLine(0, kdims=dims).opts(color="#555555", line_dash="dashed", line_width=1)
-    return _guided_curve(zero, t, fd, dims, "#b71c1c", (T_LABEL, FD_LABEL), title)
+    return _guided_curve(sim, units, "t", "fd", lambda dims: hv.HLine(0, kdims=dims).opts(
+        color="#555555", line_dash="dashed", line_width=1), "#b71c1c", title)
 
 
-def phase_plane(sim, title: str = "") -> hv.Overlay:
-    """The orbit in the p–p′ plane with the backlash zone -1 < p < 1 shaded."""
-    _, p, dp, _ = _sim_arrays(sim)
-    dims = [P_DIM, DP_DIM]
-    zone = hv.VSpan(-1, 1, kdims=dims).opts(color="#90a4ae", alpha=0.25)
-    return _guided_curve(zone, p, dp, dims, "#4a148c", (P_LABEL, DP_LABEL), title)
+def phase_plane(sim, title: str = "", units: DisplayUnits = DIMENSIONLESS) -> hv.Overlay:
+    """The orbit in the p–p′ plane with the backlash zone -b < p < b shaded."""
+    b = units.displacement.scale
+    return _guided_curve(sim, units, "p", "dp", lambda dims: hv.VSpan(-b, b, kdims=dims).opts(
+        color="#90a4ae", alpha=0.25), "#4a148c", title)
 
 
-def fd_spectrum(sim, max_order: float = 6.0, title: str = "") -> hv.Spikes:
+def fd_spectrum(sim, max_order: float = 6.0, title: str = "", units: DisplayUnits = DIMENSIONLESS) -> hv.Spikes:
     """One-sided amplitude spectrum of Fd against harmonic order (sub-harmonics show as
     lines between the integers)."""
     if sim is None:
@@ -122,8 +132,8 @@ def fd_spectrum(sim, max_order: float = 6.0, title: str = "") -> hv.Spikes:
     else:
         order, amp = sim.spectrum()
         keep = (order > 0) & (order <= max_order)
-        order, amp = order[keep], amp[keep]
+        order, amp = order[keep], units.amplitude.to_display(amp[keep])
     return hv.Spikes((order, amp), hv.Dimension("order", label=ORDER_LABEL),
-                     hv.Dimension("amplitude", label=AMP_LABEL)).opts(
+                     hv.Dimension("amplitude", label=units.amplitude.title)).opts(
         color="#00695c", line_width=2, responsive=True, height=240, show_grid=True, title=title,
         xlim=(0, max_order))

@@ -15,6 +15,7 @@ from bokeh.plotting import figure
 from bokeh.transform import factor_cmap, factor_mark
 
 from hypoid import ImpactType
+from hypoid.display import DIMENSIONLESS, DisplayUnits
 
 from . import plots
 
@@ -25,10 +26,25 @@ STATUS_NAMES = {0: "ok", 1: "not converged", 2: "diverged"}
 FLAG_COLOR = "#616161"
 
 
-def marker_columns(result, var: str) -> dict:
-    """Columns of the marker source: one row per point and branch."""
-    cols = {k: [] for k in ("frequency", "value", "fd_std", "fd_mean", "branch", "type", "label", "status",
-                            "fill", "edge")}
+def _scaled(cols: dict, units: DisplayUnits, x: tuple = (), y: tuple = ()) -> dict:
+    """``cols`` with the frequency columns ``x`` and force columns ``y`` in ``units`` (a column
+    may be an array or a list of arrays, as a multi-line's ``xs``)."""
+    out = dict(cols)
+    for names, ax in ((x, units.frequency), (y, units.force)):
+        for k in names:
+            v = out[k]
+            if isinstance(v, list) and v and np.ndim(v[0]):  # a multi-line's list of arrays
+                out[k] = [ax.to_display(a) for a in v]
+            else:
+                out[k] = ax.to_display(v).tolist() if isinstance(v, list) else ax.to_display(v)
+    return out
+
+
+def marker_columns(result, var: str, units: DisplayUnits = DIMENSIONLESS) -> dict:
+    """Columns of the marker source: one row per point and branch, in ``units`` (``w`` keeps
+    the model frequency ω/ωn, ``rpm`` is the pinion speed in physical units)."""
+    cols = {k: [] for k in ("frequency", "value", "fd_std", "fd_mean", "w", "rpm", "branch", "type", "label",
+                            "status", "fill", "edge")}
     if result is None:
         return cols
     df = plots.points_frame(result)
@@ -37,17 +53,41 @@ def marker_columns(result, var: str) -> dict:
     status = np.concatenate([result.branch(d)["status"].values for d in result.directions]).astype(int)
     flags = [STATUS_NAMES.get(int(c), "not converged") for c in status]
     labels = [plots.impact_label(ImpactType[n]) if n != "UNKNOWN" else "unknown" for n in names]
-    return {"frequency": df["frequency"].to_numpy(), "value": df[var].to_numpy(),
-            "fd_std": df["fd_std"].to_numpy(), "fd_mean": df["fd_mean"].to_numpy(),
+    w = df["frequency"].to_numpy()
+    cols = {"frequency": w, "value": df[var].to_numpy(),
+            "fd_std": df["fd_std"].to_numpy(), "fd_mean": df["fd_mean"].to_numpy(), "w": w,
+            "rpm": units.speed.to_display(w) if units.speed else np.full(w.size, np.nan),
             "branch": df["branch"].tolist(), "type": names,
             "label": [lab if c == 0 else f for lab, c, f in zip(labels, status, flags)], "status": flags,
             "fill": np.where(status == 0, 1.0, 0.0), "edge": np.where(status == 0, "white", FLAG_COLOR).tolist()}
+    return _scaled(cols, units, x=("frequency",), y=("value", "fd_std", "fd_mean"))
 
 
-def branch_columns(result, var: str, branch: str) -> dict:
+def branch_columns(result, var: str, branch: str, units: DisplayUnits = DIMENSIONLESS) -> dict:
     if result is None or branch not in result.directions:
         return {"frequency": [], "value": []}
-    return {"frequency": result.frequency, "value": result.branch(branch)[var].values}
+    return _scaled({"frequency": result.frequency, "value": result.branch(branch)[var].values}, units,
+                   x=("frequency",), y=("value",))
+
+
+def marker_tooltips(units: DisplayUnits) -> list:
+    """Hover of the sweep markers: the frequency (and pinion speed) and both values, in ``units``."""
+    f, force = units.frequency, units.force
+    speed = [(units.speed.short, f"@rpm{{{units.speed.fmt}}}"), ("ω/ωn", "@w{0.000}")] if units.speed else []
+    return [(f.short, f"@frequency{{{f.fmt}}}"), *speed, ("branch", "@branch"),
+            (units.fd_std.short, f"@fd_std{{{force.fmt}}}"), (units.fd_mean.short, f"@fd_mean{{{force.fmt}}}"),
+            ("impact type", "@label"), ("status", "@status")]
+
+
+def orbit_tooltips(units: DisplayUnits) -> tuple[list, list]:
+    """Hovers of the periodic-orbit points and of the bifurcations (more digits: located)."""
+    f, force = units.frequency, units.force
+    values = [(units.fd_std.short, f"@fd_std{{{force.fmt}}}"), (units.fd_mean.short, f"@fd_mean{{{force.fmt}}}")]
+    points = [(f.short, f"@w{{{f.fmt}0}}"), *values, ("orbit", "@stability, period @n_periods"),
+              ("|μ| max", "@mu_max{0.0000}"), ("multipliers |μ|", "@multipliers"), ("impact type", "@impact")]
+    bifs = [("bifurcation", "@label"), (f.short, f"@w{{{f.fmt}00}}"), *values,
+            ("multipliers |μ|", "@multipliers"), ("period", "@n_periods")]
+    return points, bifs
 
 
 #: Periodic-orbit overlay: colour of the branches, and a marker per bifurcation type.
@@ -67,14 +107,14 @@ def _multipliers_text(pairs) -> str:
     return ", ".join(f"{m:.4f}" for m in mods) + f" ({kind})"
 
 
-def orbit_columns(branches, var: str) -> dict:
+def orbit_columns(branches, var: str, units: DisplayUnits = DIMENSIONLESS) -> dict:
     """Columns of the periodic-orbit overlay of one spectrum from a
     :class:`hypoid.continuation.BranchSet` (or None: all empty).
 
     ``stable`` / ``unstable``: one polyline per run of equal stability (the ``segment`` of
     ``BranchSet.to_dataframe``), each extended to the first orbit of the next run of its branch
     so the solid and dashed parts join; ``points``: every orbit (for hover); ``bifurcations``:
-    the located folds, period doublings and tori."""
+    the located folds, period doublings and tori; frequencies and forces in ``units``."""
     out = {"stable": {k: [] for k in _EMPTY_LINES}, "unstable": {k: [] for k in _EMPTY_LINES},
            "points": {k: [] for k in _POINT_COLS}, "bifurcations": {k: [] for k in _BIF_COLS}}
     if branches is None:
@@ -109,25 +149,36 @@ def orbit_columns(branches, var: str) -> dict:
                            "label": [BIFURCATION_STYLE[b["type"]][2] for b in bifs],
                            "multipliers": [_multipliers_text(b["multipliers"]) for b in bifs],
                            "n_periods": np.array([b["n_periods"] for b in bifs], int)}
+    forces = ("value", "fd_std", "fd_mean")
+    for part in ("stable", "unstable"):
+        out[part] = _scaled(out[part], units, x=("xs",), y=("ys",))
+    for part in ("points", "bifurcations"):
+        out[part] = _scaled(out[part], units, x=("w",), y=forces)
     return out
 
 
-def span_columns(jumps) -> tuple[dict, dict]:
+def span_columns(jumps, units: DisplayUnits = DIMENSIONLESS) -> tuple[dict, dict]:
     spans = plots.hysteresis_spans(jumps)
-    return ({"x0": [a for a, _ in spans], "x1": [b for _, b in spans]}, {"x": plots.jump_positions(jumps)})
+    return (_scaled({"x0": [a for a, _ in spans], "x1": [b for _, b in spans]}, units, x=("x0", "x1")),
+            _scaled({"x": plots.jump_positions(jumps)}, units, x=("x",)))
 
 
 class SpectrumFigure:
     """One spectrum (``var`` = 'fd_std' or 'fd_mean'): branch lines, impact markers, Fs, jump
-    and hysteresis shading, the selected point; ``update`` swaps the data in place."""
+    and hysteresis shading, the selected point; ``update`` swaps the data in place.
 
-    def __init__(self, var: str, x_range=None):
+    Everything is drawn in ``units`` (a :class:`hypoid.display.DisplayUnits`); :meth:`set_units`
+    relabels and redraws the data last shown in other units, without recomputing anything."""
+
+    def __init__(self, var: str, x_range=None, units: DisplayUnits = DIMENSIONLESS):
         self.var = var
-        label = plots.VARS[var]
+        self.units = units
+        # what was last shown, in model units, so a change of units can redraw it
+        self._shown = {"result": None, "jumps": None, "branches": None, "selected": (None, None)}
         self.figure = fig = figure(height=340, sizing_mode="stretch_width", x_range=x_range or DataRange1d(),
                                    y_range=DataRange1d(), tools="pan,xwheel_zoom,box_zoom,reset,save",
-                                   x_axis_label=plots.W_LABEL, y_axis_label=label, name=f"spectrum-{var}",
-                                   toolbar_location="above")
+                                   name=f"spectrum-{var}", toolbar_location="above")
+        fig.xaxis.name, fig.yaxis.name = f"xaxis-{var}", f"yaxis-{var}"
         fig.yaxis.axis_label_text_font_size = "9pt"
         fig.xaxis.axis_label_text_font_size = "10pt"
         self.strips = ColumnDataSource({"x0": [], "x1": []})
@@ -163,10 +214,29 @@ class SpectrumFigure:
         legend.append(LegendItem(label="selected point", renderers=[sel]))
         self.legend = Legend(items=legend, label_text_font_size="8pt", spacing=0, click_policy="none")
         fig.add_layout(self.legend, "right")
-        fig.add_tools(HoverTool(renderers=[self.marker_renderer], tooltips=[
-            ("ω/ωn", "@frequency{0.000}"), ("branch", "@branch"), ("Fd STD", "@fd_std{0.0000}"),
-            ("Fd mean", "@fd_mean{0.0000}"), ("impact type", "@label"), ("status", "@status")]))
+        self.hover = HoverTool(renderers=[self.marker_renderer])
+        fig.add_tools(self.hover)
         fig.add_tools(TapTool(renderers=[self.marker_renderer], behavior="inspect"))
+        self._label()
+
+    def _label(self) -> None:
+        u = self.units
+        self.figure.xaxis.axis_label = u.frequency.title
+        self.figure.yaxis.axis_label = getattr(u, self.var).title
+        self.hover.tooltips = marker_tooltips(u)
+        if hasattr(self, "orbit_hovers"):
+            for tool, tips in zip(self.orbit_hovers, orbit_tooltips(u)):
+                tool.tooltips = tips
+
+    def set_units(self, units: DisplayUnits) -> None:
+        """Relabel the axes and hovers and redraw what is shown in ``units`` (data only)."""
+        self.units = units
+        self._label()
+        shown = self._shown
+        self.update(shown["result"], shown["jumps"])
+        if hasattr(self, "orbit_sources"):
+            self.update_orbits(shown["branches"])
+        self.select(*shown["selected"])
 
     # -- periodic-orbit overlay (the dashboard adds it; the offline report does not) ------------
     def add_orbit_layer(self) -> None:
@@ -194,17 +264,14 @@ class SpectrumFigure:
                              LegendItem(label="periodic orbits: unstable", renderers=[unstable], visible=False),
                              LegendItem(label={"field": "label"}, renderers=[bifs], visible=False)]
         self.legend.items = list(self.legend.items) + self.orbit_legend
-        fig.add_tools(HoverTool(renderers=[points], tooltips=[
-            ("ω/ωn", "@w{0.00000}"), ("Fd STD", "@fd_std{0.0000}"), ("Fd mean", "@fd_mean{0.0000}"),
-            ("orbit", "@stability, period @n_periods"), ("|μ| max", "@mu_max{0.0000}"),
-            ("multipliers |μ|", "@multipliers"), ("impact type", "@impact")]))
-        fig.add_tools(HoverTool(renderers=[bifs], tooltips=[
-            ("bifurcation", "@label"), ("ω/ωn", "@w{0.000000}"), ("Fd STD", "@fd_std{0.0000}"),
-            ("Fd mean", "@fd_mean{0.0000}"), ("multipliers |μ|", "@multipliers"), ("period", "@n_periods")]))
+        self.orbit_hovers = (HoverTool(renderers=[points]), HoverTool(renderers=[bifs]))
+        fig.add_tools(*self.orbit_hovers)
+        self._label()
 
     def update_orbits(self, branches) -> None:
         """Show the branches of a :class:`hypoid.continuation.BranchSet` (None: clear)."""
-        cols = orbit_columns(branches, self.var)
+        self._shown["branches"] = branches
+        cols = orbit_columns(branches, self.var, self.units)
         for s, src in self.orbit_sources.items():
             src.data = cols[s]
         self.orbit_points.data = cols["points"]
@@ -215,19 +282,29 @@ class SpectrumFigure:
 
     def update(self, result, jumps=None) -> None:
         """Show a new sweep (data only; the figure's models stay)."""
+        u = self.units
+        self._shown["result"] = result
         for d, src in self.lines.items():
-            src.data = branch_columns(result, self.var, d)
-        self.markers.data = marker_columns(result, self.var)
-        self.fs.data = ({"frequency": [], "value": []} if result is None else
-                        {"frequency": [result.frequency[0], result.frequency[-1]], "value": [result.fs] * 2})
+            src.data = branch_columns(result, self.var, d, u)
+        self.markers.data = marker_columns(result, self.var, u)
+        self.fs.data = ({"frequency": [], "value": []} if result is None else _scaled(
+            {"frequency": [result.frequency[0], result.frequency[-1]], "value": [result.fs] * 2}, u,
+            x=("frequency",), y=("value",)))
         self.update_jumps(jumps)
 
     def update_jumps(self, jumps) -> None:
-        self.strips.data, self.jump_lines.data = span_columns(jumps)
+        self._shown["jumps"] = jumps
+        self.strips.data, self.jump_lines.data = span_columns(jumps, self.units)
 
     def select(self, frequency: float | None, value: float | None) -> None:
-        self.selected.data = ({"frequency": [], "value": []} if frequency is None
-                              else {"frequency": [frequency], "value": [value]})
+        """Ring the point at model frequency ω/ωn ``frequency`` with model value ``value``."""
+        self._shown["selected"] = (frequency, value)
+        self.selected.data = ({"frequency": [], "value": []} if frequency is None else _scaled(
+            {"frequency": [frequency], "value": [value]}, self.units, x=("frequency",), y=("value",)))
+
+    def to_model(self, x: float, y: float) -> tuple[float, float]:
+        """A position on the figure (display units) as model (ω/ωn, value): where a tap points."""
+        return self.units.frequency.from_display(x), getattr(self.units, self.var).from_display(y)
 
     def plotted(self) -> dict:
         """What the figure shows, as numpy arrays (for tests and the benchmark)."""

@@ -24,7 +24,7 @@ __all__ = [
     "frequency_grid", "simulate", "sweep", "sweep_many", "table_loads",
 ]
 
-_LAZY_MODULES = {"report", "jumps", "boundary", "orbits", "continuation", "study", "units", "paper"}
+_LAZY_MODULES = {"report", "jumps", "boundary", "orbits", "continuation", "study", "units", "display", "paper"}
 _LAZY_NAMES = {"find_jumps": "jumps", "case_report": "report", "shoot": "orbits",
                "compute_branches": "continuation", "PhysicalSystem": "units"}
 

@@ -58,7 +58,7 @@ def add_case_options(p: argparse.ArgumentParser, load_required: bool = True) -> 
     g = p.add_argument_group("load case")
     g.add_argument("--load", type=finite_float, required=load_required, metavar="TP",
                    help="dimensionless load Tp; mesh parameters from Table 2 (interpolated between rows)")
-    g.add_argument("--zeta", type=finite_float, default=0.04, help="mesh damping ratio (default 0.04)")
+    g.add_argument("--zeta", type=finite_float, help="mesh damping ratio (default 0.04)")
     g.add_argument("--extrapolate", action="store_true", help="allow Tp outside the table's 0.99..3.27")
     g.add_argument("--eta", type=finite_float, help="override eta")
     for flag, (q, what) in {"--lpa": ("lambda_p", "a"), "--phi-p": ("lambda_p", "phi"),
@@ -67,6 +67,51 @@ def add_case_options(p: argparse.ArgumentParser, load_required: bool = True) -> 
                             "--ea": ("e", "a"), "--phi-e": ("e", "phi")}.items():
         g.add_argument(flag, type=phase if what == "phi" else finite_float,
                        help=f"override the first-harmonic {'phase (rad, or 0.25pi)' if what == 'phi' else 'amplitude'} of {q}")
+
+
+def optional_load(p: argparse.ArgumentParser) -> None:
+    """Make the shared ``--load`` optional on ``p`` (another option supplies the load there).
+
+    argparse offers no public way to relax an added argument, so the action is edited."""
+    for action in p._actions:
+        if action.dest == "load":
+            action.required = False
+
+
+def add_units_options(p: argparse.ArgumentParser) -> None:
+    """``--units`` and ``--system``; with a system file the load comes from its torque."""
+    g = p.add_argument_group("units")
+    g.add_argument("--units", choices=["dimensionless", "physical"], default="dimensionless",
+                   help="physical: mesh frequency in Hz and pinion rpm, forces in N, transmission error in "
+                        "µm, time in ms (default: the model's dimensionless quantities)")
+    g.add_argument("--system", metavar="FILE.json",
+                   help="with --units physical: the gear pair in SI (ip, ig, lambda_pm, lambda_gm, kmm, "
+                        "backlash, torque, pinion_teeth[, zeta]); it sets Tp, eta and zeta. Default: the "
+                        "paper's Table 1 pair (assumed kmm 2e8 N/m, b 50 µm) at --load")
+    optional_load(p)
+
+
+def system_from_args(args):
+    """The :class:`~hypoid.units.PhysicalSystem` of ``--system`` (None without it)."""
+    path = getattr(args, "system", None)
+    if path is None:
+        return None
+    if args.units != "physical":
+        raise UsageError("--system needs --units physical")
+    for flag, value in (("--load", args.load), ("--zeta", args.zeta), ("--eta", args.eta)):
+        if value is not None:
+            raise UsageError(f"{flag} conflicts with --system: the system file sets Tp (from its torque), "
+                             "eta and zeta")
+    from .units import PhysicalSystem
+
+    return PhysicalSystem.from_file(path)
+
+
+def units_from_args(args, case):
+    """The :class:`~hypoid.display.DisplayUnits` of ``--units`` / ``--system`` for ``case``."""
+    from .display import resolve_units
+
+    return resolve_units(getattr(args, "units", None), system_from_args(args), tp=case.tp)
 
 
 def add_solver_options(p: argparse.ArgumentParser) -> None:
@@ -90,7 +135,15 @@ def add_sweep_options(p: argparse.ArgumentParser) -> None:
 def case_from_args(args):
     from .model import LoadCase
 
-    case = LoadCase.from_table(args.load, zeta=args.zeta, extrapolate=args.extrapolate)
+    system = system_from_args(args)
+    if system is not None:
+        case = system.load_case(extrapolate=args.extrapolate)
+    elif args.load is None:
+        raise UsageError("--load is required" + (" (or --units physical --system FILE.json)"
+                                                 if hasattr(args, "system") else ""))
+    else:
+        case = LoadCase.from_table(args.load, zeta=0.04 if args.zeta is None else args.zeta,
+                                   extrapolate=args.extrapolate)
     over = {}
     if args.eta is not None:
         over["eta"] = args.eta

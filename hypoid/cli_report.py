@@ -7,7 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from .cli import (UsageError, add_sweep_options, case_from_args, frequencies_from_args, solver_from_args)
+from .cli import (UsageError, add_sweep_options, add_units_options, case_from_args, frequencies_from_args,
+                  solver_from_args, units_from_args)
 
 
 def _check_output(path: str) -> None:
@@ -28,6 +29,8 @@ def cmd_report(args) -> int:
             raise UsageError("--paper runs the paper's own loads; drop --load")
         if args.direction != "both":
             raise UsageError("--paper sweeps both directions; drop --direction")
+        if args.units != "dimensionless" or args.system is not None:
+            raise UsageError("--paper shows the paper's dimensionless figures; drop --units / --system")
         from .paper import paper_report, reproduce
 
         rep = reproduce(w, settings)
@@ -36,16 +39,19 @@ def cmd_report(args) -> int:
         print(f"paper reproduction: {ok} of {len(rep.claims)} claims reproduced -> {args.output} "
               f"({Path(args.output).stat().st_size / 1e6:.1f} MB, {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
         return 0
-    if args.load is None:
-        raise UsageError("--load is required (or --paper for the paper reproduction)")
+    if args.load is None and args.system is None:
+        raise UsageError("--load is required (or --system with --units physical, or --paper for the paper "
+                         "reproduction)")
     from .report import case_report
 
     case = case_from_args(args)
+    units = units_from_args(args, case)
     # the parsed options, not sys.argv: the same whether run as a program or through main(argv)
     command = "hypoid report " + " ".join(
         f"--{k.replace('_', '-')}" + ("" if v is True else f" {shlex.quote(str(v))}")
-        for k, v in vars(args).items() if k not in ("func", "command", "paper") and v not in (None, False))
-    case_report(case, w, settings, direction=args.direction, path=args.output, command=command)
+        for k, v in vars(args).items()
+        if k not in ("func", "command", "paper") and v not in (None, False) and (k, v) != ("units", "dimensionless"))
+    case_report(case, w, settings, direction=args.direction, path=args.output, command=command, units=units)
     print(f"case report Tp {case.tp:g}, zeta {case.zeta:g} -> {args.output} "
           f"({Path(args.output).stat().st_size / 1e6:.1f} MB, {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     return 0
@@ -55,11 +61,7 @@ def register(sub) -> None:
     p = sub.add_parser("report", help="write an offline, interactive HTML report of a case (--load) or of the "
                                       "paper reproduction (--paper)")
     add_sweep_options(p)
-    # --load is shared with the other commands, where it is required; here --paper replaces it.
-    # argparse offers no public way to relax an added argument, so the action is edited.
-    for action in p._actions:
-        if action.dest == "load":
-            action.required = False
+    add_units_options(p)  # --load optional: --paper or --system replaces it
     p.add_argument("--paper", action="store_true",
                    help="reproduce Wang & Lim (2011): Figs 2-5, 7-9 and the claims table (the sweep grid and "
                         "solver options apply; the defaults are the paper's grid)")

@@ -4,8 +4,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .cli import (UsageError, add_case_options, add_solver_options, add_sweep_options, case_from_args,
-                  emit_json, finite_float, solver_from_args, sweep_from_args)
+from .cli import (UsageError, add_case_options, add_solver_options, add_sweep_options, add_units_options,
+                  case_from_args, emit_json, finite_float, solver_from_args, sweep_from_args, units_from_args)
 
 OUTPUT_TYPES = (".csv", ".nc", ".json")
 
@@ -24,14 +24,20 @@ def _check_output(path: str, allowed=OUTPUT_TYPES, stdout_ok=True) -> None:
 
 def cmd_sweep(args) -> int:
     _check_output(args.output)
-    _, _, result = sweep_from_args(args)
+    case, _, result = sweep_from_args(args)
+    units = units_from_args(args, case)
     if args.output == "-":
-        sys.stdout.write(result.to_csv())
+        sys.stdout.write(result.to_csv(units=units))
     else:
-        result.save(args.output)
+        result.save(args.output, units=units)
     s = result.summary()
+    force = units.fd_std
+    physical = (f" = {force.to_display(s['max_std']):.0f} N (Fs {force.to_display(s['fs']):.0f} N; "
+                f"ω/ωn = 1 is {units.frequency.to_display(1.0):.1f} Hz, {units.speed.to_display(1.0):.0f} rpm)"
+                if units.is_physical else "")
     print(f"Tp {s['tp']:g}, zeta {s['zeta']:g}: {s['points']} points, max Fd STD {s['max_std']:.4f} "
-          f"(Fs {s['fs']:.4f}), impacts {s['impacts']}, not converged {s['not_converged']}", file=sys.stderr)
+          f"(Fs {s['fs']:.4f}){physical}, impacts {s['impacts']}, not converged {s['not_converged']}",
+          file=sys.stderr)
     return 0
 
 
@@ -40,13 +46,14 @@ def cmd_simulate(args) -> int:
 
     _check_output(args.output, allowed=(".csv",), stdout_ok=True)
     case = case_from_args(args)
+    units = units_from_args(args, case)
     settings = solver_from_args(args)
     sim = simulate(case, args.w, from_w=args.from_w, w_step=args.w_step, periods=args.periods, settings=settings)
     if args.output == "-":
-        sys.stdout.write(sim.to_csv())
+        sys.stdout.write(sim.to_csv(units=units))
     else:
-        sim.to_csv(args.output)
-        emit_json(sim.summary())
+        sim.to_csv(args.output, units=units)
+        emit_json(sim.summary(units))
     return 0
 
 
@@ -55,6 +62,7 @@ def register(sub) -> None:
     add_sweep_options(p)
     p.add_argument("--output", "-o", required=True, metavar="FILE", help="FILE.csv, FILE.nc, FILE.json, or - (CSV on stdout)")
     p.add_argument("--progress", action="store_true", default=None, help="show a progress bar on stderr")
+    add_units_options(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("simulate", help="steady time history at one frequency (t, p, dp, fd)")
@@ -65,5 +73,6 @@ def register(sub) -> None:
     p.add_argument("--w-step", type=finite_float, default=0.01, help="continuation step for --from (default 0.01)")
     p.add_argument("--periods", type=int, default=8, help="mesh periods to record (default 8)")
     add_solver_options(p)
+    add_units_options(p)
     p.add_argument("--output", "-o", required=True, metavar="FILE.csv")
     p.set_defaults(func=cmd_simulate)

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .display import DIMENSIONLESS, DisplayUnits
 from .errors import ValidationError
 from .impact import ImpactType
 from .model import LoadCase
@@ -77,15 +78,16 @@ def representative_simulations(result: SweepResult, periods: int = HISTORY_PERIO
 
 
 def spectrum_figure(result: SweepResult, jumps, var: str, x_range=None, height: int | None = None,
-                    name_suffix: str = ""):
+                    name_suffix: str = "", units: DisplayUnits = DIMENSIONLESS):
     """The dashboard's spectrum (:class:`components.spectrum_figure.SpectrumFigure`, plain Bokeh)
-    showing ``result``, without its "selected point" ring (nothing is selected in a report).
+    showing ``result`` in ``units``, without its "selected point" ring (nothing is selected in a
+    report).
 
     ``name_suffix`` keeps the Bokeh model names (``spectrum-fd_std``, ``markers-fd_std``) unique
     when one page holds several spectra of the same variable."""
     from components.spectrum_figure import SpectrumFigure
 
-    sf = SpectrumFigure(var, x_range=x_range)
+    sf = SpectrumFigure(var, x_range=x_range, units=units)
     sf.update(result, jumps)
     fig = sf.figure
     for legend in fig.legend:
@@ -100,10 +102,11 @@ def spectrum_figure(result: SweepResult, jumps, var: str, x_range=None, height: 
     return fig
 
 
-def spectrum_pair(doc: OfflineDocument, result: SweepResult, jumps, title: str = "") -> list:
+def spectrum_pair(doc: OfflineDocument, result: SweepResult, jumps, title: str = "",
+                  units: DisplayUnits = DIMENSIONLESS) -> list:
     """STD above mean, full width, one shared frequency axis (zooming one zooms both)."""
-    std = spectrum_figure(result, jumps, "fd_std")
-    mean = spectrum_figure(result, jumps, "fd_mean", x_range=std.x_range)
+    std = spectrum_figure(result, jumps, "fd_std", units=units)
+    mean = spectrum_figure(result, jumps, "fd_mean", x_range=std.x_range, units=units)
     std.title.text, mean.title.text = f"{title}Fd STD", f"{title}Fd mean"
     doc.plot(std)
     doc.plot(mean)
@@ -120,6 +123,27 @@ def parameter_rows(case: LoadCase) -> tuple[list, list]:
         for n, (a, ph) in enumerate(zip(s.amplitudes, s.phases), start=1):
             harmonics.append([q, n, float(a), float(ph), round(float(ph) / math.pi, 6)])
     return scalars, harmonics
+
+
+def system_rows(system) -> list[list]:
+    """The physical gear pair of a report in physical units: its data, what the model makes
+    of it, and the frequency scale."""
+    from .units import TABLE1_ASSUMPTIONS, PhysicalSystem
+
+    s = system
+    rows = [[p.label, f"{getattr(s, n):.6g}"] for n, p in s.param.objects("existing").items() if n != "name"]
+    rows += [["ωn = √(kmm / mem) (natural frequency)", f"{s.omega_n:.6g} rad/s"],
+             ["mem (mean equivalent mass)", f"{s.m_em:.6g} kg"],
+             ["η = λgm² Ip / (λpm² Ig)", f"{s.eta:.6g}"],
+             ["Tp~ = λpm Tp / (b ωn² Ip) (dimensionless load)", f"{s.tp:.6g}"],
+             ["Fs = Tp / λpm (mean mesh force)", f"{s.fs_newton:.6g} N"],
+             ["force scale kmm b (N per unit of model force)", f"{s.force_scale:.6g} N"],
+             ["ω/ωn = 1: mesh frequency", f"{s.mesh_hz(1.0):.6g} Hz"],
+             ["ω/ωn = 1: pinion speed", f"{s.pinion_rpm(1.0):.6g} rpm"]]
+    table1 = PhysicalSystem.table1().to_dict()
+    if all(s.to_dict()[k] == v for k, v in table1.items() if k not in ("torque", "zeta")):
+        rows.append(["assumptions (Table 1 pair)", TABLE1_ASSUMPTIONS])
+    return rows
 
 
 def impact_counts(result: SweepResult) -> dict[str, dict[str, int]]:
@@ -141,55 +165,74 @@ def flagged_rows(result: SweepResult) -> list[list]:
     return rows
 
 
-def jump_rows(jumps) -> list[list]:
+def jump_rows(jumps, units: DisplayUnits = DIMENSIONLESS) -> list[list]:
+    """One row per jump; in physical units the located frequency also in Hz and the STD in N."""
     rows = []
+    hz, force = units.frequency, units.fd_std
     for j in jumps.jumps:
-        where = f"{j.w_located:.4f}" if j.w_located is not None else f"{j.w:.4f} (grid midpoint)"
-        rows.append([j.branch, where, f"{j.w_before:.3f} → {j.w_after:.3f}", j.kind,
-                     f"{j.std_before:.4f} → {j.std_after:.4f}",
-                     f"{ImpactType(j.impact_before).name} → {ImpactType(j.impact_after).name}"])
+        w = j.w_located if j.w_located is not None else j.w
+        where = f"{w:.4f}" + ("" if j.w_located is not None else " (grid midpoint)")
+        std = f"{j.std_before:.4f} → {j.std_after:.4f}"
+        if units.is_physical:
+            std = f"{force.to_display(j.std_before):.0f} → {force.to_display(j.std_after):.0f} N"
+        row = [j.branch, where, f"{j.w_before:.3f} → {j.w_after:.3f}", j.kind, std,
+               f"{ImpactType(j.impact_before).name} → {ImpactType(j.impact_after).name}"]
+        if units.is_physical:
+            row.insert(2, f"{hz.to_display(w):.1f}")
+        rows.append(row)
     return rows
 
 
-def verdict_text(jumps) -> tuple[str, bool]:
+def verdict_text(jumps, units: DisplayUnits = DIMENSIONLESS) -> tuple[str, bool]:
     """The boundary verdict and whether the criterion agrees with the jumps found."""
     expected = jumps.criterion_jump
     found = len(jumps.jumps)
     head = "Jumps expected" if expected else "Linear"
+    f = units.fd_std
+    values = (f"max STD {f.to_display(jumps.max_std):.0f} N, Fs {f.to_display(jumps.fs):.0f} N" if units.is_physical
+              else f"max STD {jumps.max_std:.4f}, Fs {jumps.fs:.4f}")
     text = (f"{head}: max Fd STD / Fs = {jumps.max_std_over_fs:.3f} "
-            f"({'above' if expected else 'below'} 1; max STD {jumps.max_std:.4f}, Fs {jumps.fs:.4f}). "
+            f"({'above' if expected else 'below'} 1; {values}). "
             f"{found} jump(s) located; the STD > Fs criterion "
             f"{'agrees' if jumps.criterion_agrees else 'does NOT agree'} with the jumps found; "
             f"{'the teeth lose contact' if jumps.contact_loss else 'the teeth stay in contact'}.")
     return text, bool(jumps.criterion_agrees)
 
 
-def add_impact_gallery(doc: OfflineDocument, result: SweepResult, periods: int = HISTORY_PERIODS) -> list:
+def where_text(w: float, branch: str, units: DisplayUnits = DIMENSIONLESS) -> str:
+    """'ω/ωn 0.95, up sweep'; in physical units '2466 Hz (14796 rpm, ω/ωn 0.95), up sweep'."""
+    if units.is_physical:
+        return (f"{units.frequency.to_display(w):.0f} Hz ({units.speed.to_display(w):.0f} rpm, ω/ωn {w:.2f}), "
+                f"{branch} sweep")
+    return f"ω/ωn {w:.2f}, {branch} sweep"
+
+
+def add_impact_gallery(doc: OfflineDocument, result: SweepResult, periods: int = HISTORY_PERIODS,
+                       units: DisplayUnits = DIMENSIONLESS) -> list:
     """One row per impact type present: p(t), Fd(t) and the phase plane."""
     sims = representative_simulations(result, periods)
+    f = units.fd_std
     for t, branch, sim in sims:
-        where = f"ω/ωn {sim.w:.2f}, {branch} sweep"
+        where = where_text(sim.w, branch, units)
         doc.heading(f"{t.name}: {t.family}", level=3)
         doc.text(f"{t.description}. Shown at {where} (middle of its longest stretch); "
-                 f"Fd STD {sim.stats['fd_std']:.4f}, mean {sim.stats['fd_mean']:.4f}, "
-                 f"period-{sim.period}." if sim.period > 0 else f"{t.description}. Shown at {where}.")
-        doc.plots(history_plots(sim, f"{t.name}, {where}: "), ncols=3)
+                 f"Fd STD {f.to_display(sim.stats['fd_std']):.4g}, mean {f.to_display(sim.stats['fd_mean']):.4g}"
+                 f"{' N' if units.is_physical else ''}, period-{sim.period}." if sim.period > 0
+                 else f"{t.description}. Shown at {where}.")
+        doc.plots(history_plots(sim, f"{t.name}, {where}: ", units=units), ncols=3)
     return sims
 
 
-def history_plots(sim, prefix: str = "", phase: bool = True) -> list:
-    """p(t), Fd(t) (and the phase plane) of a simulation, from the dashboard's plot functions.
-
-    Their overlays start with the backlash band, whose dimensions (x, y) would name the axes,
-    so the axis labels are set on the overlay here."""
+def history_plots(sim, prefix: str = "", phase: bool = True, units: DisplayUnits = DIMENSIONLESS) -> list:
+    """p(t), Fd(t) (and the phase plane) of a simulation in ``units``, from the dashboard's plot
+    functions (their overlays carry the axis labels)."""
     from components import plots
 
     ensure_holoviews()
-    out = [plots.p_history(sim, title=f"{prefix}p(t)").opts(xlabel=plots.T_LABEL, ylabel=plots.P_LABEL),
-           plots.fd_history(sim, title=f"{prefix}Fd(t)").opts(xlabel=plots.T_LABEL, ylabel=plots.FD_LABEL)]
+    out = [plots.p_history(sim, title=f"{prefix}p(t)", units=units),
+           plots.fd_history(sim, title=f"{prefix}Fd(t)", units=units)]
     if phase:
-        out.append(plots.phase_plane(sim, title=f"{prefix}phase plane").opts(xlabel=plots.P_LABEL,
-                                                                             ylabel=plots.DP_LABEL))
+        out.append(plots.phase_plane(sim, title=f"{prefix}phase plane", units=units))
     return out
 
 
@@ -211,12 +254,15 @@ def provenance_rows(settings: SolverSettings, frequencies: np.ndarray, direction
 def case_report(case: LoadCase | None = None, frequencies=None, settings: SolverSettings | None = None, *,
                 direction: str = "both", method: str | None = None, result: SweepResult | None = None,
                 jumps=None, refine: bool = True, path=None, title: str | None = None,
-                command: str | None = None) -> str:
+                command: str | None = None, units=None, system=None) -> str:
     """The case report as an HTML string (also written to ``path`` if given).
 
     Either a ``case`` (swept over ``frequencies``, default w = 0.1..2.5 step 0.01, with
     ``settings``/``method``) or a finished ``result`` (its case and settings are used).  ``jumps``
     is a :class:`hypoid.jumps.JumpAnalysis` of ``result``; computed (``refine``) when missing.
+    ``units="physical"`` (with a :class:`~hypoid.units.PhysicalSystem` ``system``, default the
+    paper's Table 1 pair at the case's Tp) draws every axis in Hz, N, µm and ms and adds a table
+    of the physical system.
     """
     from .jumps import find_jumps
 
@@ -228,22 +274,30 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     elif not isinstance(result, SweepResult):
         raise ValidationError("result", f"expected a SweepResult, got {type(result).__name__}")
     case, settings = result.case, result.settings
+    display = result.display_units(units, system)
     if jumps is None:
         jumps = find_jumps(result, refine=refine)
-    title = title or f"hypoid case report: Tp {case.tp:g}, ζ {case.zeta:g}"
+    phys = display.system if display.is_physical else None
+    title = title or (f"hypoid case report: Tp {case.tp:g}, ζ {case.zeta:g}"
+                      + (f" ({phys.torque:.1f} N·m)" if phys is not None else ""))
     doc = OfflineDocument(title)
     doc.heading(title, level=1)
-    verdict, _ = verdict_text(jumps)
+    verdict, _ = verdict_text(jumps, display)
     doc.raw(f'<p class="verdict">{_html.escape(verdict)}</p>')
     doc.text("Interactive plots: drag to pan, scroll to zoom (the two spectra share their frequency axis), "
-             "hover a marker for its values; the toolbar's reset restores the view. Quantities are "
-             "dimensionless (shared/model.md): frequency ω/ωn, force in units of the mesh stiffness "
-             "times half the backlash.", css="note")
+             "hover a marker for its values; the toolbar's reset restores the view. "
+             + ("Quantities are in physical units of the gear pair below: mesh frequency in Hz (pinion speed "
+                "in the hover), forces in N, transmission error in µm, time in ms; the computation is the "
+                "dimensionless model's (shared/model.md)." if phys is not None else
+                "Quantities are dimensionless (shared/model.md): frequency ω/ωn, force in units of the mesh "
+                "stiffness times half the backlash."), css="note")
 
     doc.heading("Parameters", anchor="parameters")
     scalars, harmonics = parameter_rows(case)
     doc.table(["quantity", "value"], [[k, fmt(v) if isinstance(v, float) else v] for k, v in scalars],
               caption="Load case")
+    if phys is not None:
+        doc.table(["quantity", "value"], system_rows(phys), caption="Physical gear pair (SI)")
     doc.table(["series", "harmonic", "amplitude", "phase (rad)", "phase (× π)"],
               [[q, n, fmt(a, 4), fmt(ph, 4), fmt(pp, 3)] for q, n, a, ph, pp in harmonics],
               caption="Mesh harmonics: x(t) = 1 + Σ aₙ cos(n ω t + φₙ) (e(t) = Σ aₙ cos(n ω t + φₙ))")
@@ -252,7 +306,7 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     doc.text("Up sweep: solid line and ● markers; down sweep: dotted line and ▲ markers; markers "
              "coloured by impact type. Dashed: Fs. Shaded: hysteresis (up and down differ); "
              "dash-dot: located jumps.", css="note")
-    spectrum_pair(doc, result, jumps)
+    spectrum_pair(doc, result, jumps, units=display)
     counts = impact_counts(result)
     present = [t for t in ImpactType if any(c[t.name] for c in counts.values())]
     doc.table(["type", "meaning"] + [f"{d} points" for d in result.directions],
@@ -274,8 +328,8 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
         ["hysteresis (up ≠ down), ω/ωn", ", ".join(f"{a:.4f}–{b:.4f}" for a, b in jumps.hysteresis) or "none"],
     ], caption="Wang & Lim's boundary: a jump appears where the dynamic mesh force (STD) exceeds Fs")
     if jumps.jumps:
-        doc.table(["branch", "located ω/ωn", "grid interval", "kind", "Fd STD before → after",
-                   "impact before → after"], jump_rows(jumps),
+        doc.table(["branch", "located ω/ωn", *(["located (Hz)"] if phys is not None else []), "grid interval",
+                   "kind", "Fd STD before → after", "impact before → after"], jump_rows(jumps, display),
                   caption=f"Jumps (located to |Δω| ≤ {jumps.tol:g})" if jumps.refined
                   else "Jumps (judged on the grid, not located)")
     else:
@@ -283,7 +337,7 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
 
     doc.heading("Impact types: time histories and phase planes", anchor="impacts")
     doc.text("Shaded: the backlash zone |p| < 1, where the teeth are apart and Fd = 0.", css="note")
-    sims = add_impact_gallery(doc, result)
+    sims = add_impact_gallery(doc, result, units=display)
 
     seconds = time.perf_counter() - t0
     doc.heading("Provenance", anchor="provenance")
@@ -292,7 +346,7 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     doc.data("hypoid-report", {
         "kind": "case", "version": __version__, "case": case.to_dict(), "settings": settings.to_dict(),
         "summary": s, "jumps": jumps.to_dict(), "criterion_agrees": bool(jumps.criterion_agrees),
-        "impact_counts": counts,
+        "impact_counts": counts, "units": display.kind, "system": None if phys is None else phys.to_dict(),
         "representatives": [{"type": t.name, "branch": b, "w": float(sim.w)} for t, b, sim in sims],
         "frequency": {"min": float(result.frequency[0]), "max": float(result.frequency[-1]),
                       "points": int(result.frequency.size)}})
@@ -302,10 +356,11 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     return page
 
 
-def report_file(result: SweepResult, jumps=None) -> io.BytesIO:
+def report_file(result: SweepResult, jumps=None, units=None, system=None) -> io.BytesIO:
     """The case report of a finished sweep as an in-memory file (a ``FileDownload`` callback);
-    ``jumps`` (the dashboard's refined analysis) is reused when given."""
-    return io.BytesIO(case_report(result=result, jumps=jumps).encode("utf-8"))
+    ``jumps`` (the dashboard's refined analysis) is reused when given; ``units`` / ``system`` as
+    for :func:`case_report`."""
+    return io.BytesIO(case_report(result=result, jumps=jumps, units=units, system=system).encode("utf-8"))
 
 
 def report_filename(result: SweepResult) -> str:

@@ -38,14 +38,13 @@ Every error names the field (``grid.zeta[2]``, ``samples.scatter.k_a1.sd``, ``so
 """
 from __future__ import annotations
 
-import json
 import math
 import numbers
-from pathlib import Path
 
 import numpy as np
 
 from .errors import ValidationError
+from .files import read_document
 from .solver import SolverSettings
 from .study import MAX_CELLS, Scatter, Study, check_parameter
 from .sweep import frequency_grid
@@ -57,33 +56,7 @@ TOP_LEVEL = ("task", "case", "extrapolate", "frequencies", "solver", "grid", "sa
 
 def load_config(path) -> dict:
     """Read a ``.json`` or ``.toml`` config into a dict (size-limited, parse errors named)."""
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".json", ".toml"):
-        raise ValidationError("config", f"expected a .json or .toml file, got {str(path)!r}")
-    if not path.is_file():
-        raise ValidationError("config", f"{str(path)!r} does not exist")
-    size = path.stat().st_size
-    if size > MAX_CONFIG_BYTES:
-        raise ValidationError("config", f"{str(path)!r} is {size} bytes; a study config is at most "
-                                        f"{MAX_CONFIG_BYTES} bytes")
-    raw = path.read_bytes()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ValidationError("config", f"{str(path)!r} is not UTF-8 text") from None
-    try:
-        if suffix == ".json":
-            cfg = json.loads(text)
-        else:
-            import tomllib
-
-            cfg = tomllib.loads(text)
-    except (ValueError, RecursionError) as err:  # JSONDecodeError and TOMLDecodeError are ValueErrors
-        raise ValidationError("config", f"{str(path)!r} is not valid {suffix[1:].upper()}: {err}") from None
-    if not isinstance(cfg, dict):
-        raise ValidationError("config", "the top level must be a table / object")
-    return cfg
+    return read_document(path, "config", "a study config", max_bytes=MAX_CONFIG_BYTES)
 
 
 def _table(cfg: dict, key: str, allowed: tuple[str, ...] | None = None) -> dict:

@@ -51,6 +51,17 @@ _VAR_ATTRS = {
 }
 
 
+def csv_columns(units=None) -> list[str]:
+    """The CSV columns of a sweep in ``units`` (a :class:`~hypoid.display.DisplayUnits`):
+    :data:`CSV_COLUMNS`, physical ones renamed by unit and the frequency also in Hz and rpm."""
+    from .display import physical_name
+
+    if units is None or not units.is_physical:
+        return list(CSV_COLUMNS)
+    cols = [physical_name(c, units) for c in CSV_COLUMNS]
+    return cols[:2] + ["mesh_hz", "pinion_rpm"] + cols[2:]
+
+
 def _version() -> str:
     from . import __version__
 
@@ -212,35 +223,62 @@ class SweepResult:
             "mean_transient_periods": float(ds["transient_periods"].mean()),
         }
 
+    # -- units -------------------------------------------------------------------------------
+    def to_physical(self, system=None) -> xr.Dataset:
+        """The dataset with physical twins of every force (N) and displacement (µm) variable and
+        coordinates ``mesh_hz``, ``pinion_rpm`` (:func:`hypoid.display.physical_dataset`), for a
+        :class:`~hypoid.units.PhysicalSystem` (default: the paper's Table 1 pair at this Tp)."""
+        from .display import physical_dataset
+
+        return physical_dataset(self.dataset, self.display_units("physical", system))
+
+    def display_units(self, units=None, system=None):
+        """:class:`~hypoid.display.DisplayUnits` for ``units`` (see ``resolve_units``) at this Tp."""
+        from .display import resolve_units
+
+        return resolve_units(units, system, tp=float(self.dataset.attrs["tp"]))
+
+    def _dataset_in(self, units) -> xr.Dataset:
+        u = self.display_units(units)
+        return self.to_physical(u.system) if u.is_physical else self.dataset
+
     # -- IO ----------------------------------------------------------------------------------
-    def to_frame(self) -> pd.DataFrame:
-        """Rows in sweep order (up ascending, then down descending), CSV column order first."""
+    def to_frame(self, units=None) -> pd.DataFrame:
+        """Rows in sweep order (up ascending, then down descending), CSV column order first.
+
+        ``units="physical"`` (or a :class:`~hypoid.units.PhysicalSystem`): the CSV columns in SI
+        (``mesh_hz, pinion_rpm, fd_std_N, ..., p_max_um``); the frequency column stays ω/ωn."""
+        u = self.display_units(units)
+        ds = self._dataset_in(u)
         frames = []
         for d in self.directions:
-            df = self.branch(d).drop_vars("direction").to_dataframe().reset_index()
+            df = ds.sel(direction=d).drop_vars("direction").to_dataframe().reset_index()
             df.insert(0, "direction", d)
             if d == "down":
                 df = df.iloc[::-1]
             frames.append(df)
         df = pd.concat(frames, ignore_index=True)
         df["impact"] = [ImpactType(int(c)).name for c in df["impact"]]
-        rest = [c for c in df.columns if c not in CSV_COLUMNS]
-        return df[CSV_COLUMNS + rest]
+        first = csv_columns(u)
+        rest = [c for c in df.columns if c not in first]
+        return df[first + rest]
 
-    def to_csv(self, path=None, full: bool = False) -> str | None:
-        df = self.to_frame()
+    def to_csv(self, path=None, full: bool = False, units=None) -> str | None:
+        df = self.to_frame(units)
         if not full:
-            df = df[CSV_COLUMNS]
+            df = df[csv_columns(self.display_units(units))]
         return df.to_csv(path, index=False, float_format="%.10g")
 
-    def to_netcdf(self, path) -> None:
-        self.dataset.to_netcdf(path)
+    def to_netcdf(self, path, units=None) -> None:
+        self._dataset_in(units).to_netcdf(path)
 
-    def to_json(self, path=None) -> str | None:
+    def to_json(self, path=None, units=None) -> str | None:
+        ds = self._dataset_in(units)
         doc = {
-            "attrs": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.dataset.attrs.items()},
+            "attrs": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in ds.attrs.items()},
             "frequency": self.frequency.tolist(),
-            "branches": {d: {k: np.asarray(self.branch(d)[k].values).tolist() for k in self.dataset.data_vars}
+            "coords": {str(c): ds[c].values.tolist() for c in ds.coords if c not in ds.dims},
+            "branches": {d: {k: np.asarray(ds.sel(direction=d)[k].values).tolist() for k in ds.data_vars}
                          for d in self.directions},
         }
         text = json.dumps(doc, allow_nan=True)
@@ -249,15 +287,15 @@ class SweepResult:
         Path(path).write_text(text)
         return None
 
-    def save(self, path) -> None:
-        """Write by extension: .nc, .csv or .json."""
+    def save(self, path, units=None) -> None:
+        """Write by extension: .nc, .csv or .json (``units``: see :meth:`to_frame`)."""
         suffix = Path(path).suffix.lower()
         if suffix == ".nc":
-            self.to_netcdf(path)
+            self.to_netcdf(path, units)
         elif suffix == ".csv":
-            self.to_csv(path)
+            self.to_csv(path, units=units)
         elif suffix == ".json":
-            self.to_json(path)
+            self.to_json(path, units)
         else:
             raise ValidationError("output", f"unknown file type {suffix!r}; use .nc, .csv or .json")
 
@@ -361,11 +399,24 @@ class Simulation:
     def period(self) -> int:
         return int(self.stats["period"])
 
-    def to_frame(self) -> pd.DataFrame:
-        return pd.DataFrame({"t": self.t, "p": self.p, "dp": self.dp, "fd": self.fd})
+    def display_units(self, units=None, system=None):
+        """:class:`~hypoid.display.DisplayUnits` for ``units`` at this case's Tp."""
+        from .display import resolve_units
 
-    def to_csv(self, path=None):
-        return self.to_frame().to_csv(path, index=False, float_format="%.10g")
+        return resolve_units(units, system, tp=self.case.tp)
+
+    def to_frame(self, units=None) -> pd.DataFrame:
+        """``t, p, dp, fd``; in physical units ``t_ms, p_um, dp_m_s, fd_N`` (``units``: as for
+        :meth:`SweepResult.to_frame`)."""
+        u = self.display_units(units)
+        if not u.is_physical:
+            return pd.DataFrame({"t": self.t, "p": self.p, "dp": self.dp, "fd": self.fd})
+        return pd.DataFrame({f"{name}_{ax.suffix}": ax.to_display(x) for name, ax, x in (
+            ("t", u.time, self.t), ("p", u.displacement, self.p), ("dp", u.velocity, self.dp),
+            ("fd", u.force, self.fd))})
+
+    def to_csv(self, path=None, units=None):
+        return self.to_frame(units).to_csv(path, index=False, float_format="%.10g")
 
     def spectrum(self) -> tuple[np.ndarray, np.ndarray]:
         """One-sided amplitude spectrum of Fd over the whole periods recorded.
@@ -380,10 +431,19 @@ class Simulation:
         order = np.fft.rfftfreq(n, d=duration / n) * (2 * np.pi / self.w)
         return order, amp
 
-    def summary(self) -> dict:
-        return {"w": self.w, "impact": self.impact.name, "period": self.period,
-                **{k: self.stats[k] for k in ("fd_std", "fd_mean", "fd_min", "fd_max", "p_min", "p_max",
-                                               "transient_periods", "converged")}}
+    def summary(self, units=None) -> dict:
+        """The point's numbers; in physical units also ``mesh_hz``, ``pinion_rpm`` and each
+        force / displacement in SI (``fd_std_N``, ``p_max_um``, ...)."""
+        from .display import physical_name
+
+        out = {"w": self.w, "impact": self.impact.name, "period": self.period,
+               **{k: self.stats[k] for k in ("fd_std", "fd_mean", "fd_min", "fd_max", "p_min", "p_max",
+                                              "transient_periods", "converged")}}
+        u = self.display_units(units)
+        if u.is_physical:
+            out.update(mesh_hz=u.frequency.to_display(self.w), pinion_rpm=u.speed.to_display(self.w))
+            out.update({physical_name(k, u): u.axis(k).to_display(out[k]) for k in list(out) if u.axis(k)})
+        return out
 
 
 def simulate(case: LoadCase, w: float, *, from_w: float | None = None, w_step: float = 0.01,

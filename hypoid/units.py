@@ -13,10 +13,25 @@ at f_mesh / z_p rev/s (one mesh cycle per pinion tooth).
 from __future__ import annotations
 
 import math
+import numbers
 
 import param
 
+from .errors import ValidationError
 from .params import Count, Finite
+
+#: The fields of a system file (JSON object); zeta may be left out (0.04, the paper's default),
+#: every physical quantity must be given: a default k_mm or b silently assumed would put the
+#: wrong numbers on every axis.
+SYSTEM_FIELDS = ("ip", "ig", "lambda_pm", "lambda_gm", "kmm", "backlash", "torque", "pinion_teeth", "zeta")
+OPTIONAL_FIELDS = ("zeta",)
+
+
+#: What :meth:`PhysicalSystem.table1` assumes beyond the paper's Table 1 (shown in reports).
+TABLE1_ASSUMPTIONS = ("The paper gives Ip, Ig and the 10:43 teeth, but neither kmm nor b nor the directional "
+                      "radii. Assumed: λpm = 0.0391 m (0.048 m pitch radius × cos 35.5°), λgm = 0.168175 m "
+                      "(so that η = 0.740 as in Table 2), kmm = 2e8 N/m (the order of published hypoid mesh "
+                      "stiffness), b = 50 µm (0.1 mm backlash).")
 
 
 class PhysicalSystem(param.Parameterized):
@@ -90,6 +105,62 @@ class PhysicalSystem(param.Parameterized):
 
     def displacement_um(self, p: float) -> float:
         return p * self.backlash * 1e6
+
+    # -- files and copies ------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """The system as a JSON-ready dict (the system-file format, SI units)."""
+        return {k: (int(v) if k == "pinion_teeth" else float(v)) for k in SYSTEM_FIELDS
+                for v in [getattr(self, k)]}
+
+    @classmethod
+    def from_dict(cls, d) -> "PhysicalSystem":
+        """A system from a system-file dict; an unknown, missing or bad field is a
+        :class:`~hypoid.errors.ValidationError` naming it."""
+        if not isinstance(d, dict):
+            raise ValidationError("system", f"expected an object of {', '.join(SYSTEM_FIELDS)}, got {type(d).__name__}")
+        for k in d:
+            if k not in SYSTEM_FIELDS:
+                raise ValidationError(str(k), f"unknown field; expected one of {', '.join(SYSTEM_FIELDS)}")
+        missing = [k for k in SYSTEM_FIELDS if k not in d and k not in OPTIONAL_FIELDS]
+        if missing:
+            raise ValidationError(missing[0], "missing (a system file gives every physical quantity, in SI units)")
+        values = dict(d)
+        if isinstance(values.get("pinion_teeth"), float) and values["pinion_teeth"].is_integer():
+            values["pinion_teeth"] = int(values["pinion_teeth"])  # JSON writers may print 10 as 10.0
+        return cls(**values)
+
+    @classmethod
+    def from_file(cls, path) -> "PhysicalSystem":
+        """A system from a JSON file of :data:`SYSTEM_FIELDS` (see :meth:`to_dict`)."""
+        from .files import read_document
+
+        return cls.from_dict(read_document(path, "system", "a system file", suffixes=(".json",),
+                                           max_bytes=64 * 1024))
+
+    def to_file(self, path) -> None:
+        import json
+        from pathlib import Path
+
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    def copy(self, **overrides) -> "PhysicalSystem":
+        return PhysicalSystem(**{**self.to_dict(), **overrides})
+
+    def at_tp(self, tp: float) -> "PhysicalSystem":
+        """A copy whose torque gives the dimensionless load ``tp`` (Tp = tp b omega_n^2 Ip / lambda_pm)."""
+        if isinstance(tp, bool) or not isinstance(tp, numbers.Real) or not math.isfinite(tp) or tp < 0:
+            raise ValidationError("tp", f"expected a finite load >= 0, got {tp!r}")
+        return self.copy(torque=float(tp) * self.backlash * self.omega_n**2 * self.ip / self.lambda_pm)
+
+    def load_case(self, table=None, extrapolate: bool = False):
+        """The dimensionless :class:`~hypoid.model.LoadCase` of this system: the mesh harmonics
+        of ``table`` (default the paper's Table 2) at this system's Tp, with this system's eta
+        and zeta (the table's eta is replaced: eta is a property of the pair, and Fs in newtons
+        equals (1 + eta) Tp k_mm b only with the pair's own eta)."""
+        from .model import LoadCase
+
+        case = LoadCase.from_table(self.tp, zeta=self.zeta, table=table, extrapolate=extrapolate)
+        return case.copy(eta=self.eta)
 
     def summary(self) -> dict:
         return {

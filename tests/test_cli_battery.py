@@ -6,6 +6,7 @@ rejected before any sweep starts), plus a few through the installed ``hypoid`` c
 """
 from __future__ import annotations
 
+import json
 import socket
 import subprocess
 import time
@@ -13,6 +14,7 @@ import time
 import pytest
 
 from hypoid.cli import main
+from hypoid.units import PhysicalSystem
 from hypoid.study_config import MAX_CONFIG_BYTES
 
 GOOD_CONVERT = ["--ip", "0.001", "--ig", "0.005", "--lambda-pm", "0.03", "--lambda-gm", "0.09",
@@ -94,6 +96,28 @@ CASES = [
     ("convert-negative-inertia", ["convert", *GOOD_CONVERT, "--ip", "-0.001"], "ip: -0.001"),
     ("convert-zero-teeth", ["convert", *GOOD_CONVERT, "--pinion-teeth", "0"], "teeth"),
     ("convert-nan-stiffness", ["convert", *GOOD_CONVERT, "--kmm", "nan"], "finite"),
+    # -- physical units (--units physical [--system FILE.json])
+    ("sweep-unknown-units", ["sweep", "--load", "2.01", "--units", "imperial", "-o", "{tmp}/s.csv"], "--units"),
+    ("sweep-system-without-physical", ["sweep", "--system", "{tmp}/pair.json", "-o", "{tmp}/s.csv"],
+     "--system needs --units physical"),
+    ("sweep-system-bad-json", ["sweep", "--units", "physical", "--system", "{tmp}/malformed.json",
+                               "-o", "{tmp}/s.csv"], "not valid JSON"),
+    ("sweep-system-unknown-key", ["sweep", "--units", "physical", "--system", "{tmp}/unknown_key.json",
+                                  "-o", "{tmp}/s.csv"], "colour: unknown field"),
+    ("sweep-system-negative-inertia", ["sweep", "--units", "physical", "--system", "{tmp}/negative.json",
+                                       "-o", "{tmp}/s.csv"], "ip: -0.002"),
+    ("sweep-system-missing-file", ["sweep", "--units", "physical", "--system", "{tmp}/none.json",
+                                   "-o", "{tmp}/s.csv"], "does not exist"),
+    ("sweep-system-and-load", ["sweep", "--units", "physical", "--system", "{tmp}/pair.json", "--load", "2.01",
+                               "-o", "{tmp}/s.csv"], "--load conflicts with --system"),
+    ("sweep-physical-without-load", ["sweep", "--units", "physical", "-o", "{tmp}/s.csv"], "--load is required"),
+    ("simulate-system-and-zeta", ["simulate", "--units", "physical", "--system", "{tmp}/pair.json", "--zeta",
+                                  "0.05", "--w", "1", "-o", "{tmp}/t.csv"], "--zeta conflicts with --system"),
+    ("simulate-system-load-off-table", ["simulate", "--units", "physical", "--system", "{tmp}/light.json",
+                                        "--w", "1", "-o", "{tmp}/t.csv"], "load range"),
+    ("report-system-and-eta", ["report", "--units", "physical", "--system", "{tmp}/pair.json", "--eta", "0.8",
+                               "-o", "{tmp}/r.html"], "--eta conflicts with --system"),
+    ("report-paper-physical", ["report", "--paper", "--units", "physical", "-o", "{tmp}/r.html"], "--paper"),
     # -- study (config files)
     ("study-missing-config", ["study", "--config", "{tmp}/none.toml", "-o", "{tmp}/s.nc"], "does not exist"),
     ("study-malformed-config", ["study", "--config", "{tmp}/malformed.toml", "-o", "{tmp}/s.nc"], "not valid TOML"),
@@ -126,6 +150,12 @@ def scratch(tmp_path):
     (tmp_path / "binary.json").write_bytes(b"\xff\xfe\x00garbage\x80")
     (tmp_path / "study.yaml").write_text("task: sweep\n")
     (tmp_path / "good.toml").write_text(GOOD_STUDY)
+    pair = PhysicalSystem.table1().to_dict()
+    (tmp_path / "pair.json").write_text(json.dumps(pair))
+    (tmp_path / "light.json").write_text(json.dumps({**pair, "torque": 10.0}))  # Tp 0.015: below Table 2
+    (tmp_path / "malformed.json").write_text('{"ip": 0.002,')
+    (tmp_path / "unknown_key.json").write_text(json.dumps({**pair, "colour": "red"}))
+    (tmp_path / "negative.json").write_text(json.dumps({**pair, "ip": -0.002}))
     (tmp_path / "badgrid.toml").write_text(GOOD_STUDY.replace("zeta = [0.03, 0.04]", "zeta = {lo = 0.1, hi = 0.05, n = 3}"))
     return tmp_path
 
