@@ -25,7 +25,7 @@ import hypoid
 from hypoid.continuation import BranchSet, compute_branches
 
 from .compute import CACHE_ITEMS, Run, SweepRunner
-from .parameters import case_from_key
+from .parameters import KEY_HASH_FUNCS, case_from_key
 
 #: At most this many seed frequencies per direction (the seed grid is the sweep's own grid,
 #: coarsened only for very fine grids: seeds already on a branch cost a coverage check each).
@@ -58,10 +58,9 @@ class _SeedProgress:
 
 
 def branch_key(sweep_key: tuple) -> tuple:
-    """The branch computation's identity from a sweep key: the case and the frequency grid
-    (the integrator is not part of it; shooting uses the RK4 map)."""
-    tp, zeta, harm, w_min, w_max, w_step = sweep_key[:6]
-    return (tp, zeta, harm, w_min, w_max, w_step)
+    """The branch computation's identity from a sweep key: the case, the frequency grid and the
+    mesh table (the integrator is not part of it; shooting uses the RK4 map)."""
+    return (*sweep_key[:6], *sweep_key[7:])
 
 
 def seed_step(w_min: float, w_max: float, w_step: float) -> float:
@@ -69,8 +68,8 @@ def seed_step(w_min: float, w_max: float, w_step: float) -> float:
 
 
 def _branches(key: tuple, progress: _SeedProgress | None = None) -> BranchSet:
-    tp, zeta, harm, w_min, w_max, w_step = key
-    case = case_from_key((tp, zeta, harm, w_min, w_max, w_step, "rk4"))
+    w_min, w_max, w_step = key[3:6]
+    case = case_from_key((*key[:6], "rk4", *key[6:]))
     if not w_max > w_min:
         raise hypoid.ValidationError("w_max", f"must exceed w_min = {w_min:g}, got {w_max:g}")
     return compute_branches(case, w_min, w_max, seed_step=seed_step(w_min, w_max, w_step),
@@ -79,7 +78,7 @@ def _branches(key: tuple, progress: _SeedProgress | None = None) -> BranchSet:
 
 #: The branches, memoised on the key (shared by all sessions of the server).
 cached_branches = pn.cache(_branches, max_items=CACHE_ITEMS, policy="LRU",
-                           hash_funcs={_SeedProgress: lambda _: b"progress"})
+                           hash_funcs={_SeedProgress: lambda _: b"progress", **KEY_HASH_FUNCS})
 
 
 def summary(bs: BranchSet, seconds: float, method: str) -> str:

@@ -26,7 +26,7 @@ import hypoid
 from hypoid.jumps import find_jumps
 from hypoid.solver import resolve_settings
 
-from .parameters import case_from_key
+from .parameters import KEY_HASH_FUNCS, case_from_key
 
 #: Sweeps kept in memory (each is ~100 kB at the default resolution).
 CACHE_ITEMS = 64
@@ -91,7 +91,7 @@ class _Progress:
 
 
 def _sweep(key: tuple, progress: _Progress | None = None) -> hypoid.SweepResult:
-    tp, zeta, harm, w_min, w_max, w_step, method = key
+    w_min, w_max, w_step, method = key[3:7]
     case = case_from_key(key)
     w = hypoid.frequency_grid(w_min, w_max, w_step)
     return hypoid.sweep(case, w, direction="both", method=method, progress=progress)
@@ -99,7 +99,7 @@ def _sweep(key: tuple, progress: _Progress | None = None) -> hypoid.SweepResult:
 
 #: The sweep, memoised on the parameter tuple (shared by all sessions of the server).
 cached_sweep = pn.cache(_sweep, max_items=CACHE_ITEMS, policy="LRU",
-                        hash_funcs={_Progress: lambda _: b"progress"})
+                        hash_funcs={_Progress: lambda _: b"progress", **KEY_HASH_FUNCS})
 
 
 def _jumps(key: tuple, result: hypoid.SweepResult):
@@ -110,7 +110,7 @@ def _jumps(key: tuple, result: hypoid.SweepResult):
 
 
 cached_jumps = pn.cache(_jumps, max_items=CACHE_ITEMS, policy="LRU",
-                        hash_funcs={hypoid.SweepResult: lambda _: b"result"})
+                        hash_funcs={hypoid.SweepResult: lambda _: b"result", **KEY_HASH_FUNCS})
 
 
 @dataclass(frozen=True)

@@ -3,10 +3,15 @@
 Widgets write to a shared :class:`~components.parameters.SweepParameters` only on release
 (``value_throttled``), so dragging a slider does not queue a sweep per pixel; the parameters
 write back to the widgets' ``value`` (which does not fire ``value_throttled``, so no loops).
+
+:class:`TableControls` uploads a mesh table (tooth contact analysis): parsed in memory by
+:meth:`hypoid.MeshTable.from_bytes` (nothing is written on the server), held by this session's
+parameters only; a bad file is refused with the validation message and changes nothing.
 """
 from __future__ import annotations
 
 import math
+import re
 
 import panel as pn
 import param
@@ -14,6 +19,7 @@ from panel.viewable import Viewer
 
 import hypoid
 from hypoid.model import PHASE_LIMIT
+from hypoid.tables import MAX_TABLE_BYTES, MeshTable
 
 from .parameters import (MAX_UI_HARMONICS, QUANTITIES, SYMBOLS, SweepParameters, amp_name, phase_name)
 
@@ -25,6 +31,27 @@ UNITS = {"lambda_p": "–", "lambda_g": "–", "k": "–", "e": "half backlash b
 TITLES = {"lambda_p": "Pinion radius λp(t)", "lambda_g": "Gear radius λg(t)",
           "k": "Mesh stiffness k(t)", "e": "Transmission error e(t)"}
 RESOLUTIONS = [0.05, 0.02, 0.01, 0.005, 0.0025]
+#: A preset button per table load up to this many loads (more would not fit the sidebar; the
+#: slider still reaches every load).
+MAX_PRESETS = 8
+TABLE_HELP = ("CSV or JSON, one row per load: `tp`, `eta`, `<q>_a<n>`, `<q>_phase<n>_pi` (q = lambda_p, "
+              f"lambda_g, k, e; phases × π rad), at most {MAX_TABLE_BYTES // 1000} kB. Held for this session only "
+              "and not in the URL: a shared link opens on Table 2.")
+_MARKDOWN_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|<>~&])")
+
+
+def markdown_literal(text: str) -> str:
+    """``text`` shown as is by a Markdown pane: an uploaded file's name and cells reach the page
+    in messages, and Panel's Markdown passes raw HTML through (a name like ``<img onerror=…>``
+    would run), so every character Markdown or HTML would interpret is backslash-escaped."""
+    return _MARKDOWN_SPECIAL.sub(r"\\\1", text)
+
+
+def load_step(table: MeshTable) -> float:
+    """The load slider's step: a power of ten, about a hundredth of the table's range (0.01 for
+    Table 2's 0.99–3.27)."""
+    lo, hi = table.tp_range
+    return 10.0 ** math.floor(math.log10((hi - lo) / 100))
 
 
 class HarmonicControls(Viewer):
@@ -82,6 +109,77 @@ class HarmonicControls(Viewer):
         return self._layout
 
 
+class TableControls(Viewer):
+    """The mesh table the session runs on: an upload (CSV or JSON), its name, and "Use Table 2"."""
+
+    params = param.ClassSelector(class_=SweepParameters)
+    error = param.String(default="", doc="Why the last upload was refused ('' if it was not)")
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.upload = self._new_upload()
+        self._slot = pn.Column(self.upload, sizing_mode="stretch_width", margin=0)
+        self.status = pn.pane.Markdown(self._status_text(), margin=(0, 5), css_classes=["table-status"])
+        self.default = pn.widgets.Button(name="Use Table 2", button_type="default", sizing_mode="stretch_width",
+                                         disabled=self.params.table == hypoid.default_table())
+        self.default.on_click(lambda _: self.use_default())
+        self.alert = pn.pane.Alert(pn.bind(markdown_literal, self.param.error), alert_type="danger",
+                                   visible=pn.bind(bool, self.param.error),
+                                   sizing_mode="stretch_width", css_classes=["table-alert"])
+        self.params.param.watch(self._show, ["table"])
+        self._layout = pn.Column(
+            pn.pane.Markdown("**Mesh table (tooth contact analysis)**", margin=(0, 5)), self.status, self._slot,
+            pn.pane.Markdown(TABLE_HELP, margin=(0, 5), styles={"font-size": "85%"}), self.alert, self.default,
+            sizing_mode="stretch_width")
+
+    def _new_upload(self) -> pn.widgets.FileInput:
+        w = pn.widgets.FileInput(accept=".csv,.json", sizing_mode="stretch_width", css_classes=["table-upload"])
+        w.param.watch(self._on_upload, ["value"])
+        return w
+
+    def _fresh_upload(self) -> None:
+        # a new input: the browser fires no change when the same file is chosen again (a fixed
+        # file after a refusal, or the last table after "Use Table 2"), and a widget's value
+        # cannot be cleared from Python
+        self.upload = self._new_upload()
+        self._slot.objects = [self.upload]
+
+    def _on_upload(self, event) -> None:
+        if event.new is not None:
+            self.load(event.new, self.upload.filename or "table.csv")
+
+    def load(self, data: bytes, filename: str) -> bool:
+        """Parse ``data`` (a file named ``filename``) and make it the session's table; False, with
+        the validation message in ``error`` and nothing else changed, if it is refused."""
+        try:
+            self.params.use_table(MeshTable.from_bytes(data, filename))
+        except hypoid.ValidationError as err:
+            self.error = f"Mesh table not loaded — {err}. The current table and result are kept."
+            self._fresh_upload()
+            return False
+        self.error = ""
+        return True
+
+    def use_default(self) -> None:
+        """Back to the paper's Table 2 (the load kept if inside its range)."""
+        self.error = ""
+        self.params.use_table(None)
+        self._fresh_upload()
+
+    def _status_text(self) -> str:
+        t = self.params.table
+        if t == hypoid.default_table():
+            return "Table 2 of Wang & Lim (2011)"
+        return "Uploaded: " + markdown_literal(t.describe())
+
+    def _show(self, *events) -> None:
+        self.status.object = self._status_text()
+        self.default.disabled = self.params.table == hypoid.default_table()
+
+    def __panel__(self):
+        return self._layout
+
+
 class Controls(Viewer):
     """All inputs of the dashboard, bound to one :class:`SweepParameters`."""
 
@@ -90,16 +188,18 @@ class Controls(Viewer):
     def __init__(self, **kw):
         super().__init__(**kw)
         p = self.params
-        rows = hypoid.table_loads()
-        self.preset = pn.widgets.RadioButtonGroup(name="Table 2 load", options=[f"{t:g}" for t in rows],
+        self.table = TableControls(params=p)
+        self._loads = self._preset_loads()
+        self.preset = pn.widgets.RadioButtonGroup(name="Table load", options=list(self._loads),
                                                   value=self._preset_label(), button_type="primary",
-                                                  button_style="outline", sizing_mode="stretch_width")
+                                                  button_style="outline", sizing_mode="stretch_width",
+                                                  visible=bool(self._loads))
         self.preset.param.watch(self._on_preset, "value")
-        self.tp = pn.widgets.FloatSlider.from_param(p.param.tp, step=0.01, throttled=True,
+        self.tp = pn.widgets.FloatSlider.from_param(p.param.tp, step=load_step(p.table), throttled=True,
                                                     sizing_mode="stretch_width", css_classes=["tp-slider"])
         self.zeta = pn.widgets.FloatSlider.from_param(p.param.zeta, step=0.005, throttled=True,
                                                       sizing_mode="stretch_width")
-        self.reset = pn.widgets.Button(name="Reset mesh to Table 2 at this load", button_type="default",
+        self.reset = pn.widgets.Button(name="Reset mesh to the table at this load", button_type="default",
                                        sizing_mode="stretch_width")
         self.reset.on_click(lambda _: p.reset_mesh())
         self.harmonics = {q: HarmonicControls(quantity=q, params=p) for q in QUANTITIES}
@@ -110,10 +210,11 @@ class Controls(Viewer):
                                         value=p.w_step, sizing_mode="stretch_width")
         self.w_step.param.watch(lambda e: setattr(p, "w_step", e.new), "value")
         self.method = pn.widgets.RadioButtonGroup.from_param(p.param.method, sizing_mode="stretch_width")
-        p.param.watch(self._sync, ["tp", "w_min", "w_max", "w_step"])
+        p.param.watch(self._sync, ["table", "tp", "w_min", "w_max", "w_step"])
         self._layout = pn.Column(
-            pn.pane.Markdown("**Load case** — Table 2 rows, or any load in between (interpolated mesh)",
-                             margin=(0, 5)),
+            self.table,
+            pn.pane.Markdown("**Load case** — a row of the mesh table, or any load in between (interpolated "
+                             "mesh)", margin=(8, 5, 0, 5)),
             self.preset, self.tp, self.zeta,
             pn.pane.Markdown("**Mesh harmonics** — defaults from the selected load", margin=(8, 5, 0, 5)),
             *self.harmonics.values(), self.reset,
@@ -121,10 +222,20 @@ class Controls(Viewer):
             self.w_range, self.w_step, pn.pane.Markdown("Integrator", margin=(0, 5)), self.method,
             sizing_mode="stretch_width")
 
+    def _preset_loads(self) -> dict[str, float]:
+        """Button label -> load of every table row ({} for a table of more than MAX_PRESETS)."""
+        rows = self.params.table.rows()
+        if len(rows) > MAX_PRESETS:
+            return {}
+        labels = [f"{t:g}" for t in rows]
+        if len(set(labels)) < len(labels):  # rows closer than %g shows
+            labels = [repr(t) for t in rows]
+        return dict(zip(labels, rows))
+
     def _preset_label(self):
-        for t in hypoid.table_loads():
+        for label, t in self._loads.items():
             if abs(self.params.tp - t) < 1e-9:
-                return f"{t:g}"
+                return label
         return None
 
     def _resolutions(self):
@@ -132,11 +243,16 @@ class Controls(Viewer):
         return {f"{s:g}": s for s in opts}
 
     def _on_preset(self, event):
-        if event.new is not None:
-            self.params.tp = float(event.new)
+        if event.new is not None and event.new in self._loads:
+            self.params.tp = self._loads[event.new]
 
     def _sync(self, *events):
         p = self.params
+        if "table" in {e.name for e in events}:  # new loads: the buttons and the slider's step
+            self._loads = self._preset_loads()
+            self.tp.step = load_step(p.table)
+            self.preset.param.update(options=list(self._loads), value=self._preset_label(),
+                                     visible=bool(self._loads))
         self.preset.value = self._preset_label()
         self.w_range.value = (p.w_min, p.w_max)
         if p.w_step not in self.w_step.options.values():

@@ -77,7 +77,7 @@ class Dashboard(Viewer):
         if self.runner.run is None and self.runner.error:
             # values each valid alone but rejected together (a shared URL): open on the defaults
             self._open_on_defaults(self.runner.error)
-        self.params.param.watch(self._request, list(URL_PARAMS))
+        self.params.param.watch(self._request, [*URL_PARAMS, "table"])  # the table is not in the URL
         self.controls = Controls(params=self.params)
         self.spectra = SpectrumView(runner=self.runner, selection=self.selection)
         self.inspector = InspectorView(runner=self.runner, selection=self.selection)

@@ -12,6 +12,7 @@ from panel.viewable import Viewer
 from hypoid.report import report_file, report_filename
 
 from .compute import SweepRunner
+from .parameters import table_of
 
 
 def csv_bytes(result) -> io.BytesIO:
@@ -65,7 +66,8 @@ class DownloadsView(Viewer):
 
     def _report(self):
         # the same report as `hypoid report` for these settings, reusing the jumps already located
-        return report_file(self.runner.run.result, self.runner.jumps)
+        run = self.runner.run
+        return report_file(run.result, self.runner.jumps, mesh_table=table_of(run.key).describe())
 
     def __panel__(self):
         return self._layout

@@ -4,6 +4,10 @@ Everything a view depends on — the load case, the mesh harmonics, the frequenc
 solver — lives here, so the URL can be synced with it (``pn.state.location.sync``) and a run
 is keyed by :meth:`SweepParameters.key`.  Phases are kept in multiples of pi, as Table 2 of the
 paper prints them; :meth:`SweepParameters.case` converts to the engine's radians.
+
+The mesh table (``table``, default the paper's Table 2; an uploaded tooth-contact table is held
+per session, here) gives the load range, eta and the harmonic defaults.  It cannot go into the
+URL; it is part of the run key by its content hash (:data:`KEY_HASH_FUNCS`).
 """
 from __future__ import annotations
 
@@ -13,13 +17,15 @@ import numpy as np
 import param
 
 import hypoid
-from hypoid.model import QUANTITY_INFO
+from hypoid.model import MAX_HARMONICS, QUANTITY_INFO
+from hypoid.tables import MeshTable
 
 QUANTITIES = ("lambda_p", "lambda_g", "k", "e")
 #: The paper's symbols, for labels.
 SYMBOLS = {"lambda_p": "λp", "lambda_g": "λg", "k": "k", "e": "e"}
-#: Most harmonics the controls offer per quantity (the engine accepts up to 32).
-MAX_UI_HARMONICS = 4
+#: Most harmonics the controls offer per quantity, two sliders each; a table with more is refused
+#: with a message (the engine, through the API, accepts up to ``hypoid.model.MAX_HARMONICS``).
+MAX_UI_HARMONICS = 8
 DEFAULT_TP = 2.01
 DEFAULT_ZETA = 0.04
 
@@ -35,23 +41,52 @@ def phase_name(q: str) -> str:
 HARMONIC_PARAMS = tuple(n for q in QUANTITIES for n in (amp_name(q), phase_name(q)))
 
 
-def table_defaults(tp: float) -> dict[str, list[float]]:
-    """Harmonic amplitudes and phases (x pi) of the Table 2 mesh at load ``tp`` (PCHIP between rows)."""
-    mesh = hypoid.default_table().mesh_at(tp)
+#: ``pn.cache`` hash functions for what a run key holds besides plain values: a mesh table hashes
+#: by its content (the default would hash ``id()``, which a later table may reuse).
+KEY_HASH_FUNCS = {MeshTable: lambda table: table.digest.encode()}
+
+
+def _tidy(x: float) -> float:
+    # 15 significant digits: drops the float noise of the x pi round trip (0.5700000000000001)
+    # while keeping what any table gives (the old 6 decimals zeroed small amplitudes)
+    return float(f"{float(x):.15g}")
+
+
+def table_defaults(tp: float, table: MeshTable | None = None) -> dict[str, list[float]]:
+    """Harmonic amplitudes and phases (x pi) of the mesh table (default Table 2) at load ``tp``
+    (PCHIP between rows)."""
+    mesh = (table or hypoid.default_table()).mesh_at(tp)
     out = {}
     for q in QUANTITIES:
         s = getattr(mesh, q)
-        out[amp_name(q)] = [round(float(a), 6) for a in s.amplitudes]
-        out[phase_name(q)] = [round(float(p) / math.pi, 6) for p in s.phases]
+        out[amp_name(q)] = [_tidy(a) for a in s.amplitudes]
+        out[phase_name(q)] = [_tidy(p / math.pi) for p in s.phases]
     return out
+
+
+def check_table(table: MeshTable) -> None:
+    """ValidationError for a table the dashboard cannot offer (the API takes it): a single load
+    (nothing for the load slider to span) or more harmonics than the controls show."""
+    if len(table.tp) < 2:
+        raise hypoid.ValidationError(table.source, "the dashboard needs at least two loads (rows) to span the "
+                                                   "load slider; a single-load table works through the API")
+    for q in QUANTITIES:
+        if table.nharm[q] > MAX_UI_HARMONICS:
+            raise hypoid.ValidationError(
+                f"{table.source}: column '{q}_a{table.nharm[q]}'",
+                f"the dashboard offers at most {MAX_UI_HARMONICS} harmonics per quantity, this table has "
+                f"{table.nharm[q]} of {q}; the Python API (hypoid.MeshTable) takes up to {MAX_HARMONICS}")
 
 
 class SweepParameters(param.Parameterized):
     """Inputs of one sweep. Changing ``tp`` alone reloads the mesh defaults of that load; changing
-    ``tp`` together with harmonics (a shared URL) keeps the given harmonics."""
+    ``tp`` together with harmonics (a shared URL) keeps the given harmonics.  :meth:`use_table`
+    switches the mesh table; ``tp``'s bounds follow it (on this instance only)."""
 
+    table = param.ClassSelector(class_=MeshTable, default=hypoid.default_table(), instantiate=False,
+                                doc="Mesh table: load range, eta and harmonic defaults (Table 2 unless uploaded)")
     tp = param.Number(DEFAULT_TP, bounds=(0.99, 3.27), label="Load Tp (–)",
-                      doc="Dimensionless pinion torque; mesh parameters interpolated from Table 2")
+                      doc="Dimensionless pinion torque; mesh parameters interpolated from the table")
     zeta = param.Number(DEFAULT_ZETA, bounds=(0.005, 0.3), label="Damping ratio ζ (–)")
     lambda_p_a = param.List([0.010], doc="λp harmonic amplitudes (–)")
     lambda_p_phi = param.List([0.22], doc="λp harmonic phases (× π rad)")
@@ -68,20 +103,47 @@ class SweepParameters(param.Parameterized):
 
     def __init__(self, **params):
         explicit = set(params) & set(HARMONIC_PARAMS)
+        table = params.pop("table", None)
+        tp = params.pop("tp", None) if table is not None else None  # checked against the table's range
         super().__init__(**params)
-        if not explicit:  # the class defaults are Table 2 at Tp 2.01; follow a different tp
-            self.param.update(**table_defaults(self.tp))
+        if table is not None:
+            self.use_table(table, tp=tp, keep_harmonics=bool(explicit))
+        elif not explicit:  # the class defaults are Table 2 at Tp 2.01; follow a different tp
+            self.param.update(**table_defaults(self.tp, self.table))
         # registered first, so it runs before any view's watcher on the same change
-        self.param.watch(self._follow_load, ["tp", *HARMONIC_PARAMS])
+        self.param.watch(self._follow_load, ["tp", "table", *HARMONIC_PARAMS])
 
     def _follow_load(self, *events):
         names = {e.name for e in events}
-        if "tp" in names and not names & set(HARMONIC_PARAMS):
+        if "tp" in names and not names & {"table", *HARMONIC_PARAMS}:  # use_table sets its own
             self.reset_mesh()
 
     def reset_mesh(self) -> None:
-        """Mesh harmonics back to the (interpolated) Table 2 values at the current load."""
-        self.param.update(**table_defaults(self.tp))
+        """Mesh harmonics back to the (interpolated) table values at the current load."""
+        self.param.update(**table_defaults(self.tp, self.table))
+
+    def use_table(self, table: MeshTable | None, tp: float | None = None, keep_harmonics: bool = False) -> None:
+        """Make ``table`` (None: Table 2) the mesh table: ``tp``'s bounds become its load range,
+        the load is ``tp`` if given, else the current one if inside (else the nearest end), and
+        the harmonics are the table's there, all in one update (one run).  ValidationError
+        (nothing changed) for a table the dashboard cannot offer (:func:`check_table`) or a
+        given ``tp`` outside its range."""
+        table = hypoid.default_table() if table is None else table
+        check_table(table)
+        lo, hi = table.tp_range
+        if tp is not None and not lo <= tp <= hi:
+            raise hypoid.ValidationError("tp", f"{tp} is outside the table's load range [{lo:g}, {hi:g}]")
+        tp = min(max(float(self.tp), lo), hi) if tp is None else float(tp)
+        try:  # the engine's checks at this load, before anything changes (rows are checked on reading)
+            hypoid.LoadCase.from_table(tp, zeta=self.zeta, table=table).to_array()
+        except hypoid.ValidationError as err:
+            raise hypoid.ValidationError(f"{table.source}: at Tp {tp:g}", str(err)) from None
+        old = self.param.tp.bounds
+        # widen to both ranges while the value moves, so no moment has tp outside its bounds
+        self.param.tp.bounds = (min(old[0], lo), max(old[1], hi))
+        harmonics = {} if keep_harmonics else table_defaults(tp, table)
+        self.param.update(table=table, tp=tp, **harmonics)
+        self.param.tp.bounds = (lo, hi)
 
     def harmonics(self, q: str) -> tuple[list[float], list[float]]:
         return list(getattr(self, amp_name(q))), list(getattr(self, phase_name(q)))
@@ -107,13 +169,16 @@ class SweepParameters(param.Parameterized):
 
     # -- what the engine takes ---------------------------------------------------------------
     def key(self) -> tuple:
-        """Hashable identity of a run: equal keys give identical sweeps (the cache key)."""
+        """Hashable identity of a run: equal keys give identical sweeps (the cache key).
+
+        ``(tp, zeta, harmonics, w_min, w_max, w_step, method, table)``; the table compares and
+        hashes by content, so two tables never share a cached sweep."""
         harm = tuple(tuple(float(x) for x in getattr(self, n)) for n in HARMONIC_PARAMS)
         return (float(self.tp), float(self.zeta), harm, float(self.w_min), float(self.w_max),
-                float(self.w_step), self.method)
+                float(self.w_step), self.method, self.table)
 
     def case(self) -> hypoid.LoadCase:
-        """The load case: Table 2 at ``tp`` (eta from the table) with these harmonics.
+        """The load case: the table at ``tp`` (eta from the table) with these harmonics.
 
         Raises :class:`hypoid.ValidationError` for values the engine rejects."""
         return case_from_key(self.key())
@@ -125,10 +190,15 @@ class SweepParameters(param.Parameterized):
         return QUANTITY_INFO[q][1]
 
 
+def table_of(key: tuple) -> MeshTable:
+    """The mesh table of a :meth:`SweepParameters.key` (a key of only the first seven items: Table 2)."""
+    return key[7] if len(key) > 7 else hypoid.default_table()
+
+
 def case_from_key(key: tuple) -> hypoid.LoadCase:
     """Build the :class:`hypoid.LoadCase` a :meth:`SweepParameters.key` describes."""
     tp, zeta, harm = key[0], key[1], key[2]
-    base = hypoid.LoadCase.from_table(tp, zeta=zeta)
+    base = hypoid.LoadCase.from_table(tp, zeta=zeta, table=table_of(key))
     over = {}
     for i, q in enumerate(QUANTITIES):
         amps, phs = harm[2 * i], harm[2 * i + 1]

@@ -254,7 +254,7 @@ def provenance_rows(settings: SolverSettings, frequencies: np.ndarray, direction
 def case_report(case: LoadCase | None = None, frequencies=None, settings: SolverSettings | None = None, *,
                 direction: str = "both", method: str | None = None, result: SweepResult | None = None,
                 jumps=None, refine: bool = True, path=None, title: str | None = None,
-                command: str | None = None, units=None, system=None) -> str:
+                command: str | None = None, units=None, system=None, mesh_table: str | None = None) -> str:
     """The case report as an HTML string (also written to ``path`` if given).
 
     Either a ``case`` (swept over ``frequencies``, default w = 0.1..2.5 step 0.01, with
@@ -263,6 +263,7 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     ``units="physical"`` (with a :class:`~hypoid.units.PhysicalSystem` ``system``, default the
     paper's Table 1 pair at the case's Tp) draws every axis in Hz, N, µm and ms and adds a table
     of the physical system.
+    ``mesh_table`` names the table the case's mesh came from (``MeshTable.describe()``).
     """
     from .jumps import find_jumps
 
@@ -341,12 +342,16 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
 
     seconds = time.perf_counter() - t0
     doc.heading("Provenance", anchor="provenance")
-    doc.table(["item", "value"], provenance_rows(settings, result.frequency, result.directions, seconds, command))
+    provenance = provenance_rows(settings, result.frequency, result.directions, seconds, command)
+    if mesh_table:
+        provenance.insert(-1, ["mesh table", mesh_table])
+    doc.table(["item", "value"], provenance)
     s = result.summary()
     doc.data("hypoid-report", {
         "kind": "case", "version": __version__, "case": case.to_dict(), "settings": settings.to_dict(),
         "summary": s, "jumps": jumps.to_dict(), "criterion_agrees": bool(jumps.criterion_agrees),
         "impact_counts": counts, "units": display.kind, "system": None if phys is None else phys.to_dict(),
+        "mesh_table": mesh_table,
         "representatives": [{"type": t.name, "branch": b, "w": float(sim.w)} for t, b, sim in sims],
         "frequency": {"min": float(result.frequency[0]), "max": float(result.frequency[-1]),
                       "points": int(result.frequency.size)}})
@@ -356,11 +361,13 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     return page
 
 
-def report_file(result: SweepResult, jumps=None, units=None, system=None) -> io.BytesIO:
+def report_file(result: SweepResult, jumps=None, units=None, system=None,
+                mesh_table: str | None = None) -> io.BytesIO:
     """The case report of a finished sweep as an in-memory file (a ``FileDownload`` callback);
     ``jumps`` (the dashboard's refined analysis) is reused when given; ``units`` / ``system`` as
     for :func:`case_report`."""
-    return io.BytesIO(case_report(result=result, jumps=jumps, units=units, system=system).encode("utf-8"))
+    return io.BytesIO(case_report(result=result, jumps=jumps, units=units, system=system,
+                                  mesh_table=mesh_table).encode("utf-8"))
 
 
 def report_filename(result: SweepResult) -> str:

@@ -6,11 +6,15 @@ File format (CSV, or JSON as a list of row objects), one row per load:
 
 Amplitudes ``<q>_a<n>`` in the quantity's unit, phases ``<q>_phase<n>_pi`` in multiples of pi
 (as the paper prints them).  Any number of harmonics per quantity; a missing harmonic is zero.
-The paper's Table 2 ships in this format (``hypoid/data/table2.csv``).
+The paper's Table 2 ships in this format (``hypoid/data/table2.csv``).  :meth:`MeshTable.from_bytes`
+parses a file's contents without touching the disk (the dashboard's upload); a table's
+:attr:`~MeshTable.digest` is a hash of its content, so equal tables compare (and cache) equal.
 """
 from __future__ import annotations
 
 import functools
+import hashlib
+import io
 import json
 import math
 import re
@@ -23,9 +27,13 @@ from scipy.interpolate import PchipInterpolator
 
 from . import equation as eq
 from .errors import ValidationError
-from .model import HarmonicSeries, MeshParameters
+from .model import MAX_HARMONICS, HarmonicSeries, MeshParameters
 
 _COLUMN = re.compile(r"^(lambda_p|lambda_g|k|e)_(a|phase)(\d+)(_pi)?$")
+#: Largest table file accepted (bytes): a tooth-contact table is a few kB (Table 2 is 0.4 kB; 100
+#: loads x 32 harmonics of all four quantities is ~300 kB), so a bigger file is a mistake and is
+#: refused before it is parsed.
+MAX_TABLE_BYTES = 1_000_000
 
 
 class MeshTable:
@@ -52,6 +60,36 @@ class MeshTable:
             if "_phase" in col:
                 y = np.unwrap(y * math.pi)  # radians, continuous along the load axis
             self._interp[col] = PchipInterpolator(self.tp, y, extrapolate=True) if len(self.tp) > 1 else None
+        self._check_rows()
+        # the content, not the file: column order, number formatting and the name do not count
+        canonical = self.frame[sorted(self.frame.columns)].to_csv(index=False, float_format="%.17g")
+        self.digest = hashlib.sha256(canonical.encode()).hexdigest()
+
+    def __eq__(self, other):
+        return isinstance(other, MeshTable) and other.digest == self.digest
+
+    def __hash__(self):
+        return hash(self.digest)
+
+    def __repr__(self):
+        return f"MeshTable({self.describe()})"
+
+    def describe(self) -> str:
+        """One line naming the table: source, loads and the start of its content hash."""
+        lo, hi = self.tp_range
+        return f"{self.source} ({len(self.tp)} loads, Tp {lo:g}–{hi:g}, sha256 {self.digest[:12]})"
+
+    def _check_rows(self) -> None:
+        """Every row's mesh within the engine's ranges (built as the engine gets it), so a bad value
+        is named by its row and column now, not by a sweep at some load later.  Between rows each
+        interpolated amplitude stays between its neighbouring rows' values (PCHIP is monotone
+        there), so only sums of several amplitudes can still leave their range there."""
+        for i, tp in enumerate(self.tp, start=1):
+            try:
+                self.mesh_at(tp)
+            except ValidationError as err:
+                raise ValidationError(f"{self.source}: row {i}, column {_column_of(err.field)!r}",
+                                      str(err).split(": ", 1)[-1]) from None
 
     @staticmethod
     def _validate(frame: pd.DataFrame, source: str) -> pd.DataFrame:
@@ -69,10 +107,18 @@ class MeshTable:
             m = _COLUMN.match(c)
             if m and m.group(2) == "phase" and not m.group(4):
                 raise ValidationError(f"{source}: column {c!r}", "phase columns are in multiples of pi and end in _pi")
+            if m and not 1 <= int(m.group(3)) <= MAX_HARMONICS:
+                raise ValidationError(f"{source}: column {c!r}",
+                                      f"harmonics are numbered 1 to {MAX_HARMONICS}, got {int(m.group(3))}")
+        if len(set(cols)) < len(cols):
+            dup = next(c for c in cols if cols.count(c) > 1)
+            raise ValidationError(f"{source}: column {dup!r}", "appears more than once")
         if len(frame) == 0:
             raise ValidationError(source, "the table has no rows")
         for i, row in enumerate(frame.itertuples(index=False), start=1):
             for c, val in zip(cols, row):
+                if val is None or (isinstance(val, float) and math.isnan(val)):
+                    raise ValidationError(f"{source}: row {i}, column {c!r}", "missing value")
                 try:
                     x = float(val)
                 except (TypeError, ValueError):
@@ -98,27 +144,51 @@ class MeshTable:
     def read(cls, path) -> "MeshTable":
         path = Path(path)
         try:
-            if path.suffix.lower() == ".json":
-                rows = json.loads(path.read_text())
+            size = path.stat().st_size
+            if size > MAX_TABLE_BYTES:  # checked before reading: never load a huge file
+                raise ValidationError(str(path), f"{size} bytes; a mesh table is at most {MAX_TABLE_BYTES} bytes")
+            data = path.read_bytes()
+        except OSError as err:
+            raise ValidationError(str(path), f"cannot read mesh table: {err}") from None
+        return cls.from_bytes(data, path.name)
+
+    @classmethod
+    def from_bytes(cls, data: bytes, filename: str = "table.csv") -> "MeshTable":
+        """The table in a file's contents (an upload; nothing touches the disk): JSON if
+        ``filename`` ends in ``.json`` (a list of row objects, or ``{"rows": [...]}``), else CSV.
+        Every error is a :class:`ValidationError` naming the file (and the row and column)."""
+        name = Path(str(filename or "table.csv")).name  # a bare name: error messages show no client paths
+        if len(data) > MAX_TABLE_BYTES:
+            raise ValidationError(name, f"{len(data)} bytes; a mesh table is at most {MAX_TABLE_BYTES} bytes")
+        try:
+            text = bytes(data).decode("utf-8-sig")  # a spreadsheet's byte-order mark is not part of 'tp'
+        except UnicodeDecodeError:
+            raise ValidationError(name, "not UTF-8 text (expected a CSV or JSON mesh table)") from None
+        try:
+            if name.lower().endswith(".json"):
+                rows = json.loads(text)
                 if isinstance(rows, dict) and "rows" in rows:
                     rows = rows["rows"]
                 if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
-                    raise ValidationError(str(path), "expected a JSON list of row objects")
+                    raise ValidationError(name, "expected a JSON list of row objects")
                 frame = pd.DataFrame(rows)
             else:
-                frame = pd.read_csv(path, comment="#", skipinitialspace=True)
-        except (OSError, ValueError, pd.errors.ParserError) as err:
+                frame = pd.read_csv(io.StringIO(text), comment="#", skipinitialspace=True)
+        except (ValueError, RecursionError) as err:  # JSON and pandas parser errors are ValueErrors
             if isinstance(err, ValidationError):
                 raise
-            raise ValidationError(str(path), f"cannot read mesh table: {err}") from None
-        return cls(frame, source=path.name)
+            raise ValidationError(name, f"cannot read mesh table: {err}") from None
+        return cls(frame, source=name)
+
+    def to_bytes(self, filename: str = "table.csv") -> bytes:
+        """The table in the format :meth:`from_bytes` reads (JSON if ``filename`` ends in .json)."""
+        if str(filename).lower().endswith(".json"):
+            return json.dumps(self.frame.to_dict(orient="records"), indent=1).encode()
+        return self.frame.to_csv(index=False, float_format="%.10g").encode()
 
     def write(self, path) -> None:
         path = Path(path)
-        if path.suffix.lower() == ".json":
-            path.write_text(json.dumps(self.frame.to_dict(orient="records"), indent=1))
-        else:
-            self.frame.to_csv(path, index=False, float_format="%.10g")
+        path.write_bytes(self.to_bytes(path.name))
 
     # -- interpolation ------------------------------------------------------------------------
     @property
@@ -153,6 +223,17 @@ class MeshTable:
 
     def rows(self) -> list[float]:
         return [float(x) for x in self.tp]
+
+
+def _column_of(field: str) -> str:
+    """The table column of a model field: ``k.amplitudes[0]`` -> ``k_a1``, ``e.phases[1]`` ->
+    ``e_phase2_pi``, ``k.amplitudes`` (their sum) -> ``k_a*``."""
+    m = re.match(r"^(\w+)\.(amplitudes|phases)(?:\[(\d+)\])?$", field)
+    if not m:
+        return field
+    q, what, n = m.groups()
+    n = "*" if n is None else str(int(n) + 1)
+    return f"{q}_a{n}" if what == "amplitudes" else f"{q}_phase{n}_pi"
 
 
 @functools.lru_cache(maxsize=1)

@@ -23,3 +23,15 @@ def paper_sweep(tp: float, zeta: float = 0.04, method: str = "rk4") -> hypoid.Sw
 @pytest.fixture(scope="session")
 def sweeps():
     return {tp: paper_sweep(tp) for tp in PAPER_LOADS}
+
+
+@pytest.fixture
+def dashboard():
+    """A :class:`components.dashboard.Dashboard` without a server (no URL sync); Panel's global
+    state (caches, sessions) is reset afterwards."""
+    import panel as pn
+
+    from components.dashboard import Dashboard
+
+    yield Dashboard(sync_url=False)
+    pn.state.reset()

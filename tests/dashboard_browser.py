@@ -54,6 +54,18 @@ def served_dashboard(port: int | None = None, factory=None):
         pn.config.nthreads = had_threads
 
 
+def wait_until(predicate, what: str, timeout: float = 60.0):
+    """The first truthy value of ``predicate()`` (polled), or AssertionError naming ``what``
+    after ``timeout`` s: the page and the server update asynchronously."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
 def _wait_listening(port: int, timeout: float = 20.0) -> None:
     end = time.monotonic() + timeout
     while time.monotonic() < end:

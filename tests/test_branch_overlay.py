@@ -274,18 +274,10 @@ JS_ORBITS = """(v) => {
 def test_browser_toggle_draws_the_overlay_without_errors():
     pytest.importorskip("playwright")
     from dashboard_browser import browser_page, chromium_path, point_xy, served_dashboard, wait_for_spectra
+    from dashboard_browser import wait_until as wait
 
     if chromium_path() is None:
         pytest.skip("needs Debian's chromium (apt-get install chromium)")
-
-    def wait(pred, what, timeout=60.0):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            v = pred()
-            if v:
-                return v
-            time.sleep(0.05)
-        raise AssertionError(f"timed out waiting for {what}")
 
     with served_dashboard() as (url, sessions), browser_page() as page:
         page.goto(url + f"?w_min={W_MIN}&w_max={W_MAX}")

@@ -21,7 +21,7 @@ import pytest
 
 import hypoid
 from components.parameters import SweepParameters, case_from_key
-from dashboard_browser import CHROMIUM_ARGS, chromium_path, free_port, spectrum_data, wait_for_spectra
+from dashboard_browser import CHROMIUM_ARGS, chromium_path, free_port, spectrum_data, wait_for_spectra, wait_until
 
 psutil = pytest.importorskip("psutil")
 pytest.importorskip("playwright")
@@ -49,13 +49,7 @@ def _status(base: str) -> dict:
 
 
 def _wait(predicate, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+    return wait_until(predicate, what, timeout)
 
 
 def _rss_mb(proc) -> float:

@@ -3,14 +3,13 @@
 is pierced by Playwright's CSS locators) and from BokehJS's data sources (what the canvases draw)."""
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pandas as pd
 import pytest
 
 from dashboard_browser import (browser_page, chromium_path, point_xy, served_dashboard, slider_handle,
                                spectrum_data, wait_for_spectra)
+from dashboard_browser import wait_until as _wait
 
 pytestmark = [pytest.mark.ui,
               pytest.mark.skipif(chromium_path() is None, reason="needs Debian's chromium (apt-get install chromium)")]
@@ -29,16 +28,6 @@ def app():
 def _session(sessions):
     assert len(sessions) >= 1
     return sessions[-1]
-
-
-def _wait(predicate, timeout=30.0, what="condition"):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def test_page_loads_without_errors_and_shows_both_spectra(app):
