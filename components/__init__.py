@@ -3,6 +3,7 @@
 parameters  SweepParameters (inputs, URL-synced), PointSelection (inspected point)
 compute     SweepRunner: cached sweeps in Panel's thread pool, latest request wins
 controls    Controls, HarmonicControls, TableControls: sidebar widgets (throttled), mesh-table upload
+units_controls  DisplaySettings (units switch, gear pair; URL-synced), UnitsControls: sidebar card
 spectra     SpectrumView: Fd STD and mean against frequency (Bokeh, spectrum_figure)
 branches    BranchRunner: periodic-orbit branches for the spectra overlay, on request
 inspector   InspectorView: time histories, phase plane and spectrum of one point

@@ -21,6 +21,7 @@ from .gallery import GalleryView
 from .inspector import InspectorView
 from .parameters import HARMONIC_PARAMS, PointSelection, SweepParameters
 from .spectra import SpectrumView
+from .units_controls import DisplaySettings, UnitsControls
 from .verdict import VerdictView
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
@@ -54,17 +55,20 @@ def flag_text(run) -> str:
 
 
 class Dashboard(Viewer):
-    """The whole app. Attributes are the components: ``controls``, ``spectra``, ``inspector``,
-    ``gallery``, ``verdict``, ``downloads``; the state is ``params``, ``selection``, ``runner``."""
+    """The whole app. Attributes are the components: ``controls``, ``units_controls``, ``spectra``,
+    ``inspector``, ``gallery``, ``verdict``, ``downloads``; the state is ``params``, ``selection``,
+    ``runner`` and ``display`` (the units: not part of a run)."""
 
     params = param.ClassSelector(class_=SweepParameters)
     selection = param.ClassSelector(class_=PointSelection)
     runner = param.ClassSelector(class_=SweepRunner)
+    display = param.ClassSelector(class_=DisplaySettings)
 
     def __init__(self, sync_url: bool = True, **kw):
         kw.setdefault("params", SweepParameters())
         kw.setdefault("selection", PointSelection())
         kw.setdefault("runner", SweepRunner())
+        kw.setdefault("display", DisplaySettings())
         super().__init__(**kw)
         self.url_errors = ""
         if sync_url:
@@ -79,10 +83,11 @@ class Dashboard(Viewer):
             self._open_on_defaults(self.runner.error)
         self.params.param.watch(self._request, [*URL_PARAMS, "table"])  # the table is not in the URL
         self.controls = Controls(params=self.params)
-        self.spectra = SpectrumView(runner=self.runner, selection=self.selection)
-        self.inspector = InspectorView(runner=self.runner, selection=self.selection)
-        self.gallery = GalleryView(runner=self.runner)
-        self.verdict = VerdictView(runner=self.runner)
+        self.units_controls = UnitsControls(display=self.display, params=self.params, runner=self.runner)
+        self.spectra = SpectrumView(runner=self.runner, selection=self.selection, display=self.display)
+        self.inspector = InspectorView(runner=self.runner, selection=self.selection, display=self.display)
+        self.gallery = GalleryView(runner=self.runner, display=self.display)
+        self.verdict = VerdictView(runner=self.runner, display=self.display)
         self.downloads = DownloadsView(runner=self.runner)
         # Always shown; only its value changes during a run.  Toggling ``visible`` (or a loading
         # spinner's classes) makes the browser re-lay out the whole page, measured at ~0.4 s
@@ -131,16 +136,19 @@ class Dashboard(Viewer):
 
         loc.sync(self.params, URL_PARAMS, on_error=bad)
         loc.sync(self.selection, URL_SELECTION, on_error=bad)
+        self.display.sync_url(loc, on_error=bad)
 
     def __panel__(self):
-        return pn.Row(pn.Column(self.controls, width=330), self.main, sizing_mode="stretch_width")
+        return pn.Row(pn.Column(self.units_controls, self.controls, width=330), self.main,
+                      sizing_mode="stretch_width")
 
     def template(self) -> pn.template.BootstrapTemplate:
         """The served page: the same components in the project's template."""
         ensure_thread_pool()
         return pn.template.BootstrapTemplate(
             title=TITLE, logo=str(ASSETS / "logo.svg"), favicon=str(ASSETS / "logo.svg"),
-            sidebar=[self.controls], main=[self.main], sidebar_width=340, header_background="#1f4e79",
+            sidebar=[self.units_controls, self.controls],
+            main=[self.main], sidebar_width=340, header_background="#1f4e79",
             raw_css=[(ASSETS / "style.css").read_text()])
 
     def servable(self, title: str | None = None, location: bool = True, area: str = "main", target=None):

@@ -8,10 +8,12 @@ from panel.viewable import Viewer
 
 import hypoid
 from hypoid import ImpactType
+from hypoid.display import DIMENSIONLESS
 
 from . import plots
 from .compute import SweepRunner
 from .inspector import point_simulation
+from .units_controls import DisplaySettings
 
 
 def representatives(result: hypoid.SweepResult) -> dict[ImpactType, tuple[str, float]]:
@@ -38,11 +40,15 @@ class GalleryView(Viewer):
     """A row per impact type of the current sweep: p(t) with the backlash band, and p–p′."""
 
     runner = param.ClassSelector(class_=SweepRunner)
+    display = param.ClassSelector(class_=DisplaySettings, doc="Units of the plots")
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        # lazy: rebuilt only when its tab is shown, so it never delays the spectra
-        self._content = pn.panel(pn.bind(self.build, self.runner.param.run), lazy=True,
+        if self.display is None:
+            self.display = DisplaySettings()
+        # lazy: rebuilt only when its tab is shown, so it never delays the spectra; a change of
+        # units rebuilds it from the cached time histories
+        self._content = pn.panel(pn.bind(self.build, self.runner.param.run, self.display.param.current), lazy=True,
                                  sizing_mode="stretch_width")
 
     def items(self, run) -> list[tuple[ImpactType, str, hypoid.Simulation]]:
@@ -54,19 +60,19 @@ class GalleryView(Viewer):
             out.append((t, branch, point_simulation(run, branch, w)))
         return out
 
-    def build(self, run):
+    def build(self, run, units=DIMENSIONLESS):
         items = self.items(run)
         if not items:
             return pn.pane.Markdown("No sweep yet.")
         rows = [pn.pane.Markdown("Each impact type found in the current sweep, at the middle of its "
                                  "longest stretch of frequencies (as the paper's Figures 8 and 9).")]
         for t, branch, sim in items:
-            title = f"{t.name} — ω/ωn {sim.w:.2f}, {branch} sweep"
+            title = f"{t.name} — {units.frequency_text(sim.w)}, {branch} sweep"
             rows.append(pn.pane.Markdown(f"**{title}**: {t.description}", margin=(10, 5, 0, 5)))
             # linked_axes off: each example keeps its own ranges (they differ by an order of magnitude)
-            rows.append(pn.Row(pn.pane.HoloViews(plots.p_history(sim, title=f"{title}: p(t)"),
+            rows.append(pn.Row(pn.pane.HoloViews(plots.p_history(sim, title=f"{title}: p(t)", units=units),
                                                  sizing_mode="stretch_width", linked_axes=False),
-                               pn.pane.HoloViews(plots.phase_plane(sim, title=f"{title}: phase plane"),
+                               pn.pane.HoloViews(plots.phase_plane(sim, title=f"{title}: phase plane", units=units),
                                                  sizing_mode="stretch_width", linked_axes=False),
                                sizing_mode="stretch_width"))
         return pn.Column(*rows, sizing_mode="stretch_width")

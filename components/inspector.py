@@ -7,10 +7,12 @@ import param
 from panel.viewable import Viewer
 
 import hypoid
+from hypoid.display import DIMENSIONLESS, DisplayUnits
 
 from . import plots
 from .compute import CACHE_ITEMS, SweepRunner
 from .parameters import PointSelection
+from .units_controls import DisplaySettings
 
 PERIODS = 8
 #: Delay of the inspector's redraw after a new sweep on a server (see ``InspectorView._on_run``).
@@ -34,15 +36,16 @@ def point_simulation(run, branch: str, w: float) -> hypoid.Simulation:
     return cached_simulation(run.key, run.result, branch, float(run.result.point(branch, w)["frequency"]))
 
 
-def describe(sim: hypoid.Simulation, branch: str) -> str:
-    """Markdown: the impact type named and explained, and the point's numbers."""
+def describe(sim: hypoid.Simulation, branch: str, units: DisplayUnits = DIMENSIONLESS) -> str:
+    """Markdown: the impact type named and explained, and the point's numbers (in ``units``)."""
     t = sim.impact
     s = sim.stats
     period = f"period-{sim.period}" if sim.period > 0 else "not periodic within the detection limit"
+    p, force = units.displacement, units.force_text
     return (f"### {t.name} — {t.family}\n{t.description}\n\n"
-            f"ω/ωn = **{sim.w:.3f}** on the **{branch}** sweep · Fd STD {s['fd_std']:.4f}, "
-            f"mean {s['fd_mean']:.4f} (Fs {sim.case.fs:.4f}) · p from {s['p_min']:.3f} to {s['p_max']:.3f} "
-            f"· {period}")
+            f"**{units.frequency_text(sim.w)}** on the **{branch}** sweep · Fd STD {force(s['fd_std'])}, "
+            f"mean {force(s['fd_mean'])} (Fs {force(sim.case.fs)}) · p from {p.text(s['p_min'])} to "
+            f"{p.text(s['p_max'])} ({p.unit}) · {period}")
 
 
 def _flag(run, branch: str, w: float) -> str:
@@ -67,14 +70,17 @@ class InspectorView(Viewer):
     selection = param.ClassSelector(class_=PointSelection)
     sim = param.Parameter(default=None, doc="hypoid.Simulation of the selected point")
     message = param.String(default="")
+    display = param.ClassSelector(class_=DisplaySettings, doc="Units of the plots and numbers")
 
     def __init__(self, **kw):
         super().__init__(**kw)
+        if self.display is None:
+            self.display = DisplaySettings()
         self.w_input = pn.widgets.FloatInput.from_param(self.selection.param.w, step=0.01, width=130)
         self.branch_input = pn.widgets.RadioButtonGroup.from_param(self.selection.param.branch, width=140)
         self.text = pn.pane.Markdown("", sizing_mode="stretch_width", css_classes=["inspector-text"])
-        sim = self.param.sim
-        figs = [hv.DynamicMap(pn.bind(f, sim)) for f in
+        sim, units = self.param.sim, self.display.param.current
+        figs = [hv.DynamicMap(pn.bind(f, sim, units=units)) for f in
                 (plots.p_history, plots.fd_history, plots.phase_plane, plots.fd_spectrum)]
         self.dmaps = dict(zip(("p", "fd", "phase", "spectrum"), figs))
         opts = hv.opts.Overlay(framewise=True)
@@ -87,6 +93,7 @@ class InspectorView(Viewer):
             self.text, grid, sizing_mode="stretch_width")
         self.selection.param.watch(self._update, ["branch", "w"])
         self.runner.param.watch(self._on_run, ["run"])
+        self.display.param.watch(self._update, ["current"])  # the plots follow through their bind
         self._update()
 
     def _on_run(self, *events) -> None:
@@ -122,7 +129,7 @@ class InspectorView(Viewer):
             self.text.object = f"**The time history failed** — {type(err).__name__}: {err}"
             self.sim = None
             return
-        self.text.object = flag + describe(sim, branch)
+        self.text.object = flag + describe(sim, branch, self.display.current)
         self.sim = sim
 
     def __panel__(self):

@@ -14,6 +14,7 @@ from .branches import BranchRunner
 from .compute import SweepRunner
 from .parameters import PointSelection
 from .spectrum_figure import SpectrumFigure
+from .units_controls import DisplaySettings
 
 
 def nearest_point(result, w: float, value: float, var: str) -> tuple[str, float]:
@@ -38,18 +39,23 @@ def on_document(model, fn) -> None:
 
 class SpectrumView(Viewer):
     """The two spectra (STD above, mean below, frequency axes shared), legend text, tap selection,
-    and on request the periodic-orbit branches overlaid (``orbits``, a :class:`BranchRunner`)."""
+    and on request the periodic-orbit branches overlaid (``orbits``, a :class:`BranchRunner`), in
+    the units of ``display`` (switching redraws the data held, it runs nothing)."""
 
     runner = param.ClassSelector(class_=SweepRunner)
     selection = param.ClassSelector(class_=PointSelection)
     orbits = param.ClassSelector(class_=BranchRunner, doc="Branches of the overlay (toggle: ``orbits.enabled``)")
+    display = param.ClassSelector(class_=DisplaySettings, doc="Units of the axes")
 
     def __init__(self, **kw):
         super().__init__(**kw)
         if self.orbits is None:
             self.orbits = BranchRunner(runner=self.runner)
-        std = SpectrumFigure("fd_std")
-        mean = SpectrumFigure("fd_mean", x_range=std.figure.x_range)  # one shared frequency axis
+        if self.display is None:
+            self.display = DisplaySettings()
+        units = self.display.current
+        std = SpectrumFigure("fd_std", units=units)
+        mean = SpectrumFigure("fd_mean", x_range=std.figure.x_range, units=units)  # one shared frequency axis
         self.figures = {"fd_std": std, "fd_mean": mean}
         for f in self.figures.values():
             f.add_orbit_layer()
@@ -70,30 +76,29 @@ class SpectrumView(Viewer):
         self.runner.param.watch(self._on_run, ["run"])
         self.runner.param.watch(self._on_jumps, ["jumps"])
         self.selection.param.watch(self._on_select, ["branch", "w"])
+        self.display.param.watch(self._on_units, ["current"])
 
     # -- updates (data only) -------------------------------------------------------------------
     def _draw_run(self) -> None:
         run, jumps = self.runner.run, self.runner.jumps
         result = None if run is None else run.result
-        doc = self.figures["fd_std"].figure.document
-        if doc is not None:
-            doc.hold("combine")  # one patch message for both figures: one repaint in the browser
-        try:
-            for f in self.figures.values():
-                f.update(result, jumps)
-            self._draw_selection()
-        finally:
-            if doc is not None:
-                doc.unhold()
+
+        def draw(var, f):
+            f.update(result, jumps)
+            self._select(var, f)
+
+        self._each_figure(draw)
+
+    def _select(self, var: str, f: SpectrumFigure) -> None:
+        run = self.runner.run
+        if run is None or self.selection.branch not in run.result.directions:
+            f.select(None, None)
+        else:
+            pt = run.result.point(self.selection.branch, self.selection.w)
+            f.select(pt["frequency"], pt[var])
 
     def _draw_selection(self) -> None:
-        run = self.runner.run
-        for var, f in self.figures.items():
-            if run is None or self.selection.branch not in run.result.directions:
-                f.select(None, None)
-            else:
-                pt = run.result.point(self.selection.branch, self.selection.w)
-                f.select(pt["frequency"], pt[var])
+        self._each_figure(self._select)
 
     def _apply(self, fn) -> None:
         on_document(self.figures["fd_std"].figure, fn)
@@ -118,17 +123,25 @@ class SpectrumView(Viewer):
         jumps = self.runner.jumps
         self._apply(lambda: [f.update_jumps(jumps) for f in self.figures.values()])
 
-    def _draw_orbits(self) -> None:
-        branches = self.orbits.branches
+    def _each_figure(self, fn) -> None:
+        """``fn(var, figure)`` for both spectra, as one patch message (one repaint in the browser)."""
         doc = self.figures["fd_std"].figure.document
         if doc is not None:
             doc.hold("combine")
         try:
-            for f in self.figures.values():
-                f.update_orbits(branches)
+            for var, f in self.figures.items():
+                fn(var, f)
         finally:
             if doc is not None:
                 doc.unhold()
+
+    def _draw_orbits(self) -> None:
+        branches = self.orbits.branches
+        self._each_figure(lambda var, f: f.update_orbits(branches))
+
+    def _on_units(self, *events) -> None:
+        units = self.display.current
+        self._apply(lambda: self._each_figure(lambda var, f: f.set_units(units)))
 
     def _on_orbits(self, *events) -> None:
         self._apply(self._draw_orbits)
@@ -137,11 +150,13 @@ class SpectrumView(Viewer):
         self._apply(self._draw_selection)
 
     def on_tap(self, x, y, var: str) -> None:
-        """Select the sweep point nearest a tap on the ``var`` plot (inspector follows)."""
+        """Select the sweep point nearest a tap at (``x``, ``y``), in the axes' units, on the
+        ``var`` plot (inspector follows)."""
         run = self.runner.run
         if run is None or x is None or y is None:
             return
-        branch, w = nearest_point(run.result, float(x), float(y), var)
+        w, value = self.figures[var].to_model(float(x), float(y))
+        branch, w = nearest_point(run.result, w, value, var)
         self.selection.param.update(branch=branch, w=w)
 
     def plotted(self, var: str) -> dict:

@@ -83,9 +83,9 @@ def orbit_tooltips(units: DisplayUnits) -> tuple[list, list]:
     """Hovers of the periodic-orbit points and of the bifurcations (more digits: located)."""
     f, force = units.frequency, units.force
     values = [(units.fd_std.short, f"@fd_std{{{force.fmt}}}"), (units.fd_mean.short, f"@fd_mean{{{force.fmt}}}")]
-    points = [(f.short, f"@w{{{f.fmt}0}}"), *values, ("orbit", "@stability, period @n_periods"),
+    points = [(f.short, f"@w{{{f.fmt}00}}"), *values, ("orbit", "@stability, period @n_periods"),
               ("|μ| max", "@mu_max{0.0000}"), ("multipliers |μ|", "@multipliers"), ("impact type", "@impact")]
-    bifs = [("bifurcation", "@label"), (f.short, f"@w{{{f.fmt}00}}"), *values,
+    bifs = [("bifurcation", "@label"), (f.short, f"@w{{{f.fmt}000}}"), *values,
             ("multipliers |μ|", "@multipliers"), ("period", "@n_periods")]
     return points, bifs
 

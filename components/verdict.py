@@ -7,6 +7,7 @@ import param
 from panel.viewable import Viewer
 
 from .compute import SweepRunner
+from .units_controls import DisplaySettings
 
 
 def verdict(result, jumps=None) -> dict:
@@ -29,9 +30,12 @@ class VerdictView(Viewer):
     """A card: the ratio as a number, the verdict, and the located jumps."""
 
     runner = param.ClassSelector(class_=SweepRunner)
+    display = param.ClassSelector(class_=DisplaySettings, doc="Units of the numbers")
 
     def __init__(self, **kw):
         super().__init__(**kw)
+        if self.display is None:
+            self.display = DisplaySettings()
         self.ratio = pn.indicators.Number(name="max Fd STD / Fs (–)", value=0.0, format="{value:.3f}",
                                           default_color="#1b5e20", colors=[(1.0, "#1b5e20"), (1e9, "#b71c1c")],
                                           font_size="28pt", title_size="10pt")
@@ -41,6 +45,7 @@ class VerdictView(Viewer):
         # sweep does: each text change re-lays out the page in the browser, and one arriving
         # together with the new spectra delays their first paint.
         self.runner.param.watch(self._on_jumps, ["jumps", "locating"])
+        self.display.param.watch(self._update, ["current"])
         self._update()
 
     def _on_jumps(self, *events) -> None:
@@ -53,17 +58,22 @@ class VerdictView(Viewer):
             self.text.object = "No sweep yet."
             return
         v = verdict(run.result, self.runner.jumps)
+        u = self.display.current
         self.ratio.value = round(v["ratio"], 6)
         head = "**Jumps expected**" if v["expected"] else "**Linear**"
-        why = (f"max STD {v['max_std']:.3f} {'exceeds' if v['expected'] else 'stays below'} "
-               f"Fs = {v['fs']:.3f}")
+        force = u.force_text if u.is_physical else (lambda x: f"{x:.3f}")
+        why = (f"max STD {force(v['max_std'])} {'exceeds' if v['expected'] else 'stays below'} "
+               f"Fs = {force(v['fs'])}")
         if v["found"] is None:
             found = "locating jumps…" if self.runner.locating else "jump analysis failed (see the message above)"
         elif v["found"] == 0:
             found = "no jump found in this sweep"
         else:
-            spans = ", ".join(f"{a:.3f}–{b:.3f}" for a, b in v["hysteresis"]) or "none"
-            found = (f"{v['found']} jump(s) located ({', '.join(v['kinds'])}); hysteresis ω/ωn {spans}")
+            hz = u.frequency
+            spans = ", ".join(f"{hz.text(a)}–{hz.text(b)}" if u.is_physical else f"{a:.3f}–{b:.3f}"
+                              for a, b in v["hysteresis"]) or "none"
+            found = (f"{v['found']} jump(s) located ({', '.join(v['kinds'])}); hysteresis "
+                     f"{'(Hz)' if u.is_physical else 'ω/ωn'} {spans}")
         if v["found"] is not None:
             found += "; teeth lose contact" if v["contact_loss"] else "; teeth stay in contact"
         self.text.object = f"### {head}\n{why} · {found}"

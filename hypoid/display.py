@@ -51,6 +51,11 @@ class Axis:
         """Model value(s) to displayed value(s) (numpy arrays, lists and scalars)."""
         return np.asarray(x, dtype=float) * self.scale if not np.isscalar(x) else float(x) * self.scale
 
+    def text(self, x) -> str:
+        """A model value as displayed, with the hover's decimals (``fmt``)."""
+        decimals = len(self.fmt.split(".")[1]) if "." in self.fmt else 0
+        return f"{self.to_display(x):.{decimals}f}"
+
     def from_display(self, y):
         return np.asarray(y, dtype=float) / self.scale if not np.isscalar(y) else float(y) / self.scale
 
@@ -101,15 +106,21 @@ class DisplayUnits:
     def is_physical(self) -> bool:
         return self.kind == "physical"
 
+    def frequency_text(self, w: float) -> str:
+        """'ω/ωn 0.950'; physical: '2466.0 Hz (14796 rpm, ω/ωn 0.950)'."""
+        if not self.is_physical:
+            return f"ω/ωn {w:.3f}"
+        return f"{self.frequency.text(w)} Hz ({self.speed.text(w)} rpm, ω/ωn {w:.3f})"
+
+    def force_text(self, fd: float) -> str:
+        """'3.7356'; physical: '37355.7 N'."""
+        return self.force.text(fd) + (" N" if self.is_physical else "")
+
     def axis(self, var: str) -> Axis | None:
         """The axis of a sweep variable (``fd_std``, ``p_max``, ``end_v``, ...); None if it has no
         unit to convert (codes, counts, ratios)."""
         kind = VARIABLE_KINDS.get(var)
         return None if kind is None else getattr(self, kind)
-
-    def key(self) -> tuple:
-        """Equal keys: equal axes (a system compares by its values)."""
-        return (self.kind, None if self.system is None else tuple(sorted(self.system.to_dict().items())))
 
 
 DIMENSIONLESS = DisplayUnits(

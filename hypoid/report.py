@@ -168,17 +168,14 @@ def flagged_rows(result: SweepResult) -> list[list]:
 def jump_rows(jumps, units: DisplayUnits = DIMENSIONLESS) -> list[list]:
     """One row per jump; in physical units the located frequency also in Hz and the STD in N."""
     rows = []
-    hz, force = units.frequency, units.fd_std
     for j in jumps.jumps:
         w = j.w_located if j.w_located is not None else j.w
         where = f"{w:.4f}" + ("" if j.w_located is not None else " (grid midpoint)")
-        std = f"{j.std_before:.4f} → {j.std_after:.4f}"
-        if units.is_physical:
-            std = f"{force.to_display(j.std_before):.0f} → {force.to_display(j.std_after):.0f} N"
-        row = [j.branch, where, f"{j.w_before:.3f} → {j.w_after:.3f}", j.kind, std,
+        row = [j.branch, where, f"{j.w_before:.3f} → {j.w_after:.3f}", j.kind,
+               f"{units.force_text(j.std_before)} → {units.force_text(j.std_after)}",
                f"{ImpactType(j.impact_before).name} → {ImpactType(j.impact_after).name}"]
         if units.is_physical:
-            row.insert(2, f"{hz.to_display(w):.1f}")
+            row.insert(2, units.frequency.text(w))
         rows.append(row)
     return rows
 
@@ -188,37 +185,24 @@ def verdict_text(jumps, units: DisplayUnits = DIMENSIONLESS) -> tuple[str, bool]
     expected = jumps.criterion_jump
     found = len(jumps.jumps)
     head = "Jumps expected" if expected else "Linear"
-    f = units.fd_std
-    values = (f"max STD {f.to_display(jumps.max_std):.0f} N, Fs {f.to_display(jumps.fs):.0f} N" if units.is_physical
-              else f"max STD {jumps.max_std:.4f}, Fs {jumps.fs:.4f}")
-    text = (f"{head}: max Fd STD / Fs = {jumps.max_std_over_fs:.3f} "
-            f"({'above' if expected else 'below'} 1; {values}). "
+    text = (f"{head}: max Fd STD / Fs = {jumps.max_std_over_fs:.3f} ({'above' if expected else 'below'} 1; "
+            f"max STD {units.force_text(jumps.max_std)}, Fs {units.force_text(jumps.fs)}). "
             f"{found} jump(s) located; the STD > Fs criterion "
             f"{'agrees' if jumps.criterion_agrees else 'does NOT agree'} with the jumps found; "
             f"{'the teeth lose contact' if jumps.contact_loss else 'the teeth stay in contact'}.")
     return text, bool(jumps.criterion_agrees)
 
 
-def where_text(w: float, branch: str, units: DisplayUnits = DIMENSIONLESS) -> str:
-    """'ω/ωn 0.95, up sweep'; in physical units '2466 Hz (14796 rpm, ω/ωn 0.95), up sweep'."""
-    if units.is_physical:
-        return (f"{units.frequency.to_display(w):.0f} Hz ({units.speed.to_display(w):.0f} rpm, ω/ωn {w:.2f}), "
-                f"{branch} sweep")
-    return f"ω/ωn {w:.2f}, {branch} sweep"
-
-
 def add_impact_gallery(doc: OfflineDocument, result: SweepResult, periods: int = HISTORY_PERIODS,
                        units: DisplayUnits = DIMENSIONLESS) -> list:
     """One row per impact type present: p(t), Fd(t) and the phase plane."""
     sims = representative_simulations(result, periods)
-    f = units.fd_std
     for t, branch, sim in sims:
-        where = where_text(sim.w, branch, units)
+        where = f"{units.frequency_text(sim.w)}, {branch} sweep"
         doc.heading(f"{t.name}: {t.family}", level=3)
         doc.text(f"{t.description}. Shown at {where} (middle of its longest stretch); "
-                 f"Fd STD {f.to_display(sim.stats['fd_std']):.4g}, mean {f.to_display(sim.stats['fd_mean']):.4g}"
-                 f"{' N' if units.is_physical else ''}, period-{sim.period}." if sim.period > 0
-                 else f"{t.description}. Shown at {where}.")
+                 f"Fd STD {units.force_text(sim.stats['fd_std'])}, mean {units.force_text(sim.stats['fd_mean'])}, "
+                 f"period-{sim.period}." if sim.period > 0 else f"{t.description}. Shown at {where}.")
         doc.plots(history_plots(sim, f"{t.name}, {where}: ", units=units), ncols=3)
     return sims
 

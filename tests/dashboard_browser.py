@@ -182,3 +182,17 @@ def point_xy(page, var: str, x: float, y: float):
 def slider_handle(page, css_class: str):
     """The noUiSlider handle of the Panel slider carrying ``css_class``."""
     return page.locator(f".{css_class} .noUi-handle").first
+
+
+#: JS: the label of a spectrum's axis ('xaxis-fd_std', 'yaxis-fd_mean', ... as the figure names them).
+JS_AXIS_LABEL = """(name) => {
+  for (const doc of Bokeh.documents) {
+    const a = doc.get_model_by_name(name);
+    if (a) return a.axis_label;
+  }
+  return null;
+}"""
+
+
+def axis_label(page, var: str = "fd_std", axis: str = "x"):
+    return page.evaluate(JS_AXIS_LABEL, f"{axis}axis-{var}")

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dashboard_browser import (browser_page, chromium_path, point_xy, served_dashboard, slider_handle,
+from dashboard_browser import (axis_label, browser_page, chromium_path, point_xy, served_dashboard, slider_handle,
                                spectrum_data, wait_for_spectra)
 from dashboard_browser import wait_until as _wait
 
@@ -156,3 +156,34 @@ def test_bad_url_parameters_show_a_message_not_a_traceback(app):
     assert "not applied" in warning and "tp" in warning
     assert "Traceback" not in warning
     assert page.errors == []
+
+
+def test_units_switch_relabels_and_rescales_the_spectra(app):
+    url, sessions, page = app
+    page.goto(url)
+    wait_for_spectra(page)
+    d = _session(sessions)
+    run = d.runner.run
+    assert axis_label(page, "fd_std") == "ω/ωn (–)"
+    page.locator(".units-switch button:has-text('physical')").click()
+    _wait(lambda: axis_label(page, "fd_std") == "mesh frequency (Hz)", what="the physical frequency axis")
+    assert axis_label(page, "fd_mean", "y") == "Fd mean (N)"
+    ref = run.result.to_physical(d.display.pair)
+    shown = _wait(lambda: (s := spectrum_data(page, "fd_std")) and s["frequency"][0] > 100 and s, what="data in Hz")
+    up = np.array(shown["branch"]) == "up"
+    np.testing.assert_allclose(np.array(shown["frequency"])[up], ref["mesh_hz"].values, rtol=1e-9)
+    np.testing.assert_allclose(np.array(shown["value"])[up], ref["fd_std_N"].sel(direction="up").values, rtol=1e-9)
+    assert d.runner.run is run  # the switch ran no sweep
+    # the page's own location (Playwright's page.url can miss a history.replaceState)
+    _wait(lambda: "units=physical" in page.evaluate("() => location.href"), what="the units in the URL")
+    page.locator(".units-switch button:has-text('dimensionless')").click()
+    _wait(lambda: axis_label(page, "fd_std") == "ω/ωn (–)", what="the dimensionless axis again")
+    # a shared link opens in its units, with its gear pair
+    page.goto(url + "?units=physical&kmm=4e8")
+    wait_for_spectra(page)
+    d = _session(sessions)
+    _wait(lambda: axis_label(page, "fd_std") == "mesh frequency (Hz)", what="physical axes from the URL")
+    assert d.display.pair.kmm == 4e8 and d.display.current.force.scale == 4e8 * 50e-6
+    assert page.errors == []
+    page.goto(url)  # leave the page as found
+    wait_for_spectra(page)
