@@ -21,6 +21,7 @@ import hypoid
 from hypoid.model import PHASE_LIMIT
 from hypoid.tables import MAX_TABLE_BYTES, MeshTable
 
+from .lifecycle import release_links
 from .parameters import (MAX_UI_HARMONICS, QUANTITIES, SYMBOLS, SweepParameters, amp_name, phase_name)
 
 #: Slider ranges per quantity (soft: what the slider spans; the typed value may go to the
@@ -79,6 +80,7 @@ class HarmonicControls(Viewer):
         amps, phs = self.params.harmonics(q)
         lo, hi, step = AMP_SLIDER[q]
         hard = hypoid.model.QUANTITY_INFO[q][1]
+        release_links(*self._rows.objects)  # the old sliders leave the page for good
         self._sliders, rows = [], []
         for n, (a, ph) in enumerate(zip(amps, phs)):
             amp = pn.widgets.EditableFloatSlider(

@@ -19,6 +19,7 @@ from .controls import Controls
 from .downloads import DownloadsView
 from .gallery import GalleryView
 from .inspector import InspectorView
+from .lifecycle import release_links, track
 from .parameters import HARMONIC_PARAMS, PointSelection, SweepParameters
 from .spectra import SpectrumView
 from .units_controls import DisplaySettings, UnitsControls
@@ -70,6 +71,7 @@ class Dashboard(Viewer):
         kw.setdefault("runner", SweepRunner())
         kw.setdefault("display", DisplaySettings())
         super().__init__(**kw)
+        track(self)
         self.url_errors = ""
         if sync_url:
             self._sync_url()
@@ -117,6 +119,7 @@ class Dashboard(Viewer):
 
     def _on_session_destroyed(self, session_context) -> None:
         self.runner.close()
+        release_links(self.__panel__())  # else Panel's link registry keeps the whole dashboard
         with param.discard_events(self.inspector):
             self.inspector.sim = None
 

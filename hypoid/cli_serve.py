@@ -10,11 +10,11 @@
   Shared caches are bounded (``components.compute.CACHE_ITEMS``).
 - A request above ``--max-work`` (points x transient periods) is refused in the page.
 - Writes no files: downloads and reports are built in memory.
-- ``GET /hypoid/status`` answers ``{"sessions": N, "max_work": W}`` (for monitoring and tests).
+- ``GET /hypoid/status`` answers ``{"sessions": N, "dashboards": D, "max_work": W}`` (D: dashboard
+  objects still in memory; 0 once every session is discarded) for monitoring and tests.
 """
 from __future__ import annotations
 
-import gc
 import ipaddress
 import json
 import logging
@@ -90,22 +90,10 @@ def _max_work(args) -> int:
         raise UsageError(f"hypoid serve: {err}") from None
 
 
-def release_memory(session_context) -> None:
-    """After a session is destroyed: collect its cycles and hand freed heap back to the OS
-    (glibc keeps freed arenas otherwise, so RSS would only ever grow)."""
-    gc.collect()
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-    except (OSError, AttributeError):  # not glibc
-        pass
-
-
 def status_handler():
     from tornado.web import RequestHandler
 
-    from components import compute
+    from components import compute, lifecycle
 
     class StatusHandler(RequestHandler):
         def get(self):
@@ -113,7 +101,8 @@ def status_handler():
             n = sum(len(app.get_sessions(path)) for path in app.app_paths)
             self.set_header("Content-Type", "application/json")
             self.set_header("Cache-Control", "no-store")
-            self.write(json.dumps({"sessions": n, "max_work": compute.work_limit()}))
+            self.write(json.dumps({"sessions": n, "dashboards": lifecycle.live_count(),
+                                   "max_work": compute.work_limit()}))
 
     return StatusHandler
 
@@ -148,8 +137,10 @@ def cmd_serve(args) -> int:
     ensure_thread_pool(THREADS)
     logging.getLogger("asyncio").addFilter(ClosedTabFilter())
 
+    from components.lifecycle import release_memory_soon
+
     def app():
-        pn.state.on_session_destroyed(release_memory)
+        pn.state.on_session_destroyed(lambda session_context: release_memory_soon())
         return Dashboard().template()
 
     try:

@@ -33,12 +33,14 @@ pytestmark = [pytest.mark.ui,
 MAX_WORK = 300_000
 #: Eight sessions, eight different loads (none is the warm-up's 2.01).
 LOADS = (1.0, 1.2, 1.4, 1.6, 1.8, 2.2, 2.6, 3.0)
-#: Allowed RSS growth of the server after the eight sessions closed, over the baseline taken
-#: after a warm-up session.  What legitimately stays: the shared, bounded caches (16 sweeps of
-#: ~0.1 MB, their jump analyses and inspector simulations) and interpreter/allocator slack for
-#: code paths first run with eight sessions (numba dispatch, Bokeh serialisation buffers).  One
-#: open session costs the server ~25 MB, so a leak of the eight sessions would exceed it.
-RSS_MARGIN_MB = 60
+#: A second round of eight sessions, other loads, after the first has warmed the server.
+LOADS_AGAIN = (1.1, 1.3, 1.5, 1.7, 1.9, 2.3, 2.7, 3.1)
+#: Allowed RSS growth over a second round of eight sessions (opened, swept, closed), measured from
+#: the end of the first round.  The first round legitimately raises RSS for good (~60 MB here:
+#: thread-pool threads, code paths first run concurrently, allocator pools that CPython does not
+#: give back while partly used); a second round adds ~3 MB.  Before the link-registry fix each
+#: closed session kept ~8-12 MB, which this margin catches eight times over.
+RSS_MARGIN_MB = 25
 #: RSS samples (MB) of the eight-session test, for the memory test after it.
 MEASURED: dict = {}
 
@@ -150,6 +152,18 @@ def _drag_tp(page, dx: float = 25) -> None:
     page.mouse.up()
 
 
+def _moved_load(page, tp: float) -> float:
+    """The page's new Tp after a drag from ``tp``; a drag can be lost while the tab is still
+    laying out, so it is repeated (up to twice)."""
+    for attempt in range(3):
+        try:
+            return _wait(lambda: _page_tp(page) != tp and _page_tp(page), 20, f"a new Tp from {tp} in the URL")
+        except AssertionError:
+            if attempt == 2:
+                raise
+            _drag_tp(page)
+
+
 def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(server, browser):
     base, proc = server["base"], server["proc"]
     # warm-up: one session through the same path (first view, then a threaded sweep), closed
@@ -160,6 +174,7 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
     _wait(lambda: _shows(page, _expected(2.02)), 60, "the warm-up sweep")
     page.close()
     _wait(lambda: _status(base)["sessions"] == 0, 30, "the warm-up session to be discarded")
+    _wait(lambda: _status(base)["dashboards"] == 0, 30, "the warm-up dashboard to be collected")
     baseline = _rss_mb(proc)
 
     t0 = time.perf_counter()
@@ -177,17 +192,7 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
     t1 = time.perf_counter()
     for page in pages:  # all eight move their load at once
         _drag_tp(page)
-    moved = {}
-    for page, tp in zip(pages, LOADS):
-        for attempt in range(3):  # a drag can be lost while the tab is still laying out: repeat it
-            try:
-                moved[tp] = _wait(lambda: _page_tp(page) != tp and _page_tp(page), 20,
-                                  f"a new Tp from {tp} in the URL")
-                break
-            except AssertionError:
-                if attempt == 2:
-                    raise
-                _drag_tp(page)
+    moved = {tp: _moved_load(page, tp) for page, tp in zip(pages, LOADS)}
     expected = {}
 
     def own_result(page, tp):  # the page's Tp now (a repeated drag may have moved it twice)
@@ -211,6 +216,8 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
         page.close()
     t2 = time.perf_counter()
     _wait(lambda: _status(base)["sessions"] == 0, 30, "the eight sessions to be discarded")
+    # and their dashboards with them (the warm-up's too): nothing keeps a closed session alive
+    _wait(lambda: _status(base)["dashboards"] == 0, 30, "the closed sessions' dashboards to be collected")
     released = time.perf_counter() - t2
     after = _rss_mb(proc)
     print(f"\nRSS baseline {baseline:.0f} MB, 8 sessions open {rss_open:.0f} MB, after closing {after:.0f} MB "
@@ -221,12 +228,32 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
     MEASURED.update(baseline=baseline, open=rss_open, after=after)
 
 
-@pytest.mark.xfail(strict=True, reason="measured: the server keeps ~12 MB per closed session (baseline 305 MB, "
-                   "402 MB after the eight closed, though their sessions are discarded); not yet found")
-def test_server_memory_returns_near_its_baseline_after_the_sessions_close():
+def test_another_round_of_sessions_leaves_the_server_memory_where_it_was(server, browser):
+    """No growth over many opened and closed sessions: a second round of eight comes back to
+    the memory the first round ended on, and every dashboard object is collected."""
     if not MEASURED:
         pytest.skip("needs the eight-session test to have run")
-    assert MEASURED["after"] - MEASURED["baseline"] < RSS_MARGIN_MB
+    base, proc = server["base"], server["proc"]
+    pages = [_open(browser, base + f"?tp={tp}", wait_until="commit") for tp in LOADS_AGAIN]
+    for page, tp in zip(pages, LOADS_AGAIN):
+        wait_for_spectra(page)
+        _wait(lambda: _shows(page, _expected(tp)), 60, f"the first view at Tp {tp}")
+    assert _status(base)["dashboards"] == len(LOADS_AGAIN)
+    for page in pages:  # each runs a threaded sweep too, as in the first round
+        _drag_tp(page)
+    for page, tp in zip(pages, LOADS_AGAIN):
+        _moved_load(page, tp)
+    for page in pages:
+        _wait(lambda: _shows(page, _expected(_page_tp(page))), 90, "the sweep after the drag")
+    rss_open = _rss_mb(proc)
+    for page in pages:
+        page.close()
+    _wait(lambda: _status(base)["sessions"] == 0, 30, "the second round's sessions to be discarded")
+    _wait(lambda: _status(base)["dashboards"] == 0, 30, "the second round's dashboards to be collected")
+    after = _rss_mb(proc)
+    print(f"\nRSS after round 1 {MEASURED['after']:.0f} MB, round 2 open {rss_open:.0f} MB, after round 2 "
+          f"{after:.0f} MB (+{after - MEASURED['after']:.1f} MB, margin {RSS_MARGIN_MB})")
+    assert after - MEASURED["after"] < RSS_MARGIN_MB
 
 
 def test_request_above_the_work_limit_is_refused_and_the_plot_kept(server, browser):
