@@ -19,7 +19,7 @@ from .controls import Controls
 from .downloads import DownloadsView
 from .gallery import GalleryView
 from .inspector import InspectorView
-from .lifecycle import release_links, track
+from .lifecycle import release_links, serve_resources_locally, track
 from .parameters import HARMONIC_PARAMS, PointSelection, SweepParameters
 from .spectra import SpectrumView
 from .units_controls import DisplaySettings, UnitsControls
@@ -78,6 +78,7 @@ class Dashboard(Viewer):
         if pn.state.curdoc is not None and pn.state.curdoc.session_context is not None:
             # served: drop this session's runs and results when its session is destroyed
             pn.state.on_session_destroyed(self._on_session_destroyed)
+            serve_resources_locally(pn.state.curdoc)
         # the first sweep runs inline, so the page opens with data (0.2 s at the defaults)
         self.runner.request(self.params.key(), threaded=False)
         if self.runner.run is None and self.runner.error:

@@ -6,6 +6,8 @@ strongly, and for an ``EditableFloatSlider`` those args (its slider) lead back t
 text input), so the entry can never expire: each closed session kept its whole dashboard —
 widgets, figures, results — about 4 MB per session measured here.  Popping the entries of the
 widgets we built, when we drop them, breaks that cycle; everything else is plain garbage then.
+
+:func:`serve_resources_locally` is about a session's start: see there.
 """
 from __future__ import annotations
 
@@ -27,6 +29,26 @@ def track(obj) -> None:
 
 def live_count() -> int:
     return len(_LIVE)
+
+
+def serve_resources_locally(doc) -> None:
+    """Make the stylesheets of ``doc``'s components point at this server, not Panel's CDN.
+
+    Panel points a component's stylesheets at the document's ``dist_url``, which it sets only
+    when it renders the session's HTML page; until then (and for good if it never does) the URLs
+    are cdn.holoviz.org ones.  A page whose websocket connects after the unused-session lifetime
+    (8 tabs opening at once on 2 busy cores) finds its session discarded and gets a new one
+    built without a page render: every stylesheet of that session came from the CDN, which an
+    offline site cannot reach.  Setting the local path up front, as the page render would, keeps
+    every session on the server's own files.
+    """
+    from panel.io.resources import LOCAL_DIST
+    from panel.io.state import state
+
+    if doc is None or doc.session_context is None:
+        return
+    rel = state.rel_path
+    doc._template_variables.setdefault("dist_url", f"{rel}/{LOCAL_DIST}" if rel else LOCAL_DIST)
 
 
 def release_links(*viewables) -> int:

@@ -107,9 +107,13 @@ def browser():
 
 def _open(browser, url, wait_until="load"):
     page = browser.new_page(viewport={"width": 1400, "height": 1000}, accept_downloads=True)
-    page.errors, page.failed = [], []
+    page.errors, page.failed, page.external = [], [], []
     # a request this offline machine cannot resolve is recorded (and printed) apart from page errors
     page.on("requestfailed", lambda r: page.failed.append(r.url))
+    # the page must need nothing but this server (an offline site has nothing else)
+    here = urlparse(url).netloc
+    page.on("request", lambda r: None if urlparse(r.url).netloc == here or r.url.startswith(("data:", "blob:"))
+            else page.external.append(r.url))
     page.on("console", lambda m: page.errors.append(m.text)
             if m.type == "error" and "ERR_NAME_NOT_RESOLVED" not in m.text else None)
     page.on("pageerror", lambda e: page.errors.append(str(e)))
@@ -212,6 +216,7 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
     assert all(page.errors == [] for page in pages), [page.errors for page in pages]
 
     failed = sorted({u for page in pages for u in page.failed})
+    external = sorted({u for page in pages for u in page.external})
     for page in pages:
         page.close()
     t2 = time.perf_counter()
@@ -225,6 +230,8 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
           f"8 concurrent sweeps plotted in {concurrent:.1f} s, sessions discarded {released:.1f} s after close; "
           f"failed requests: {failed[:5]}")
     assert rss_open > baseline  # the measurement sees sessions at all
+    # also sessions re-created because their tab connected after the 1 s unused-session lifetime
+    assert external == [], external[:5]
     MEASURED.update(baseline=baseline, open=rss_open, after=after)
 
 
@@ -246,8 +253,10 @@ def test_another_round_of_sessions_leaves_the_server_memory_where_it_was(server,
     for page in pages:
         _wait(lambda: _shows(page, _expected(_page_tp(page))), 90, "the sweep after the drag")
     rss_open = _rss_mb(proc)
+    external = sorted({u for page in pages for u in page.external})
     for page in pages:
         page.close()
+    assert external == [], external[:5]
     _wait(lambda: _status(base)["sessions"] == 0, 30, "the second round's sessions to be discarded")
     _wait(lambda: _status(base)["dashboards"] == 0, 30, "the second round's dashboards to be collected")
     after = _rss_mb(proc)
