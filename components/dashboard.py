@@ -91,7 +91,7 @@ class Dashboard(Viewer):
         self.inspector = InspectorView(runner=self.runner, selection=self.selection, display=self.display)
         self.gallery = GalleryView(runner=self.runner, display=self.display)
         self.verdict = VerdictView(runner=self.runner, display=self.display)
-        self.downloads = DownloadsView(runner=self.runner)
+        self.downloads = DownloadsView(runner=self.runner, display=self.display)
         # Always shown; only its value changes during a run.  Toggling ``visible`` (or a loading
         # spinner's classes) makes the browser re-lay out the whole page, measured at ~0.4 s
         # per toggle in headless Chromium here, which delayed the new spectra by over a second.

@@ -1,6 +1,12 @@
 """Downloads of the current sweep, generated in memory when clicked (nothing is written on the
 server): CSV (one row per point and branch), netCDF (the full dataset with its attributes) and
-the offline HTML report of the same run (``hypoid.report``)."""
+the offline HTML report of the same run (``hypoid.report``).
+
+They follow the units switch: in physical units the CSV has the SI columns of
+``SweepResult.to_csv(units=...)``, the netCDF the physical twins and coordinates of
+``SweepResult.to_physical`` and the report is drawn in Hz and N, all for the gear pair shown at the
+run's Tp and ζ; the file names end in ``_physical``.
+"""
 from __future__ import annotations
 
 import io
@@ -9,31 +15,49 @@ import panel as pn
 import param
 from panel.viewable import Viewer
 
+from hypoid.display import DIMENSIONLESS, DisplayUnits
 from hypoid.report import report_file, report_filename
 
 from .compute import SweepRunner
 from .parameters import table_of
+from .units_controls import DisplaySettings
 
 
-def csv_bytes(result) -> io.BytesIO:
-    return io.BytesIO(result.to_csv().encode("utf-8"))
+def csv_bytes(result, units=None) -> io.BytesIO:
+    return io.BytesIO(result.to_csv(units=units).encode("utf-8"))
 
 
-def netcdf_bytes(result) -> io.BytesIO:
+def netcdf_bytes(result, units=None) -> io.BytesIO:
+    ds = result.to_physical(units.system) if units is not None and units.is_physical else result.dataset
     # netcdf4 engine without a path writes a diskless NETCDF4 file and returns its bytes
     # (10x faster here than the scipy engine's netCDF3, and keeps the int8 codes as bytes)
-    return io.BytesIO(bytes(result.dataset.to_netcdf(engine="netcdf4")))
+    return io.BytesIO(bytes(ds.to_netcdf(engine="netcdf4")))
 
 
-def file_stem(result) -> str:
+def units_suffix(units) -> str:
+    """What a file name adds for ``units``: nothing for the model's units, ``_physical`` else."""
+    return "_physical" if units is not None and units.is_physical else ""
+
+
+def file_stem(result, units=None) -> str:
     a = result.dataset.attrs
-    return f"hypoid_sweep_tp{float(a['tp']):g}_zeta{float(a['zeta']):g}"
+    return f"hypoid_sweep_tp{float(a['tp']):g}_zeta{float(a['zeta']):g}{units_suffix(units)}"
+
+
+def run_units(display: DisplaySettings | None, result) -> DisplayUnits:
+    """The units the files of ``result`` are written in: the switch's, with the gear pair at the
+    run's own Tp and ζ (so the files' torque, Fs in N and system record match the case)."""
+    if display is None or display.units != "physical":
+        return DIMENSIONLESS
+    case = result.case
+    return DisplayUnits.physical(display.system_at(case.tp, case.zeta))
 
 
 class DownloadsView(Viewer):
-    """Two buttons; each builds its file from the run shown when clicked."""
+    """Three buttons; each builds its file from the run shown, in the units shown, when clicked."""
 
     runner = param.ClassSelector(class_=SweepRunner)
+    display = param.ClassSelector(class_=DisplaySettings, doc="The units switch (None: dimensionless files)")
 
     def __init__(self, **kw):
         super().__init__(**kw)
@@ -46,28 +70,37 @@ class DownloadsView(Viewer):
                                               label="Export report", button_type="primary",
                                               button_style="outline", width=160)
         self.runner.param.watch(self._names, ["run"])
+        if self.display is not None:
+            self.display.param.watch(self._names, ["units"])
         self._names()
         self._layout = pn.Row(self.csv, self.netcdf, self.report)
+
+    def units(self) -> DisplayUnits:
+        """The units of the files for the run shown."""
+        return run_units(self.display, self.runner.run.result)
 
     def _names(self, *events) -> None:
         run = self.runner.run
         ok = run is not None
         self.csv.disabled = self.netcdf.disabled = self.report.disabled = not ok
         if ok:
-            stem = file_stem(run.result)
+            units = self.units()
+            stem = file_stem(run.result, units)
             self.csv.filename, self.netcdf.filename = f"{stem}.csv", f"{stem}.nc"
-            self.report.filename = report_filename(run.result)
+            self.report.filename = report_filename(run.result).replace(".html", f"{units_suffix(units)}.html")
 
     def _csv(self):
-        return csv_bytes(self.runner.run.result)
+        return csv_bytes(self.runner.run.result, self.units())
 
     def _netcdf(self):
-        return netcdf_bytes(self.runner.run.result)
+        return netcdf_bytes(self.runner.run.result, self.units())
 
     def _report(self):
-        # the same report as `hypoid report` for these settings, reusing the jumps already located
-        run = self.runner.run
-        return report_file(run.result, self.runner.jumps, mesh_table=table_of(run.key).describe())
+        # the same report as `hypoid report [--units physical]` for these settings, reusing the
+        # jumps already located
+        run, units = self.runner.run, self.units()
+        return report_file(run.result, self.runner.jumps, units=units.kind, system=units.system,
+                           mesh_table=table_of(run.key).describe())
 
     def __panel__(self):
         return self._layout

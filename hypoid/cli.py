@@ -57,9 +57,11 @@ def finite_float(text: str) -> float:
 def add_case_options(p: argparse.ArgumentParser, load_required: bool = True) -> None:
     g = p.add_argument_group("load case")
     g.add_argument("--load", type=finite_float, required=load_required, metavar="TP",
-                   help="dimensionless load Tp; mesh parameters from Table 2 (interpolated between rows)")
+                   help="dimensionless load Tp; mesh parameters from Table 2 or --table (interpolated between rows)")
     g.add_argument("--zeta", type=finite_float, help="mesh damping ratio (default 0.04)")
-    g.add_argument("--extrapolate", action="store_true", help="allow Tp outside the table's 0.99..3.27")
+    g.add_argument("--extrapolate", action="store_true",
+                   help="allow Tp outside the mesh table's load range (Table 2: 0.99..3.27)")
+    add_table_option(g)
     g.add_argument("--eta", type=finite_float, help="override eta")
     for flag, (q, what) in {"--lpa": ("lambda_p", "a"), "--phi-p": ("lambda_p", "phi"),
                             "--lga": ("lambda_g", "a"), "--phi-g": ("lambda_g", "phi"),
@@ -67,6 +69,25 @@ def add_case_options(p: argparse.ArgumentParser, load_required: bool = True) -> 
                             "--ea": ("e", "a"), "--phi-e": ("e", "phi")}.items():
         g.add_argument(flag, type=phase if what == "phi" else finite_float,
                        help=f"override the first-harmonic {'phase (rad, or 0.25pi)' if what == 'phi' else 'amplitude'} of {q}")
+
+
+def add_table_option(g) -> None:
+    """``--table``: the mesh parameters against load from a file instead of the paper's Table 2."""
+    g.add_argument("--table", metavar="FILE.csv|json",
+                   help="tooth-contact table in Table 2's format (tp, eta, <q>_a<n>, <q>_phase<n>_pi): the mesh "
+                        "harmonics and eta against load, interpolated between its rows (default: the paper's "
+                        "Table 2)")
+
+
+def table_from_args(args):
+    """The :class:`~hypoid.tables.MeshTable` of ``--table`` (None without it: Table 2).  A bad file
+    is a ValidationError naming the file, row and column (one line, exit 2)."""
+    path = getattr(args, "table", None)
+    if path is None:
+        return None
+    from .tables import MeshTable
+
+    return MeshTable.read(path)
 
 
 def optional_load(p: argparse.ArgumentParser) -> None:
@@ -86,8 +107,9 @@ def add_units_options(p: argparse.ArgumentParser) -> None:
                         "µm, time in ms (default: the model's dimensionless quantities)")
     g.add_argument("--system", metavar="FILE.json",
                    help="with --units physical: the gear pair in SI (ip, ig, lambda_pm, lambda_gm, kmm, "
-                        "backlash, torque, pinion_teeth[, zeta]); it sets Tp, eta and zeta. Default: the "
-                        "paper's Table 1 pair (assumed kmm 2e8 N/m, b 50 µm) at --load")
+                        "backlash, torque, pinion_teeth[, zeta]); it sets Tp, eta and zeta (a --table then gives "
+                        "only the mesh harmonics, at that Tp). Default: the paper's Table 1 pair (assumed kmm "
+                        "2e8 N/m, b 50 µm) at --load")
     optional_load(p)
 
 
@@ -132,18 +154,20 @@ def add_sweep_options(p: argparse.ArgumentParser) -> None:
     add_solver_options(p)
 
 
-def case_from_args(args):
+def case_from_args(args, table=None):
+    """The load case of the shared options; ``table``: the ``--table`` already read, if it was."""
     from .model import LoadCase
 
     system = system_from_args(args)
-    if system is not None:
-        case = system.load_case(extrapolate=args.extrapolate)
-    elif args.load is None:
+    if system is None and args.load is None:
         raise UsageError("--load is required" + (" (or --units physical --system FILE.json)"
                                                  if hasattr(args, "system") else ""))
+    table = table_from_args(args) if table is None else table
+    if system is not None:  # the system's Tp, eta and zeta; the table's harmonics at that Tp
+        case = system.load_case(table=table, extrapolate=args.extrapolate)
     else:
         case = LoadCase.from_table(args.load, zeta=0.04 if args.zeta is None else args.zeta,
-                                   extrapolate=args.extrapolate)
+                                   extrapolate=args.extrapolate, table=table)
     over = {}
     if args.eta is not None:
         over["eta"] = args.eta

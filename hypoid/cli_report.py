@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from .cli import (UsageError, add_sweep_options, add_units_options, case_from_args, frequencies_from_args,
-                  solver_from_args, units_from_args)
+                  solver_from_args, table_from_args, units_from_args)
 
 
 def _check_output(path: str) -> None:
@@ -31,6 +31,8 @@ def cmd_report(args) -> int:
             raise UsageError("--paper sweeps both directions; drop --direction")
         if args.units != "dimensionless" or args.system is not None:
             raise UsageError("--paper shows the paper's dimensionless figures; drop --units / --system")
+        if args.table is not None:
+            raise UsageError("--paper uses the paper's own Table 2; drop --table")
         from .paper import paper_report, reproduce
 
         rep = reproduce(w, settings)
@@ -43,15 +45,18 @@ def cmd_report(args) -> int:
         raise UsageError("--load is required (or --system with --units physical, or --paper for the paper "
                          "reproduction)")
     from .report import case_report
+    from .tables import default_table
 
-    case = case_from_args(args)
+    table = table_from_args(args) or default_table()
+    case = case_from_args(args, table=table)
     units = units_from_args(args, case)
     # the parsed options, not sys.argv: the same whether run as a program or through main(argv)
     command = "hypoid report " + " ".join(
         f"--{k.replace('_', '-')}" + ("" if v is True else f" {shlex.quote(str(v))}")
         for k, v in vars(args).items()
         if k not in ("func", "command", "paper") and v not in (None, False) and (k, v) != ("units", "dimensionless"))
-    case_report(case, w, settings, direction=args.direction, path=args.output, command=command, units=units)
+    case_report(case, w, settings, direction=args.direction, path=args.output, command=command, units=units,
+                mesh_table=table.describe())
     print(f"case report Tp {case.tp:g}, zeta {case.zeta:g} -> {args.output} "
           f"({Path(args.output).stat().st_size / 1e6:.1f} MB, {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     return 0

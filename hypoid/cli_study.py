@@ -14,7 +14,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from .cli import UsageError
+from .cli import UsageError, add_table_option, table_from_args
 
 
 def add_backend_options(p, workers_help: str = "threads (local) or worker processes (dask LocalCluster); "
@@ -74,7 +74,8 @@ def cmd_study(args) -> int:
         raise UsageError(f"--output: expected a .nc file or a .zarr store, got {args.output!r}")
     if not out.resolve().parent.is_dir():
         raise UsageError(f"--output: directory {str(out.resolve().parent)!r} does not exist")
-    study = study_from_config(load_config(args.config))
+    study = study_from_config(load_config(args.config), base_dir=Path(args.config).parent,
+                              table=table_from_args(args))
     store = Path(args.store) if args.store else out.with_name(out.name + ".cells")
     if store.exists() and not args.resume and any(store.iterdir()):
         raise UsageError(f"--store: {str(store)!r} already exists; continue it with --resume or remove it")
@@ -108,6 +109,7 @@ def register(sub) -> None:
     p.add_argument("--store", metavar="DIR", help="per-cell store (default: OUTPUT.cells next to the output)")
     p.add_argument("--resume", action="store_true", help="keep the cells already in the store, compute the rest")
     p.add_argument("--keep-store", action="store_true", help="keep the per-cell store after consolidating")
+    add_table_option(p)  # replaces the config's table (its content is part of the study: --resume checks it)
     add_backend_options(p)
     p.add_argument("--progress", action="store_true", default=None, help="show a progress bar on stderr")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")

@@ -80,11 +80,21 @@ class Jump:
     def size(self) -> float:
         return self.std_after - self.std_before
 
-    def to_dict(self) -> dict:
-        """The issue's JSON schema for one jump."""
-        return {"branch": self.branch, "w_before": self.w_before, "w_after": self.w_after,
-                "w_located": self.w_located, "std_before": self.std_before,
-                "std_after": self.std_after, "kind": self.kind}
+    def to_dict(self, units=None) -> dict:
+        """The issue's JSON schema for one jump; with physical ``units`` (a
+        :class:`~hypoid.display.DisplayUnits`) also each frequency in mesh Hz and pinion rpm
+        (``w_located_hz``, ``w_located_rpm``, ...) and each STD in N (``std_after_N``)."""
+        d = {"branch": self.branch, "w_before": self.w_before, "w_after": self.w_after,
+             "w_located": self.w_located, "std_before": self.std_before,
+             "std_after": self.std_after, "kind": self.kind}
+        if units is not None and units.is_physical:
+            for key in ("w_before", "w_after", "w_located"):
+                w = d[key]  # w_located is None when not refined: so are its twins
+                d[f"{key}_hz"] = None if w is None else units.frequency.to_display(w)
+                d[f"{key}_rpm"] = None if w is None else units.speed.to_display(w)
+            for key in ("std_before", "std_after"):
+                d[f"{key}_N"] = units.fd_std.to_display(d[key])
+        return d
 
 
 @dataclass
@@ -120,12 +130,23 @@ class JumpAnalysis:
     def kinds(self, branch: str | None = None) -> list[str]:
         return [j.kind for j in self.jumps if branch is None or j.branch == branch]
 
-    def to_dict(self) -> dict:
-        """Exactly the issue's JSON schema."""
-        return {"load": self.load, "zeta": self.zeta, "fs": self.fs, "max_std": self.max_std,
-                "criterion_jump": self.criterion_jump, "contact_loss": self.contact_loss,
-                "jumps": [j.to_dict() for j in self.jumps],
-                "hysteresis": [[lo, hi] for lo, hi in self.hysteresis]}
+    def to_dict(self, units=None) -> dict:
+        """Exactly the issue's JSON schema.  Physical ``units`` (a
+        :class:`~hypoid.display.DisplayUnits`) add keys, changing none: the jumps' frequencies in
+        Hz and rpm and STDs in N (:meth:`Jump.to_dict`), ``fs_N``, ``max_std_N``,
+        ``hysteresis_hz``, ``hysteresis_rpm``, ``units`` and the gear pair (``system``, SI).
+        The ratio STD / Fs has no unit: it is the same in either."""
+        d = {"load": self.load, "zeta": self.zeta, "fs": self.fs, "max_std": self.max_std,
+             "criterion_jump": self.criterion_jump, "contact_loss": self.contact_loss,
+             "jumps": [j.to_dict(units) for j in self.jumps],
+             "hysteresis": [[lo, hi] for lo, hi in self.hysteresis]}
+        if units is not None and units.is_physical:
+            f, n = units.frequency.to_display, units.fd_std.to_display
+            d.update(units="physical", system=units.system.to_dict(), fs_N=n(self.fs), max_std_N=n(self.max_std),
+                     hysteresis_hz=[[f(lo), f(hi)] for lo, hi in self.hysteresis],
+                     hysteresis_rpm=[[units.speed.to_display(lo), units.speed.to_display(hi)]
+                                     for lo, hi in self.hysteresis])
+        return d
 
 
 # -- helpers ------------------------------------------------------------------------------------

@@ -77,12 +77,14 @@ def check_parameter(name: str, where: str) -> str:
                                  "<q>_a<n> / <q>_phi<n> with q in lambda_p, lambda_g, k, e and n >= 1")
 
 
-def build_case(values: dict, base: dict, extrapolate: bool = False) -> LoadCase:
+def build_case(values: dict, base: dict, extrapolate: bool = False, table=None) -> LoadCase:
     """The case of one cell: ``base`` (``tp``, ``zeta``, other parameters, ``damping``) updated by
-    ``values``.  The mesh is Table 2's at the cell's ``tp``; other parameters override it."""
+    ``values``.  The mesh is ``table``'s (a :class:`~hypoid.tables.MeshTable`, default the paper's
+    Table 2) at the cell's ``tp``; other parameters override it."""
     p = {**base, **values}
     extra = {k: p[k] for k in ("damping", "coast_ratio") if k in p}
-    case = LoadCase.from_table(float(p["tp"]), zeta=float(p.get("zeta", 0.04)), extrapolate=extrapolate, **extra)
+    case = LoadCase.from_table(float(p["tp"]), zeta=float(p.get("zeta", 0.04)), extrapolate=extrapolate,
+                               table=table, **extra)
     over: dict = {}
     if "eta" in p:
         over["eta"] = float(p["eta"])
@@ -153,6 +155,8 @@ class Study:
     tol: float = 1e-3
     batch: int = 1
     extrapolate: bool = False
+    #: Mesh parameters against load (:class:`~hypoid.tables.MeshTable`); None: the paper's Table 2
+    table: object = None
 
     # -- construction ----------------------------------------------------------------------------
     @classmethod
@@ -272,7 +276,7 @@ class Study:
         return table
 
     def case(self, values: dict) -> LoadCase:
-        return build_case(values, self.base, self.extrapolate)
+        return build_case(values, self.base, self.extrapolate, self.table)
 
     # -- identity --------------------------------------------------------------------------------
     def to_config(self) -> dict:
@@ -280,6 +284,8 @@ class Study:
         cfg = {"task": self.task, "case": dict(self.base), "extrapolate": self.extrapolate,
                "frequencies": {"values": self.frequencies.tolist()}, "solver": self.settings.to_dict(),
                "jumps": {"refine": self.refine, "tol": self.tol}, "run": {"batch": self.batch}}
+        if self.table is not None:  # inline, so the config rebuilds the study and its fingerprint covers the table
+            cfg["table"] = {"source": self.table.source, "rows": self.table.frame.to_dict(orient="records")}
         if self.grid_axes:
             cfg["grid"] = {k: v.tolist() for k, v in self.grid_axes.items()}
         else:

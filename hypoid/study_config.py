@@ -4,7 +4,9 @@ Example (TOML)::
 
     task = "jumps"                      # or "sweep": Fd STD and impact type per branch point
 
-    [case]                              # the base case; tp selects the Table 2 mesh
+    table = "tca.csv"                   # optional mesh table (path relative to the config file);
+                                        # default the paper's Table 2
+    [case]                              # the base case; tp selects the table's mesh
     tp = 2.01
     zeta = 0.04
 
@@ -40,6 +42,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from pathlib import Path
 
 import numpy as np
 
@@ -51,7 +54,7 @@ from .sweep import frequency_grid
 
 #: A config is a few lines; anything bigger is a mistake (or an attack on the parser).
 MAX_CONFIG_BYTES = 256 * 1024
-TOP_LEVEL = ("task", "case", "extrapolate", "frequencies", "solver", "grid", "samples", "jumps", "run")
+TOP_LEVEL = ("task", "case", "extrapolate", "table", "frequencies", "solver", "grid", "samples", "jumps", "run")
 
 
 def load_config(path) -> dict:
@@ -104,8 +107,28 @@ def _values(v, where: str) -> np.ndarray:
     return np.array([_number(x, f"{where}[{i}]") for i, x in enumerate(v)])
 
 
-def study_from_config(cfg: dict) -> Study:
-    """Validate a config dict (from :func:`load_config`) and build its :class:`Study`."""
+def _mesh_table(v, base_dir):
+    """The config's ``table``: a file path (relative to ``base_dir``) or, as :meth:`Study.to_config`
+    writes it, ``{source, rows}`` inline."""
+    import pandas as pd
+
+    from .tables import MeshTable
+
+    if isinstance(v, str):
+        return MeshTable.read(Path(base_dir or ".") / v)
+    if not isinstance(v, dict) or not isinstance(v.get("rows"), list) or not all(isinstance(r, dict)
+                                                                                 for r in v["rows"]):
+        raise ValidationError("table", "expected a mesh table file name, or {source, rows} with rows a list of "
+                                       "row objects")
+    _no_unknown(v, ("source", "rows"), "table")
+    return MeshTable(pd.DataFrame(v["rows"]), source=str(v.get("source", "table")))
+
+
+def study_from_config(cfg: dict, base_dir=None, table=None) -> Study:
+    """Validate a config dict (from :func:`load_config`) and build its :class:`Study`.
+
+    ``base_dir``: where a ``table`` file named in the config is (the config file's directory);
+    ``table``: a :class:`~hypoid.tables.MeshTable` replacing the config's (``--table``)."""
     if not isinstance(cfg, dict):
         raise ValidationError("config", "the top level must be a table / object")
     _no_unknown(cfg, TOP_LEVEL, "")
@@ -150,8 +173,10 @@ def study_from_config(cfg: dict) -> Study:
     tol = _number(jumps.get("tol", 1e-3), "jumps.tol")
     run = _table(cfg, "run", ("batch",))
     batch = _number(run.get("batch", 1), "run.batch", integer=True)
+    if table is None and "table" in cfg:
+        table = _mesh_table(cfg["table"], base_dir)
     common = dict(base=base, frequencies=w, settings=settings, task=task, refine=refine, tol=tol, batch=batch,
-                  extrapolate=extrapolate)
+                  extrapolate=extrapolate, table=table)
 
     has_grid, has_samples = "grid" in cfg, "samples" in cfg
     if has_grid == has_samples:

@@ -118,6 +118,32 @@ CASES = [
     ("report-system-and-eta", ["report", "--units", "physical", "--system", "{tmp}/pair.json", "--eta", "0.8",
                                "-o", "{tmp}/r.html"], "--eta conflicts with --system"),
     ("report-paper-physical", ["report", "--paper", "--units", "physical", "-o", "{tmp}/r.html"], "--paper"),
+    # -- tooth-contact tables (--table FILE.csv|json): the file, row and column named
+    ("sweep-table-bad-cell", ["sweep", "--load", "2.01", "--table", "{tmp}/bad_cell.csv", "-o", "{tmp}/s.csv"],
+     "bad_cell.csv: row 2, column 'k_a1': not a number"),
+    ("sweep-table-missing-file", ["sweep", "--load", "2.01", "--table", "{tmp}/none.csv", "-o", "{tmp}/s.csv"],
+     "cannot read mesh table"),
+    ("simulate-table-unknown-column", ["simulate", "--load", "1.5", "--table", "{tmp}/bad_column.csv", "--w", "1",
+                                       "-o", "{tmp}/t.csv"], "column 'k_b1': unknown column"),
+    ("jumps-table-negative-amplitude", ["jumps", "--load", "1.5", "--table", "{tmp}/negative_amp.json",
+                                        "-o", "{tmp}/j.json"], "negative_amp.json: row 1, column 'e_a1'"),
+    ("jumps-table-malformed-json", ["jumps", "--load", "1.5", "--table", "{tmp}/malformed_table.json",
+                                    "-o", "{tmp}/j.json"], "cannot read mesh table"),
+    ("branches-table-load-outside", ["branches", "--load", "2.5", "--table", "{tmp}/tca.csv", "--w-min", "0.9",
+                                     "--w-max", "1.1", "-o", "{tmp}/b.json"], "load range [1.0, 2.0]"),
+    ("report-table-unsorted-loads", ["report", "--load", "1.5", "--table", "{tmp}/unsorted.csv",
+                                     "-o", "{tmp}/r.html"], "row 2, column 'tp'"),
+    ("report-paper-table", ["report", "--paper", "--table", "{tmp}/tca.csv", "-o", "{tmp}/r.html"], "--table"),
+    ("map-table-bad-cell", ["map", "--tp", "1:2:2", "--table", "{tmp}/bad_cell.csv", "-o", "{tmp}/m.nc"],
+     "row 2, column 'k_a1'"),
+    ("sweep-system-load-outside-table", ["sweep", "--units", "physical", "--system", "{tmp}/pair.json", "--table",
+                                         "{tmp}/tca.csv", "-o", "{tmp}/s.csv"], "load range [1.0, 2.0]"),
+    ("study-table-bad-cell", ["study", "--config", "{tmp}/good.toml", "--table", "{tmp}/bad_cell.csv",
+                              "-o", "{tmp}/s.nc"], "row 2, column 'k_a1'"),
+    # -- jumps in physical units
+    ("jumps-system-without-physical", ["jumps", "--system", "{tmp}/pair.json", "-o", "{tmp}/j.json"],
+     "--system needs --units physical"),
+    ("jumps-physical-without-load", ["jumps", "--units", "physical", "-o", "{tmp}/j.json"], "--load is required"),
     # -- study (config files)
     ("study-missing-config", ["study", "--config", "{tmp}/none.toml", "-o", "{tmp}/s.nc"], "does not exist"),
     ("study-malformed-config", ["study", "--config", "{tmp}/malformed.toml", "-o", "{tmp}/s.nc"], "not valid TOML"),
@@ -156,6 +182,14 @@ def scratch(tmp_path):
     (tmp_path / "malformed.json").write_text('{"ip": 0.002,')
     (tmp_path / "unknown_key.json").write_text(json.dumps({**pair, "colour": "red"}))
     (tmp_path / "negative.json").write_text(json.dumps({**pair, "ip": -0.002}))
+    table = "tp,eta,k_a1,k_phase1_pi\n1,0.7,0.1,0\n2,0.7,0.05,0\n"  # loads 1..2 only
+    (tmp_path / "tca.csv").write_text(table)
+    (tmp_path / "bad_cell.csv").write_text(table.replace("0.05", "abc"))
+    (tmp_path / "bad_column.csv").write_text(table.replace("k_a1", "k_b1"))
+    (tmp_path / "unsorted.csv").write_text("tp,eta,k_a1,k_phase1_pi\n2,0.7,0.1,0\n1,0.7,0.05,0\n")
+    (tmp_path / "negative_amp.json").write_text(json.dumps([{"tp": 1, "eta": 0.7, "e_a1": -0.4, "e_phase1_pi": 0},
+                                                            {"tp": 2, "eta": 0.7, "e_a1": 0.4, "e_phase1_pi": 0}]))
+    (tmp_path / "malformed_table.json").write_text('[{"tp": 1,')
     (tmp_path / "badgrid.toml").write_text(GOOD_STUDY.replace("zeta = [0.03, 0.04]", "zeta = {lo = 0.1, hi = 0.05, n = 3}"))
     return tmp_path
 
