@@ -91,6 +91,10 @@ def summary(bs: BranchSet, seconds: float, method: str) -> str:
             f"({unstable} unstable), {bif} · {seconds:.1f} s")
     if method != "rk4":
         text += " · orbits of the RK4 period map (the sweep uses " + method + ")"
+    hidden = bs.unreached()
+    if hidden:
+        text += (" · ⚠ stable response" + ("s" if len(hidden) > 1 else "") + " neither sweep reaches: ω/ωn "
+                 + "; ".join(r.describe() for r in hidden))
     return text
 
 

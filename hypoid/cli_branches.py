@@ -43,8 +43,9 @@ def cmd_branches(args) -> int:
     extra = "".join(f"; {b.type} at {b.w:.5f} (period {b.orbit.n_periods})" for b in others)
     n_unstable = sum(int(not o.stable) for b in result.branches for o in b.points)
     n_points = sum(len(b.points) for b in result.branches)
+    hidden = "".join(f"; stable response no sweep reaches at w {r.describe()}" for r in result.unreached())
     print(f"Tp {case.tp:g}, zeta {case.zeta:g}: {len(result.branches)} branches, {n_points} orbits "
-          f"({n_unstable} unstable); folds at {folds}{extra}", file=sys.stderr)
+          f"({n_unstable} unstable); folds at {folds}{extra}{hidden}", file=sys.stderr)
     return 0
 
 

@@ -347,6 +347,13 @@ class BranchSet:
         """Located fold frequencies, ascending."""
         return sorted(b.w for b in self.bifurcations if b.type == "fold")
 
+    def unreached(self, result=None) -> list:
+        """Stable responses no branch of ``result`` (default: the seeding sweep) shows:
+        :func:`hypoid.coexistence.unreached_responses`."""
+        from .coexistence import unreached_responses
+
+        return unreached_responses(self, result)
+
     def to_dataframe(self):
         import pandas as pd
 
@@ -382,6 +389,8 @@ class BranchSet:
                           "points": [{k: o.to_dict()[k] for k in keys} for o in b.points]}
                          for b in self.branches],
             "bifurcations": [b.to_dict() for b in self.bifurcations],
+            # stable orbits that neither seeding sweep shows (coexisting, unconnected responses)
+            "unreached": [r.to_dict() for r in self.unreached()],
         }
 
     def to_dataset(self):
