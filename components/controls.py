@@ -11,7 +11,6 @@ parameters only; a bad file is refused with the validation message and changes n
 from __future__ import annotations
 
 import math
-import re
 
 import panel as pn
 import param
@@ -23,6 +22,7 @@ from hypoid.tables import MAX_TABLE_BYTES, MeshTable
 
 from .lifecycle import release_links
 from .parameters import (MAX_UI_HARMONICS, QUANTITIES, SYMBOLS, SweepParameters, amp_name, phase_name)
+from .text import literal, markdown_literal
 
 #: Slider ranges per quantity (soft: what the slider spans; the typed value may go to the
 #: engine's hard bounds from ``hypoid.model.QUANTITY_INFO``).
@@ -38,14 +38,6 @@ MAX_PRESETS = 8
 TABLE_HELP = ("CSV or JSON, one row per load: `tp`, `eta`, `<q>_a<n>`, `<q>_phase<n>_pi` (q = lambda_p, "
               f"lambda_g, k, e; phases × π rad), at most {MAX_TABLE_BYTES // 1000} kB. Held for this session only "
               "and not in the URL: a shared link opens on Table 2.")
-_MARKDOWN_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|<>~&])")
-
-
-def markdown_literal(text: str) -> str:
-    """``text`` shown as is by a Markdown pane: an uploaded file's name and cells reach the page
-    in messages, and Panel's Markdown passes raw HTML through (a name like ``<img onerror=…>``
-    would run), so every character Markdown or HTML would interpret is backslash-escaped."""
-    return _MARKDOWN_SPECIAL.sub(r"\\\1", text)
 
 
 def load_step(table: MeshTable) -> float:
@@ -125,7 +117,7 @@ class TableControls(Viewer):
         self.default = pn.widgets.Button(name="Use Table 2", button_type="default", sizing_mode="stretch_width",
                                          disabled=self.params.table == hypoid.default_table())
         self.default.on_click(lambda _: self.use_default())
-        self.alert = pn.pane.Alert(pn.bind(markdown_literal, self.param.error), alert_type="danger",
+        self.alert = pn.pane.Alert(literal(self.param.error), alert_type="danger",
                                    visible=pn.bind(bool, self.param.error),
                                    sizing_mode="stretch_width", css_classes=["table-alert"])
         self.params.param.watch(self._show, ["table"])

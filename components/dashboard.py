@@ -22,7 +22,9 @@ from .inspector import InspectorView
 from .lifecycle import release_links, serve_resources_locally, track
 from .parameters import HARMONIC_PARAMS, PointSelection, SweepParameters
 from .spectra import SpectrumView
+from .text import literal, markdown_literal, quoted
 from .units_controls import DisplaySettings, UnitsControls
+from .url import UrlState
 from .verdict import VerdictView
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
@@ -97,7 +99,7 @@ class Dashboard(Viewer):
         # per toggle in headless Chromium here, which delayed the new spectra by over a second.
         self.progress = pn.indicators.Progress(value=self.runner.param.progress, max=self.runner.param.total,
                                                width=200, bar_color="primary", margin=(8, 10))
-        self.alert = pn.pane.Alert(self.runner.param.error, alert_type="danger",
+        self.alert = pn.pane.Alert(literal(self.runner.param.error), alert_type="danger",
                                    visible=pn.bind(bool, self.runner.param.error), sizing_mode="stretch_width")
         self.flags = pn.pane.Alert(pn.bind(flag_text, self.runner.param.run), alert_type="secondary",
                                    visible=pn.bind(lambda run: bool(flag_text(run)), self.runner.param.run),
@@ -115,7 +117,7 @@ class Dashboard(Viewer):
         defaults = SweepParameters()
         self.params.param.update(**{n: getattr(defaults, n) for n in URL_PARAMS})
         self.runner.request(self.params.key(), threaded=False)
-        note = f"The URL's parameters were not applied ({error}); showing the defaults."
+        note = f"The URL's parameters were not applied ({markdown_literal(error)}); showing the defaults."
         self.url_errors = f"{self.url_errors} {note}".strip()
 
     def _on_session_destroyed(self, session_context) -> None:
@@ -132,15 +134,17 @@ class Dashboard(Viewer):
         if loc is None or pn.state.curdoc is None or pn.state.curdoc.session_context is None:
             return
 
-        def bad(values):
-            self.url_errors = ("Some URL parameters were not applied: "
-                               + ", ".join(f"{k}={v!r}" for k, v in values.items()))
-            if hasattr(self, "url_alert"):
-                self.url_alert.param.update(object=self.url_errors, visible=True)
+        unapplied = {}
 
-        loc.sync(self.params, URL_PARAMS, on_error=bad)
-        loc.sync(self.selection, URL_SELECTION, on_error=bad)
-        self.display.sync_url(loc, on_error=bad)
+        def bad(values):  # the URL's text, quoted and escaped: it may be anything
+            unapplied.update(values)
+            self.url_errors = ("Some URL parameters were not applied: "
+                               + ", ".join(markdown_literal(f"{k}={quoted(v)}") for k, v in unapplied.items()))
+
+        url = UrlState(loc, on_error=bad)
+        url.sync(self.params, URL_PARAMS)
+        url.sync(self.selection, URL_SELECTION)
+        self.display.sync_url(url)
 
     def __panel__(self):
         return pn.Row(pn.Column(self.units_controls, self.controls, width=330), self.main,

@@ -12,6 +12,7 @@ from hypoid.display import DIMENSIONLESS, DisplayUnits
 from . import plots
 from .compute import CACHE_ITEMS, SweepRunner
 from .parameters import PointSelection
+from .text import markdown_literal
 from .units_controls import DisplaySettings
 
 PERIODS = 8
@@ -122,11 +123,11 @@ class InspectorView(Viewer):
         try:
             sim = point_simulation(run, branch, w)
         except hypoid.ValidationError as err:
-            self.text.object = f"**No time history at this point** — {err}"
+            self.text.object = f"**No time history at this point** — {markdown_literal(err)}"
             self.sim = None
             return
         except Exception as err:  # a message in the page, never a traceback
-            self.text.object = f"**The time history failed** — {type(err).__name__}: {err}"
+            self.text.object = f"**The time history failed** — {markdown_literal(f'{type(err).__name__}: {err}')}"
             self.sim = None
             return
         self.text.object = flag + describe(sim, branch, self.display.current)

@@ -1,7 +1,7 @@
 """The dashboard's inputs as one ``param.Parameterized`` object.
 
 Everything a view depends on — the load case, the mesh harmonics, the frequency grid and the
-solver — lives here, so the URL can be synced with it (``pn.state.location.sync``) and a run
+solver — lives here, so the URL can be synced with it (:class:`components.url.UrlState`) and a run
 is keyed by :meth:`SweepParameters.key`.  Phases are kept in multiples of pi, as Table 2 of the
 paper prints them; :meth:`SweepParameters.case` converts to the engine's radians.
 
@@ -28,6 +28,9 @@ SYMBOLS = {"lambda_p": "λp", "lambda_g": "λg", "k": "k", "e": "e"}
 MAX_UI_HARMONICS = 8
 DEFAULT_TP = 2.01
 DEFAULT_ZETA = 0.04
+#: What a harmonic list holds: numbers only, so a list of anything else from a URL is refused when
+#: set (with a message) instead of failing later, when the run key is built.
+NUMBER = (int, float)
 
 
 def amp_name(q: str) -> str:
@@ -88,14 +91,14 @@ class SweepParameters(param.Parameterized):
     tp = param.Number(DEFAULT_TP, bounds=(0.99, 3.27), label="Load Tp (–)",
                       doc="Dimensionless pinion torque; mesh parameters interpolated from the table")
     zeta = param.Number(DEFAULT_ZETA, bounds=(0.005, 0.3), label="Damping ratio ζ (–)")
-    lambda_p_a = param.List([0.010], doc="λp harmonic amplitudes (–)")
-    lambda_p_phi = param.List([0.22], doc="λp harmonic phases (× π rad)")
-    lambda_g_a = param.List([0.009], doc="λg harmonic amplitudes (–)")
-    lambda_g_phi = param.List([0.22], doc="λg harmonic phases (× π rad)")
-    k_a = param.List([0.053], doc="k harmonic amplitudes (–)")
-    k_phi = param.List([-0.57], doc="k harmonic phases (× π rad)")
-    e_a = param.List([0.49], doc="e harmonic amplitudes (half backlash b)")
-    e_phi = param.List([0.74], doc="e harmonic phases (× π rad)")
+    lambda_p_a = param.List([0.010], item_type=NUMBER, doc="λp harmonic amplitudes (–)")
+    lambda_p_phi = param.List([0.22], item_type=NUMBER, doc="λp harmonic phases (× π rad)")
+    lambda_g_a = param.List([0.009], item_type=NUMBER, doc="λg harmonic amplitudes (–)")
+    lambda_g_phi = param.List([0.22], item_type=NUMBER, doc="λg harmonic phases (× π rad)")
+    k_a = param.List([0.053], item_type=NUMBER, doc="k harmonic amplitudes (–)")
+    k_phi = param.List([-0.57], item_type=NUMBER, doc="k harmonic phases (× π rad)")
+    e_a = param.List([0.49], item_type=NUMBER, doc="e harmonic amplitudes (half backlash b)")
+    e_phi = param.List([0.74], item_type=NUMBER, doc="e harmonic phases (× π rad)")
     w_min = param.Number(0.1, bounds=(0.05, 4.0), label="ω/ωn from (–)")
     w_max = param.Number(2.5, bounds=(0.05, 4.0), label="ω/ωn to (–)")
     w_step = param.Number(0.01, bounds=(0.001, 1.0), label="Resolution Δω/ωn (–)")

@@ -14,6 +14,7 @@ from .branches import BranchRunner
 from .compute import SweepRunner
 from .parameters import PointSelection
 from .spectrum_figure import SpectrumFigure
+from .text import literal
 from .units_controls import DisplaySettings
 
 
@@ -67,7 +68,7 @@ class SpectrumView(Viewer):
         self.orbits_toggle = pn.widgets.Toggle.from_param(self.orbits.param.enabled, button_type="default",
                                                           width=330, css_classes=["orbits-toggle"])
         # the status changes text only (no visibility toggling: that re-lays out the page)
-        self.orbits_status = pn.pane.Markdown(self.orbits.param.status, sizing_mode="stretch_width",
+        self.orbits_status = pn.pane.Markdown(literal(self.orbits.param.status), sizing_mode="stretch_width",
                                               css_classes=["orbits-status"], margin=(12, 10, 0, 10))
         self._layout = pn.Column(pn.Row(self.orbits_toggle, self.orbits_status, sizing_mode="stretch_width"),
                                  *self.panes.values(), self._legend, sizing_mode="stretch_width")

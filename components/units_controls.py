@@ -19,6 +19,7 @@ from hypoid.units import PhysicalSystem
 
 from .compute import SweepRunner
 from .parameters import SweepParameters
+from .text import markdown_literal
 
 #: The pair's inputs (its torque and zeta come from the load case: Tp and ζ of the sweep).
 PAIR_FIELDS = ("ip", "ig", "lambda_pm", "lambda_gm", "kmm", "backlash", "pinion_teeth")
@@ -51,11 +52,11 @@ class DisplaySettings(param.Parameterized):
         """The pair at load ``tp`` and damping ``zeta`` (its torque from ``tp``)."""
         return self.pair.copy(zeta=zeta).at_tp(tp)
 
-    def sync_url(self, location, on_error) -> None:
-        """Keep the units and the pair in the page's URL (``units=physical&kmm=3e8``)."""
-        location.sync(self, {"units": "units"}, on_error=on_error)
-        for f in PAIR_FIELDS:  # one by one: a bad value is reported alone, the others still apply
-            location.sync(self.pair, {f: f}, on_error=on_error)
+    def sync_url(self, url) -> None:
+        """Keep the units and the pair in the page's URL (``units=physical&kmm=3e8``) through
+        ``url``, a :class:`components.url.UrlState`."""
+        url.sync(self, {"units": "units"})
+        url.sync(self.pair, {f: f for f in PAIR_FIELDS})  # each value checked alone: a bad one blocks no other
 
 
 def pair_text(display: DisplaySettings, tp: float, zeta: float, sweep_eta: float | None) -> str:
@@ -63,7 +64,7 @@ def pair_text(display: DisplaySettings, tp: float, zeta: float, sweep_eta: float
     try:
         s = display.system_at(tp, zeta)
     except hypoid.ValidationError as err:
-        return f"**Gear pair:** {err}"
+        return f"**Gear pair:** {markdown_literal(err)}"
     text = (f"Tp {tp:g} ↔ pinion torque **{s.torque:.1f} N·m** (Fs {s.fs_newton:.0f} N) · ωn {s.omega_n:.0f} rad/s "
             f"· ω/ωn = 1 is {s.mesh_hz(1.0):.1f} Hz mesh, {s.pinion_rpm(1.0):.0f} rpm pinion · "
             f"force scale kmm b = {s.force_scale:.6g} N")
@@ -114,7 +115,7 @@ class UnitsControls(Viewer):
             self.message.object = ""
         except hypoid.ValidationError as err:  # keep the last good value (this re-enters), say why
             self.inputs[field].value = event.old
-            self.message.object = f"**Not applied** — {err}"
+            self.message.object = f"**Not applied** — {markdown_literal(err)}"
 
     def _sync(self, *events) -> None:
         for e in events:  # from the URL, or another view

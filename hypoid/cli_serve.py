@@ -9,6 +9,12 @@
   session is destroyed, and memory the interpreter freed is handed back to the OS then.
   Shared caches are bounded (``components.compute.CACHE_ITEMS``).
 - A request above ``--max-work`` (points x transient periods) is refused in the page.
+- A websocket message above ``--max-message-size`` (default 4 MiB; Bokeh's default is 20 MB) is
+  refused by Tornado from its header, before its body is read: the connection is closed (the
+  page says the connection was lost), the server goes on.  The largest message a session sends
+  is a mesh-table upload, base64 of at most ``hypoid.tables.MAX_TABLE_BYTES`` (1 MB: 1.33 MB
+  sent); the dashboard's other messages are below 1 kB (the largest the server sends, the first
+  document, ~0.2 MB, is not limited by this).
 - Writes no files: downloads and reports are built in memory.
 - ``GET /hypoid/status`` answers ``{"sessions": N, "dashboards": D, "max_work": W}`` (D: dashboard
   objects still in memory; 0 once every session is discarded) for monitoring and tests.
@@ -22,12 +28,21 @@ import re
 
 from .cli import UsageError
 from .errors import ValidationError
+from .tables import MAX_TABLE_BYTES
 
 DEFAULT_PORT = 5006
 #: Bokeh's defaults are 17 s / 15 s; closed tabs are released a bit sooner here.
 CHECK_UNUSED_MS = 5000
 UNUSED_LIFETIME_MS = 10000
 STATUS_PATH = "/hypoid/status"
+#: Websocket message limit (bytes): three times a maximal table upload's message.
+DEFAULT_MAX_MESSAGE = 4 * 2**20
+#: Below this a legitimate table upload (1.33 MB at the table limit) would close its session.
+MIN_MAX_MESSAGE = 2 * MAX_TABLE_BYTES
+_SIZE = re.compile(r"^(\d+(?:\.\d+)?)\s*(|k|kB|KiB|M|MB|MiB)$")
+_SIZE_UNITS = {"": 1, "k": 10**3, "kB": 10**3, "KiB": 2**10, "M": 10**6, "MB": 10**6, "MiB": 2**20}
+DISCONNECTED = ("Connection to the server lost (a restart, the network, or a message above the server's size "
+                "limit, such as a file far over the 1 MB table limit). Reload the page to go on.")
 _ORIGIN = re.compile(r"^[A-Za-z0-9.\-\[\]:*]+(:\d{1,5})?$")
 
 
@@ -48,6 +63,18 @@ def _milliseconds(flag: str, text: str, low: int = 100) -> int:
         raise UsageError(f"hypoid serve: {flag}: not an integer number of milliseconds: {text!r}") from None
     if not low <= value <= 86_400_000:
         raise UsageError(f"hypoid serve: {flag}: {value} is outside {low}..86400000 ms")
+    return value
+
+
+def _bytes(flag: str, text: str) -> int:
+    """A size in bytes: ``4194304``, ``4MiB``, ``4MB`` (10^6), ``3000kB``; within MIN_MAX_MESSAGE..1 GiB."""
+    m = _SIZE.match(text.strip())
+    if not m:
+        raise UsageError(f"hypoid serve: {flag}: expected a size in bytes such as 4194304, 4MiB or 4MB, got {text!r}")
+    value = int(float(m.group(1)) * _SIZE_UNITS[m.group(2)])
+    if not MIN_MAX_MESSAGE <= value <= 2**30:
+        raise UsageError(f"hypoid serve: {flag}: {value} bytes is outside {MIN_MAX_MESSAGE}..{2**30} (a "
+                         f"{MAX_TABLE_BYTES // 10**6} MB table upload needs about 1.4 MB)")
     return value
 
 
@@ -123,11 +150,19 @@ class ClosedTabFilter(logging.Filter):
         return not isinstance(exc, (WebSocketClosedError, StreamClosedError))
 
 
+def keep_query_record(record: logging.LogRecord) -> bool:
+    """False for Panel's "Could not parse value ... of query parameter" warning: the dashboard
+    reads the URL itself and names such a value in the page; logged, it would only copy whatever
+    text a visitor put in a URL (twice per session) into the server's log."""
+    return not record.getMessage().startswith("Could not parse value")
+
+
 def cmd_serve(args) -> int:
     port, address, origins = check_args(args)
     check_ms = _milliseconds("--check-unused-sessions", args.check_unused_sessions)
     lifetime_ms = _milliseconds("--unused-session-lifetime", args.unused_session_lifetime)
     max_work = _max_work(args)
+    max_message = _bytes("--max-message-size", args.max_message_size)
     import panel as pn
 
     from components import compute
@@ -136,6 +171,10 @@ def cmd_serve(args) -> int:
     compute.MAX_WORK = max_work
     ensure_thread_pool(THREADS)
     logging.getLogger("asyncio").addFilter(ClosedTabFilter())
+    logging.getLogger("panel.util").addFilter(keep_query_record)
+    # a toast when the websocket closes, e.g. on a message above --max-message-size: the page
+    # would otherwise just stop answering
+    pn.config.disconnect_notification = DISCONNECTED
 
     from components.lifecycle import release_memory_soon
 
@@ -146,7 +185,8 @@ def cmd_serve(args) -> int:
     try:
         pn.serve(app, port=port, address=address, websocket_origin=origins, show=args.show,
                  title="hypoid dashboard", threaded=False, check_unused_sessions_milliseconds=check_ms,
-                 unused_session_lifetime_milliseconds=lifetime_ms, extra_patterns=[(STATUS_PATH, status_handler())])
+                 unused_session_lifetime_milliseconds=lifetime_ms, websocket_max_message_size=max_message,
+                 extra_patterns=[(STATUS_PATH, status_handler())])
     except OSError as err:  # e.g. port in use: one line, exit 2
         raise UsageError(f"hypoid serve: cannot listen on {address}:{port}: {err.strerror or err}") from None
     return 0
@@ -162,6 +202,9 @@ def register(sub) -> None:
     p.add_argument("--max-work", metavar="W", default=None,
                    help="refuse a sweep of more than W points x transient periods "
                         "(default ${HYPOID_MAX_WORK} or 1000000)")
+    p.add_argument("--max-message-size", default=str(DEFAULT_MAX_MESSAGE), metavar="BYTES",
+                   help=f"close a connection sending a larger websocket message (default {DEFAULT_MAX_MESSAGE} "
+                        f"= 4MiB; also 4MB, 3MiB; at least {MIN_MAX_MESSAGE}: a 1 MB table upload is 1.33 MB)")
     p.add_argument("--check-unused-sessions", default=str(CHECK_UNUSED_MS), metavar="MS",
                    help=f"how often to look for closed sessions (default {CHECK_UNUSED_MS} ms)")
     p.add_argument("--unused-session-lifetime", default=str(UNUSED_LIFETIME_MS), metavar="MS",

@@ -1,4 +1,5 @@
-"""Shared fixtures: full default sweeps of the paper's five loads, computed once per session."""
+"""Shared fixtures: full default sweeps of the paper's five loads, computed once per session; one
+headless Chromium per browser-test module."""
 from __future__ import annotations
 
 import functools
@@ -35,3 +36,18 @@ def dashboard():
 
     yield Dashboard(sync_url=False)
     pn.state.reset()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """A headless Chromium (Playwright) for the module's pages."""
+    from playwright.sync_api import sync_playwright
+
+    from dashboard_browser import CHROMIUM_ARGS, chromium_path
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+        try:
+            yield b
+        finally:
+            b.close()

@@ -11,6 +11,7 @@ import shutil
 import socket
 import time
 from contextlib import contextmanager
+from pathlib import Path
 
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--no-first-run", "--disable-sync"]
@@ -52,6 +53,50 @@ def served_dashboard(port: int | None = None, factory=None):
     finally:
         pn.state.reset()  # stops this server (kill_all_servers) and clears caches and sessions
         pn.config.nthreads = had_threads
+
+
+@contextmanager
+def hypoid_server(*args: str, cwd, log, timeout: float = 90.0):
+    """``hypoid serve --port P *args`` in a subprocess (output to the file ``log``, working
+    directory ``cwd``; ``HYPOID_MAX_WORK`` unset), up once ``/hypoid/status`` answers; yields
+    ``(base_url, Popen)`` and stops it afterwards."""
+    import json
+    import os
+    import subprocess
+    import urllib.request
+
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k != "HYPOID_MAX_WORK"}
+    with open(log, "w") as out:
+        proc = subprocess.Popen(["hypoid", "serve", "--port", str(port), *args], cwd=cwd, env=env,
+                                stdout=out, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}/"
+    try:
+        def up():
+            if proc.poll() is not None:
+                raise AssertionError(f"server exited: {Path(log).read_text()}")
+            try:
+                with urllib.request.urlopen(base + "hypoid/status", timeout=10) as r:
+                    return json.loads(r.read())
+            except OSError:
+                return None
+
+        wait_until(up, "the server", timeout)
+        yield base, proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def page_url(page) -> str:
+    """The page's own location.  Not ``page.url``: the sync Playwright API updates that from
+    browser events only while a Playwright call runs (playwright-python's "time.sleep() leads to
+    outdated state"), so a ``history.pushState`` seen while polling with ``time.sleep`` shows up
+    only at the next call — a URL that looks one interaction behind."""
+    return page.evaluate("() => location.href")
 
 
 def wait_until(predicate, what: str, timeout: float = 60.0):
@@ -182,6 +227,17 @@ def point_xy(page, var: str, x: float, y: float):
 def slider_handle(page, css_class: str):
     """The noUiSlider handle of the Panel slider carrying ``css_class``."""
     return page.locator(f".{css_class} .noUi-handle").first
+
+
+def drag_tp(page, dx: float = 25) -> None:
+    """Drag the Tp slider by ``dx`` pixels (mouse events need no focus, unlike key presses)."""
+    page.bring_to_front()
+    box = slider_handle(page, "tp-slider").bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + dx, y, steps=3)
+    page.mouse.up()
 
 
 #: JS: the label of a spectrum's axis ('xaxis-fd_std', 'yaxis-fd_mean', ... as the figure names them).

@@ -166,6 +166,8 @@ CASES = [
     ("serve-text-max-work", ["serve", "--max-work", "lots"], "--max-work"),
     ("serve-tiny-session-check", ["serve", "--check-unused-sessions", "5"], "--check-unused-sessions"),
     ("serve-bad-session-lifetime", ["serve", "--unused-session-lifetime", "soon"], "--unused-session-lifetime"),
+    ("serve-text-max-message-size", ["serve", "--max-message-size", "lots"], "--max-message-size"),
+    ("serve-tiny-max-message-size", ["serve", "--max-message-size", "1MB"], "--max-message-size"),
 ]
 
 

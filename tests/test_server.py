@@ -9,9 +9,7 @@ page's own parameters, computed here independently of the server.
 from __future__ import annotations
 
 import json
-import os
 import statistics
-import subprocess
 import time
 import urllib.request
 from urllib.parse import parse_qs, urlparse
@@ -21,7 +19,8 @@ import pytest
 
 import hypoid
 from components.parameters import SweepParameters, case_from_key
-from dashboard_browser import CHROMIUM_ARGS, chromium_path, free_port, spectrum_data, wait_for_spectra, wait_until
+from dashboard_browser import (chromium_path, drag_tp, hypoid_server, page_url, spectrum_data,
+                              wait_for_spectra, wait_until)
 
 psutil = pytest.importorskip("psutil")
 pytest.importorskip("playwright")
@@ -67,42 +66,10 @@ def server(tmp_path_factory):
     """``hypoid serve`` in a subprocess whose working directory must stay empty."""
     cwd = tmp_path_factory.mktemp("server-cwd")
     log = tmp_path_factory.mktemp("server-log") / "serve.log"
-    port = free_port()
-    env = {k: v for k, v in os.environ.items() if k != "HYPOID_MAX_WORK"}
-    with open(log, "w") as out:
-        proc = subprocess.Popen(["hypoid", "serve", "--port", str(port), "--max-work", str(MAX_WORK),
-                                 "--check-unused-sessions", "500", "--unused-session-lifetime", "1000"],
-                                cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT)
-    base = f"http://127.0.0.1:{port}/"
-    try:
-        def up():
-            if proc.poll() is not None:
-                raise AssertionError(f"server exited: {log.read_text()}")
-            try:
-                return _status(base)
-            except OSError:
-                return None
-
-        assert _wait(up, 90, "the server")["max_work"] == MAX_WORK
+    with hypoid_server("--max-work", str(MAX_WORK), "--check-unused-sessions", "500",
+                       "--unused-session-lifetime", "1000", cwd=cwd, log=log) as (base, proc):
+        assert _status(base)["max_work"] == MAX_WORK
         yield {"base": base, "proc": psutil.Process(proc.pid), "cwd": cwd, "log": log}
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
-        try:
-            yield b
-        finally:
-            b.close()
 
 
 def _open(browser, url, wait_until="load"):
@@ -128,7 +95,7 @@ def _expected(tp: float, **kw) -> hypoid.SweepResult:
 
 
 def _page_tp(page) -> float:
-    return float(parse_qs(urlparse(page.url).query)["tp"][0])
+    return float(parse_qs(urlparse(page_url(page)).query)["tp"][0])
 
 
 def _shows(page, result, var="fd_std") -> bool:
@@ -145,17 +112,6 @@ def _alert_texts(page, kind: str) -> list[str]:
     return page.locator(f".alert-{kind} p").all_inner_texts()
 
 
-def _drag_tp(page, dx: float = 25) -> None:
-    """Drag the Tp slider by ``dx`` pixels (mouse events need no focus, unlike key presses)."""
-    page.bring_to_front()
-    box = page.locator(".tp-slider .noUi-handle").first.bounding_box()
-    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    page.mouse.move(x, y)
-    page.mouse.down()
-    page.mouse.move(x + dx, y, steps=3)
-    page.mouse.up()
-
-
 def _moved_load(page, tp: float) -> float:
     """The page's new Tp after a drag from ``tp``; a drag can be lost while the tab is still
     laying out, so it is repeated (up to twice)."""
@@ -165,7 +121,7 @@ def _moved_load(page, tp: float) -> float:
         except AssertionError:
             if attempt == 2:
                 raise
-            _drag_tp(page)
+            drag_tp(page)
 
 
 def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(server, browser):
@@ -195,7 +151,7 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
     # all eight move their load at once: eight sweeps in flight on the server's thread pool
     t1 = time.perf_counter()
     for page in pages:  # all eight move their load at once
-        _drag_tp(page)
+        drag_tp(page)
     moved = {tp: _moved_load(page, tp) for page, tp in zip(pages, LOADS)}
     expected = {}
 
@@ -247,7 +203,7 @@ def test_another_round_of_sessions_leaves_the_server_memory_where_it_was(server,
         _wait(lambda: _shows(page, _expected(tp)), 60, f"the first view at Tp {tp}")
     assert _status(base)["dashboards"] == len(LOADS_AGAIN)
     for page in pages:  # each runs a threaded sweep too, as in the first round
-        _drag_tp(page)
+        drag_tp(page)
     for page, tp in zip(pages, LOADS_AGAIN):
         _moved_load(page, tp)
     for page in pages:

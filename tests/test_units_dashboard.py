@@ -15,6 +15,7 @@ import hypoid
 from components import compute
 from components.dashboard import Dashboard
 from components.units_controls import DisplaySettings
+from components.url import UrlState
 from hypoid.units import PhysicalSystem
 
 OMEGA_N = PhysicalSystem.table1().omega_n
@@ -163,7 +164,7 @@ def test_units_and_the_pair_sync_with_the_url():
     display = DisplaySettings()
     errors = []
     loc = Location(search="?units=physical&kmm=3e8&ip=-1")
-    display.sync_url(loc, on_error=errors.append)
+    display.sync_url(UrlState(loc, on_error=errors.append))
     assert display.units == "physical" and display.pair.kmm == 3e8 and display.pair.ip == 0.002
     assert errors == [{"ip": -1.0}]  # the bad one alone; the others applied
     assert display.current.force.scale == pytest.approx(3e8 * 50e-6)
