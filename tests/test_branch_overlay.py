@@ -16,6 +16,7 @@ from hypoid.continuation import compute_branches
 
 from components import branches as branches_mod
 from components.dashboard import Dashboard
+from components.text import markdown_literal
 from components.parameters import SweepParameters, case_from_key
 
 W_MIN, W_MAX = 0.8, 1.1
@@ -198,7 +199,7 @@ def test_failures_are_messages_and_clear_the_overlay(dash, monkeypatch):
     o = dash.spectra.orbits
     assert o.error == o.status == "The branch computation failed: FloatingPointError: overflow in the period map"
     assert "Traceback" not in o.status and not o.busy and o.branches is None
-    assert dash.spectra.orbits_status.object == o.status
+    assert dash.spectra.orbits_status.object == markdown_literal(o.status)  # shown as text
     for var in VARS:  # the old case's branches are not left over the new sweep
         assert _orbits(dash, var)["points"]["w"].size == 0
     assert dash.runner.run.key[1] == 0.05 and dash.runner.error == ""  # the sweep itself is fine
