@@ -4,7 +4,7 @@ Panel (1.9) registers every ``jslink``/``jscallback`` in ``panel.links.Callback.
 ``WeakKeyDictionary`` keyed by the source widget.  The registered callback keeps its ``args``
 strongly, and for an ``EditableFloatSlider`` those args (its slider) lead back to the key (its
 text input), so the entry can never expire: each closed session kept its whole dashboard —
-widgets, figures, results — about 4 MB per session measured here.  Popping the entries of the
+widgets, figures, results — 4 to 12 MB per session measured here.  Popping the entries of the
 widgets we built, when we drop them, breaks that cycle; everything else is plain garbage then.
 
 :func:`serve_resources_locally` is about a session's start: see there.
