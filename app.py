@@ -1,4 +1,4 @@
 """The hypoid dashboard: ``panel serve app.py`` (or ``hypoid serve``)."""
-from components.dashboard import Dashboard
+from hypoid.components.dashboard import Dashboard
 
 Dashboard().servable()

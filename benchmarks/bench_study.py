@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 import hypoid
-from hypoid.backends import DaskBackend, LocalBackend
-from hypoid.study import Study, run_study
+from hypoid.studies.backends import DaskBackend, LocalBackend
+from hypoid.studies.study import Study, run_study
 
 
 def _warm() -> int:

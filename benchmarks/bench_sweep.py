@@ -22,8 +22,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import hypoid
-from hypoid import kernels, steady
-from hypoid.equation import coefficients, mesh_force, regime_of
+from hypoid.numerics import kernels, steady
+from hypoid.numerics.equation import coefficients, mesh_force, regime_of
 
 TP = 2.01
 

@@ -1,7 +1,7 @@
 """Periodic-orbit branches for the spectra overlay, on request: cached, off the event loop.
 
 :class:`BranchRunner` follows the sweep runner.  While ``enabled`` (the "Periodic orbits"
-toggle) every new sweep run starts :func:`hypoid.continuation.compute_branches` for the same
+toggle) every new sweep run starts :func:`hypoid.analysis.continuation.compute_branches` for the same
 load case and frequency range (shooting + pseudo-arclength continuation, 0.5-1 s over
 0.8..1.1 and 1-4 s over the paper's 0.1..2.5 on this machine), in Panel's thread pool when
 served, memoised on the parameters.  As with the sweeps, every request takes a ticket and only
@@ -22,7 +22,7 @@ import panel as pn
 import param
 
 import hypoid
-from hypoid.continuation import BranchSet, compute_branches
+from hypoid.analysis.continuation import BranchSet, compute_branches
 
 from .compute import CACHE_ITEMS, Run, SweepRunner
 from .parameters import KEY_HASH_FUNCS, case_from_key

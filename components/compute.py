@@ -23,8 +23,8 @@ import panel as pn
 import param
 
 import hypoid
-from hypoid.jumps import find_jumps
-from hypoid.solver import resolve_settings
+from hypoid.analysis.jumps import find_jumps
+from hypoid.solve.settings import resolve_settings
 
 from .parameters import KEY_HASH_FUNCS, case_from_key
 
@@ -66,7 +66,7 @@ def request_work(key: tuple) -> tuple[int, int, int]:
 
 
 class _Progress:
-    """Progress sink passed to :func:`hypoid.sweep`; excluded from the cache key.
+    """Progress sink passed to :func:`hypoid.solve.sweep`; excluded from the cache key.
 
     The sweep reports every 24 points from both branch threads; forwarding each report would
     send ~20 messages per default sweep, so the bar is updated at most every ``INTERVAL`` s."""

@@ -17,15 +17,15 @@ import param
 from panel.viewable import Viewer
 
 import hypoid
-from hypoid.model import PHASE_LIMIT
-from hypoid.tables import MAX_TABLE_BYTES, MeshTable
+from hypoid.model.mesh import PHASE_LIMIT
+from hypoid.model.tables import MAX_TABLE_BYTES, MeshTable
 
 from .lifecycle import release_links
 from .parameters import (MAX_UI_HARMONICS, QUANTITIES, SYMBOLS, SweepParameters, amp_name, phase_name)
 from .text import literal, markdown_literal
 
 #: Slider ranges per quantity (soft: what the slider spans; the typed value may go to the
-#: engine's hard bounds from ``hypoid.model.QUANTITY_INFO``).
+#: engine's hard bounds from ``hypoid.model.mesh.QUANTITY_INFO``).
 AMP_SLIDER = {"lambda_p": (0.0, 0.05, 0.0005), "lambda_g": (0.0, 0.05, 0.0005),
               "k": (0.0, 0.3, 0.001), "e": (0.0, 2.0, 0.01)}
 UNITS = {"lambda_p": "–", "lambda_g": "–", "k": "–", "e": "half backlash b"}
@@ -71,7 +71,7 @@ class HarmonicControls(Viewer):
         q = self.quantity
         amps, phs = self.params.harmonics(q)
         lo, hi, step = AMP_SLIDER[q]
-        hard = hypoid.model.QUANTITY_INFO[q][1]
+        hard = hypoid.model.case.QUANTITY_INFO[q][1]
         release_links(*self._rows.objects)  # the old sliders leave the page for good
         self._sliders, rows = [], []
         for n, (a, ph) in enumerate(zip(amps, phs)):

@@ -1,6 +1,6 @@
 """Downloads of the current sweep, generated in memory when clicked (nothing is written on the
 server): CSV (one row per point and branch), netCDF (the full dataset with its attributes) and
-the offline HTML report of the same run (``hypoid.report``).
+the offline HTML report of the same run (``hypoid.reporting.case_report``).
 
 They follow the units switch: in physical units the CSV has the SI columns of
 ``SweepResult.to_csv(units=...)``, the netCDF the physical twins and coordinates of
@@ -15,8 +15,8 @@ import panel as pn
 import param
 from panel.viewable import Viewer
 
-from hypoid.display import DIMENSIONLESS, DisplayUnits
-from hypoid.report import report_file, report_filename
+from hypoid.model.display import DIMENSIONLESS, DisplayUnits
+from hypoid.reporting.case_report import report_file, report_filename
 
 from .compute import SweepRunner
 from .parameters import table_of

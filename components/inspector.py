@@ -7,9 +7,9 @@ import param
 from panel.viewable import Viewer
 
 import hypoid
-from hypoid.display import DIMENSIONLESS, DisplayUnits
+from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 
-from . import plots
+from hypoid.reporting import plots
 from .compute import CACHE_ITEMS, SweepRunner
 from .parameters import PointSelection
 from .text import markdown_literal

@@ -17,14 +17,14 @@ import numpy as np
 import param
 
 import hypoid
-from hypoid.model import MAX_HARMONICS, QUANTITY_INFO
-from hypoid.tables import MeshTable
+from hypoid.model.mesh import MAX_HARMONICS, QUANTITY_INFO
+from hypoid.model.tables import MeshTable
 
 QUANTITIES = ("lambda_p", "lambda_g", "k", "e")
 #: The paper's symbols, for labels.
 SYMBOLS = {"lambda_p": "λp", "lambda_g": "λg", "k": "k", "e": "e"}
 #: Most harmonics the controls offer per quantity, two sliders each; a table with more is refused
-#: with a message (the engine, through the API, accepts up to ``hypoid.model.MAX_HARMONICS``).
+#: with a message (the engine, through the API, accepts up to ``hypoid.model.mesh.MAX_HARMONICS``).
 MAX_UI_HARMONICS = 8
 DEFAULT_TP = 2.01
 DEFAULT_ZETA = 0.04

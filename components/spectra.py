@@ -9,11 +9,11 @@ from panel.viewable import Viewer
 
 from hypoid import ImpactType
 
-from . import plots
+from hypoid.reporting import plots
 from .branches import BranchRunner
 from .compute import SweepRunner
 from .parameters import PointSelection
-from .spectrum_figure import SpectrumFigure
+from hypoid.reporting.spectrum_figure import SpectrumFigure
 from .text import literal
 from .units_controls import DisplaySettings
 

@@ -1,7 +1,7 @@
 """The units switch: dimensionless or physical axes, and the gear pair the physical ones are of.
 
 :class:`DisplaySettings` is state only: the switch, the pair (a :class:`hypoid.PhysicalSystem`,
-Table 1 by default) and ``current``, the :class:`hypoid.display.DisplayUnits` every view draws in.
+Table 1 by default) and ``current``, the :class:`hypoid.model.display.DisplayUnits` every view draws in.
 Views watch ``current``; a change relabels and rescales what they show from the results they
 already hold, so it never starts a sweep (the run key does not contain it).
 :class:`UnitsControls` is its sidebar card: the switch, the pair's inputs (SI) and what the
@@ -14,8 +14,8 @@ import param
 from panel.viewable import Viewer
 
 import hypoid
-from hypoid.display import DIMENSIONLESS, UNIT_KINDS, DisplayUnits
-from hypoid.units import PhysicalSystem
+from hypoid.model.display import DIMENSIONLESS, UNIT_KINDS, DisplayUnits
+from hypoid.model.units import PhysicalSystem
 
 from .compute import SweepRunner
 from .parameters import SweepParameters

@@ -7,34 +7,56 @@ Quick use::
     result = hypoid.sweep(case)                 # up and down, w = 0.1 .. 2.5
     result.to_dataset()                         # xarray.Dataset (direction, frequency)
     sim = hypoid.simulate(case, 0.95, from_w=1.1)   # steady time history on the down branch
+
+The package is layered (docs/architecture.md); each layer imports only the ones before it:
+``model`` ← ``numerics`` ← ``solve`` ← ``analysis`` ← ``studies`` / ``reporting`` / ``cli`` ←
+``components`` (the dashboard).  Every public name below loads its layer on first use, so
+``import hypoid`` is instant and ``import hypoid.model`` never pulls in numba.
 """
-from . import _numba_cache  # noqa: F401  (first: cache stamps must cover the whole package)
-from .errors import ValidationError
-from .impact import ImpactType, classify
-from .model import HarmonicSeries, LoadCase, MeshParameters
-from .solver import SolverSettings
-from .sweep import Simulation, SweepResult, frequency_grid, simulate, sweep, sweep_many
-from .tables import MeshTable, default_table, table_loads
+from hypoid._version import __version__
 
-__version__ = "0.1.0"
+#: Public name -> (module, attribute).
+_PUBLIC = {
+    "ValidationError": ("hypoid.model.errors", "ValidationError"),
+    "HarmonicSeries": ("hypoid.model.mesh", "HarmonicSeries"),
+    "MeshParameters": ("hypoid.model.mesh", "MeshParameters"),
+    "MeshTable": ("hypoid.model.tables", "MeshTable"),
+    "default_table": ("hypoid.model.tables", "default_table"),
+    "table_loads": ("hypoid.model.tables", "table_loads"),
+    "LoadCase": ("hypoid.model.case", "LoadCase"),
+    "PhysicalSystem": ("hypoid.model.units", "PhysicalSystem"),
+    "ImpactType": ("hypoid.numerics.impact", "ImpactType"),
+    "classify": ("hypoid.numerics.impact", "classify"),
+    "SolverSettings": ("hypoid.solve.settings", "SolverSettings"),
+    "SweepResult": ("hypoid.solve.results", "SweepResult"),
+    "Simulation": ("hypoid.solve.results", "Simulation"),
+    "frequency_grid": ("hypoid.solve.sweep", "frequency_grid"),
+    "simulate": ("hypoid.solve.sweep", "simulate"),
+    "sweep": ("hypoid.solve.sweep", "sweep"),
+    "sweep_many": ("hypoid.solve.sweep", "sweep_many"),
+    "find_jumps": ("hypoid.analysis.jumps", "find_jumps"),
+    "shoot": ("hypoid.analysis.orbits", "shoot"),
+    "compute_branches": ("hypoid.analysis.continuation", "compute_branches"),
+    "case_report": ("hypoid.reporting.case_report", "case_report"),
+    "report": ("hypoid.reporting.case_report", "case_report"),
+}
+_SUBPACKAGES = ("model", "numerics", "solve", "analysis", "studies", "reporting", "cli", "components")
 
-__all__ = [
-    "HarmonicSeries", "ImpactType", "LoadCase", "MeshParameters", "MeshTable", "Simulation",
-    "SolverSettings", "SweepResult", "ValidationError", "classify", "default_table",
-    "frequency_grid", "simulate", "sweep", "sweep_many", "table_loads",
-]
-
-_LAZY_MODULES = {"report", "jumps", "boundary", "orbits", "continuation", "study", "units", "display", "paper"}
-_LAZY_NAMES = {"find_jumps": "jumps", "case_report": "report", "shoot": "orbits",
-               "compute_branches": "continuation", "PhysicalSystem": "units"}
+__all__ = sorted(_PUBLIC) + ["__version__"]
 
 
 def __getattr__(name):
-    """Heavy parts (plotting, reports, dask) load on first use, so ``import hypoid`` stays fast."""
     import importlib
 
-    if name in _LAZY_MODULES:
-        return importlib.import_module(f".{name}", __name__)
-    if name in _LAZY_NAMES:
-        return getattr(importlib.import_module(f".{_LAZY_NAMES[name]}", __name__), name)
+    if name in _PUBLIC:
+        module, attr = _PUBLIC[name]
+        value = getattr(importlib.import_module(module), attr)
+        globals()[name] = value  # later look-ups skip this function
+        return value
+    if name in _SUBPACKAGES:
+        return importlib.import_module(f"hypoid.{name}")
     raise AttributeError(f"module 'hypoid' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_PUBLIC) | set(_SUBPACKAGES))

@@ -1,4 +1,4 @@
-"""Numba cache freshness for a package whose kernels span several files.
+"""Numba cache freshness for a package whose kernels span several files (installed by hypoid.numerics).
 
 Numba stamps a cached function with a hash of *its own* source file only, and links the jitted
 functions it calls into the cached code.  So after an edit of ``equation.py`` alone, the cached
@@ -19,17 +19,17 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 
 
 #: Modules whose data numba freezes into compiled code without defining jitted functions.
-FROZEN_DATA_MODULES = ("tableau.py",)
+FROZEN_DATA_MODULES = ("tableau.py", "layout.py")
 
 
 @functools.lru_cache(maxsize=1)
 def package_stamp() -> str:
     """Hash of the sources that compiled code depends on: every module with jitted functions."""
     h = hashlib.sha256()
-    for path in sorted(PACKAGE_DIR.glob("*.py")):
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):  # every subpackage: the layers move, the stamp follows
         text = path.read_bytes()
         if b"njit" in text or path.name in FROZEN_DATA_MODULES:
-            h.update(path.name.encode())
+            h.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
             h.update(text)
     return h.hexdigest()
 

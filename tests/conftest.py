@@ -32,7 +32,7 @@ def dashboard():
     state (caches, sessions) is reset afterwards."""
     import panel as pn
 
-    from components.dashboard import Dashboard
+    from hypoid.components.dashboard import Dashboard
 
     yield Dashboard(sync_url=False)
     pn.state.reset()

@@ -33,7 +33,7 @@ def served_dashboard(port: int | None = None, factory=None):
     yields ``(url, sessions)`` where ``sessions`` collects the dashboards created."""
     import panel as pn
 
-    from components.dashboard import Dashboard, ensure_thread_pool
+    from hypoid.components.dashboard import Dashboard, ensure_thread_pool
 
     port = port or free_port()
     sessions = []

@@ -12,12 +12,12 @@ import panel as pn
 import pytest
 
 import hypoid
-from hypoid.continuation import compute_branches
+from hypoid.analysis.continuation import compute_branches
 
-from components import branches as branches_mod
-from components.dashboard import Dashboard
-from components.text import markdown_literal
-from components.parameters import SweepParameters, case_from_key
+from hypoid.components import branches as branches_mod
+from hypoid.components.dashboard import Dashboard
+from hypoid.components.text import markdown_literal
+from hypoid.components.parameters import SweepParameters, case_from_key
 
 W_MIN, W_MAX = 0.8, 1.1
 #: Tp 2.01, zeta 0.04 over 0.8..1.1: one S-shaped branch with these two folds (hypoid branches).

@@ -14,8 +14,8 @@ import time
 import pytest
 
 from hypoid.cli import main
-from hypoid.units import PhysicalSystem
-from hypoid.study_config import MAX_CONFIG_BYTES
+from hypoid.model.units import PhysicalSystem
+from hypoid.studies.config import MAX_CONFIG_BYTES
 
 GOOD_CONVERT = ["--ip", "0.001", "--ig", "0.005", "--lambda-pm", "0.03", "--lambda-gm", "0.09",
                 "--kmm", "3e8", "--backlash", "5e-5", "--torque", "100", "--pinion-teeth", "11"]

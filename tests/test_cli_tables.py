@@ -11,8 +11,8 @@ import xarray as xr
 
 import hypoid
 from hypoid.cli import main
-from hypoid.tables import MeshTable
-from hypoid.units import PhysicalSystem
+from hypoid.model.tables import MeshTable
+from hypoid.model.units import PhysicalSystem
 from test_report import embedded_json
 from test_table_upload import _tca_frame as tca_frame  # Table 2 with another k and eta
 
@@ -93,13 +93,13 @@ def test_map_and_study_use_the_table(tmp_path, tca):
     assert main(["map", "--tp", "1.5:2.5:2", "--table", str(tca), *W, "--no-refine", "--output", str(out)]) == 0
     ds = xr.load_dataset(out)
     assert ds.attrs["mesh_table"] == table.describe()
-    ref = hypoid.boundary.boundary_map([1.5, 2.5], [0.04], GRID, refine=False, table=table)
+    ref = hypoid.analysis.boundary_map.boundary_map([1.5, 2.5], [0.04], GRID, refine=False, table=table)
     np.testing.assert_array_equal(ds["max_std"].values, ref["max_std"].values)
     # a study: --table, or the config's table (a path relative to the config file), same study
     (tmp_path / "study.toml").write_text('task = "jumps"\ntable = "tca.csv"\n[case]\ntp = 2.01\n'
                                          '[frequencies]\nw_min = 0.8\nw_max = 1.1\nw_step = 0.05\n'
                                          '[jumps]\nrefine = false\n[grid]\nzeta = [0.04, 0.06]\n')
-    from hypoid.study_config import load_config, study_from_config
+    from hypoid.studies.config import load_config, study_from_config
 
     study = study_from_config(load_config(tmp_path / "study.toml"), base_dir=tmp_path)
     assert study.case({}).to_dict() == hypoid.LoadCase.from_table(2.01, table=table).to_dict()
@@ -136,6 +136,6 @@ def test_jumps_in_physical_units_match_the_api(tmp_path, capsys):
     np.testing.assert_allclose(got["hysteresis_hz"], np.asarray(ref.hysteresis) * hz, rtol=1e-12)
     assert " Hz)" in capsys.readouterr().err
     # and the API gives the same dict
-    from hypoid.display import resolve_units
+    from hypoid.model.display import resolve_units
 
     assert got == json.loads(json.dumps(ref.to_dict(resolve_units("physical", tp=2.01))))

@@ -1,4 +1,4 @@
-"""Stable responses no sweep reaches (hypoid.coexistence), from real continuation runs: found
+"""Stable responses no sweep reaches (hypoid.analysis.coexistence), from real continuation runs: found
 where the paper's procedure misses a coexisting rattle (Tp 0.99), not reported at the folds that
 bound an ordinary hysteresis (Tp 2.01, 1.37); shown by the CLI and the dashboard's overlay."""
 from __future__ import annotations
@@ -11,11 +11,11 @@ import pytest
 
 import hypoid
 from hypoid.cli import main
-from hypoid.coexistence import MARGIN, unreached_responses
-from hypoid.continuation import compute_branches
+from hypoid.analysis.coexistence import MARGIN, unreached_responses
+from hypoid.analysis.continuation import compute_branches
 
-from components.dashboard import Dashboard
-from components.parameters import SweepParameters
+from hypoid.components.dashboard import Dashboard
+from hypoid.components.parameters import SweepParameters
 
 
 @pytest.fixture(scope="module")

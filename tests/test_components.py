@@ -17,11 +17,11 @@ import pytest
 import hypoid
 from hypoid import ImpactType
 
-from components import compute
-from components.dashboard import Dashboard
-from components.gallery import representatives
-from components.parameters import SweepParameters, case_from_key, table_defaults
-from components.verdict import verdict
+from hypoid.components import compute
+from hypoid.components.dashboard import Dashboard
+from hypoid.reporting.gallery import representatives
+from hypoid.components.parameters import SweepParameters, case_from_key, table_defaults
+from hypoid.components.verdict import verdict
 
 
 @pytest.fixture(autouse=True)
@@ -280,7 +280,7 @@ def test_dashboard_displays_in_a_jupyter_cell(tmp_path):
     nbclient = pytest.importorskip("nbclient")
     nb = nbformat.v4.new_notebook()
     nb.cells = [nbformat.v4.new_code_cell("import panel as pn\npn.extension()"),
-                nbformat.v4.new_code_cell("from components.dashboard import Dashboard\nd = Dashboard()\nd")]
+                nbformat.v4.new_code_cell("from hypoid.components.dashboard import Dashboard\nd = Dashboard()\nd")]
     nbclient.NotebookClient(nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": "."}}).execute()
     outputs = nb.cells[1].outputs
     assert not [o for o in outputs if o.output_type == "error"]
@@ -324,8 +324,8 @@ def test_serve_cli_serves_the_dashboard():
 
 
 def test_serve_cli_defaults():
-    from hypoid.cli import build_parser
-    from hypoid.cli_serve import check_args
+    from hypoid.cli.main import build_parser
+    from hypoid.components.serve import check_args
 
     args = build_parser().parse_args(["serve"])
     assert check_args(args) == (5006, "127.0.0.1", ["127.0.0.1:5006", "localhost:5006"])

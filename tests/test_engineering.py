@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 
 import hypoid
-from hypoid.errors import ValidationError
-from hypoid.tables import MeshTable, default_table
-from hypoid.units import PhysicalSystem
+from hypoid.model.errors import ValidationError
+from hypoid.model.tables import MeshTable, default_table
+from hypoid.model.units import PhysicalSystem
 
 
 def test_hand_computed_conversion():
@@ -89,7 +89,7 @@ def test_malformed_tables_name_row_and_column(tmp_path, text, where):
 
 def test_spur_preset_resonance_near_one_with_jumps_at_light_mean_force():
     case = hypoid.LoadCase.spur_kahraman_singh(mean_force=0.1)
-    assert case.damping == "viscous" and case.to_array()[hypoid.equation.DAMPING_MODEL] == 1.0
+    assert case.damping == "viscous" and case.to_array()[hypoid.model.layout.DAMPING_MODEL] == 1.0
     r = hypoid.sweep(case, hypoid.frequency_grid(0.5, 1.5, 0.01))
     ds = r.dataset
     up = ds["fd_std"].sel(direction="up")

@@ -5,8 +5,8 @@ import json
 
 import pytest
 
-from components.dashboard import Dashboard
-from hypoid.offline import find_references
+from hypoid.components.dashboard import Dashboard
+from hypoid.reporting.offline import find_references
 from test_report import embedded_json
 
 

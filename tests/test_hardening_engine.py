@@ -73,7 +73,7 @@ def test_diverged_point_is_flagged_and_the_sweep_continues_from_a_safe_state():
     # A negative-stiffness-like excursion is impossible with valid inputs, so drive the kernel
     # itself with a non-finite start: the point diverges, the next starts from the static state.
     case = hypoid.LoadCase.from_table(2.01)
-    from hypoid import steady as sk
+    from hypoid.numerics import steady as sk
 
     stats, ends = sk.sweep_branch(case.to_array(), np.array([1.0, 1.1]), np.array([np.inf, 0.0]),
                                   hypoid.SolverSettings().to_array())

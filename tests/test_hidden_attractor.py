@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import hypoid
-from hypoid.continuation import compute_branches
+from hypoid.analysis.continuation import compute_branches
 
 
 def test_stable_period_two_rattle_that_no_sweep_reaches_is_found_and_confirmed():

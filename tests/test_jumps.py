@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import hypoid
-from hypoid import steady as sk
+from hypoid.numerics import steady as sk
 from hypoid.cli import main
-from hypoid.jumps import Jump, JumpAnalysis, find_jumps, refine_jump
+from hypoid.analysis.jumps import Jump, JumpAnalysis, find_jumps, refine_jump
 
 PAPER_LOADS = (0.99, 1.37, 2.01, 2.81, 3.27)
 TOL = 1e-3

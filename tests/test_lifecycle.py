@@ -13,10 +13,10 @@ import panel as pn
 import pytest
 from panel.links import Callback
 
-from components.controls import HarmonicControls
-from components.dashboard import Dashboard
-from components.lifecycle import release_links
-from components.parameters import SweepParameters
+from hypoid.components.controls import HarmonicControls
+from hypoid.components.dashboard import Dashboard
+from hypoid.components.lifecycle import release_links
+from hypoid.components.parameters import SweepParameters
 
 
 @pytest.fixture(autouse=True)

@@ -9,10 +9,10 @@ import pytest
 import xarray as xr
 
 import hypoid
-from hypoid.boundary import (boundary_cell, boundary_map, critical_load, refine_critical_load, regime_map,
+from hypoid.analysis.boundary_map import (boundary_cell, boundary_map, critical_load, refine_critical_load, regime_map,
                              run_local)
 from hypoid.cli import main
-from hypoid.jumps import find_jumps
+from hypoid.analysis.jumps import find_jumps
 
 #: A band around the primary resonance keeps the maps cheap; every jump of these loads is in it.
 W = hypoid.frequency_grid(0.7, 1.3, 0.01)

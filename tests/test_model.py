@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 import hypoid
-from hypoid import equation as eq
-from hypoid.errors import ValidationError
-from hypoid.tables import MeshTable, default_table
+from hypoid.model import layout as eq
+from hypoid.numerics.equation import coefficients
+from hypoid.model.errors import ValidationError
+from hypoid.model.tables import MeshTable, default_table
 
 
 def test_table2_presets_match_the_paper_rows():
@@ -66,7 +67,7 @@ def test_coefficients_equal_the_series_definitions():
     c = hypoid.LoadCase.from_table(0.99).copy(k=([0.2, 0.03], [0.1, -1.0]))
     prm, w = c.to_array(), 0.8
     for t in (0.0, 1.3, 7.7):
-        cc, F, k, dk, L, dL = eq.coefficients(t, w, prm)
+        cc, F, k, dk, L, dL = coefficients(t, w, prm)
         lp = c.mesh.lambda_p(t, w)
         lg = c.mesh.lambda_g(t, w)
         assert k == pytest.approx(float(c.mesh.k(t, w)))
@@ -76,7 +77,7 @@ def test_coefficients_equal_the_series_definitions():
         edd = -e.amplitudes[0] * w**2 * math.cos(w * t + e.phases[0])
         assert F == pytest.approx(c.tp * lp + 0.74 * c.tp * lg - edd)
         h = 1e-6
-        assert dk == pytest.approx((eq.coefficients(t + h, w, prm)[2] - eq.coefficients(t - h, w, prm)[2]) / (2 * h), rel=1e-6)
+        assert dk == pytest.approx((coefficients(t + h, w, prm)[2] - coefficients(t - h, w, prm)[2]) / (2 * h), rel=1e-6)
 
 
 @pytest.mark.parametrize("kwargs, field", [

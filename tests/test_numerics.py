@@ -8,9 +8,9 @@ from scipy.linalg import expm
 
 import hypoid
 from conftest import paper_sweep
-from hypoid import kernels, steady
-from hypoid.model import HarmonicSeries, MeshParameters
-from hypoid.tableau import DOPRI5, RK4
+from hypoid.numerics import kernels, steady
+from hypoid.model.mesh import HarmonicSeries, MeshParameters
+from hypoid.numerics.tableau import DOPRI5, RK4
 from reference import steady_reference
 
 

@@ -9,15 +9,16 @@ import xarray as xr
 from scipy.integrate import quad, solve_ivp
 
 import hypoid
-from hypoid import kernels as kk
-from hypoid import steady as sk
+from hypoid.numerics import kernels as kk
+from hypoid.numerics import steady as sk
+from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 from hypoid.cli import main
-from hypoid.continuation import Continuation, compute_branches, crossing_functions
-from hypoid.equation import coefficients, static_state
-from hypoid.floquet import iterate_map
-from hypoid.impact import ImpactType
-from hypoid.jumps import find_jumps
-from hypoid.orbits import ShootingError, period_map, shoot
+from hypoid.analysis.continuation import Continuation, compute_branches, crossing_functions
+from hypoid.numerics.equation import coefficients, static_state
+from hypoid.numerics.floquet import iterate_map
+from hypoid.numerics.impact import ImpactType
+from hypoid.analysis.jumps import find_jumps
+from hypoid.analysis.orbits import ShootingError, period_map, shoot
 
 TP201 = hypoid.LoadCase.from_table(2.01, zeta=0.04)
 TP327 = hypoid.LoadCase.from_table(3.27, zeta=0.04)
@@ -45,11 +46,11 @@ def test_period_map_is_the_engine_map_bit_for_bit_on_an_impacting_orbit():
     assert ImpactType(int(pt.impact)) == ImpactType.D
     prm = TP201.to_array()
     n = sk.steps_per_period(w, 256)
-    x, _, switches = iterate_map(x0, prm, w, n, 1, sk.RK4_A, sk.RK4_B, sk.RK4_C)
+    x, _, switches = iterate_map(x0, prm, w, n, 1, RK4_A, RK4_B, RK4_C)
     h = 2 * np.pi / w / n
     xr_ = x0.copy()
     kk.rk4_period(xr_, prm, w, h, kk.tabulate(w, prm, n), np.zeros((3, n, 6)), np.zeros(3, np.int64), 0.0,
-                  sk.RK4_A, sk.RK4_B, sk.RK4_C, np.empty(kk.NPS), np.zeros((0, 3)), 0)
+                  RK4_A, RK4_B, RK4_C, np.empty(kk.NPS), np.zeros((0, 3)), 0)
     assert switches == 4
     assert np.array_equal(x, xr_)
 
@@ -99,7 +100,7 @@ def test_linear_regime_orbit_equals_sweep_and_multipliers_equal_the_linear_syste
     # independent 2: the engine's product of the drive-contact affine step maps
     n = sk.steps_per_period(w, 256)
     maps = np.zeros((n, 6))
-    kk.build_affine_maps(kk.tabulate(w, prm, n), T / n, 1, prm, sk.RK4_A, sk.RK4_B, sk.RK4_C, maps)
+    kk.build_affine_maps(kk.tabulate(w, prm, n), T / n, 1, prm, RK4_A, RK4_B, RK4_C, maps)
     a00, a01, a10, a11, *_ = sk.affine_period_map(maps)
     assert np.max(np.abs(orbit.monodromy - np.array([[a00, a01], [a10, a11]]))) < 1e-13
 

@@ -6,7 +6,7 @@ import holoviews as hv
 import pytest
 
 import hypoid
-from components import plots
+from hypoid.reporting import plots
 
 hv.extension("bokeh", logo=False)
 

@@ -18,12 +18,12 @@ import hypoid
 from conftest import paper_sweep
 from hypoid import ImpactType
 from hypoid.cli import main
-from hypoid.jumps import find_jumps
-from hypoid.offline import OfflineDocument, Reference, find_references
-from hypoid.paper import (DAMPING_RATIOS, FIGURE3_BANDS, FIGURE8_UP, FIGURE9_DOWN, PAPER_LOADS, evaluate_claims,
+from hypoid.analysis.jumps import find_jumps
+from hypoid.reporting.offline import OfflineDocument, Reference, find_references
+from hypoid.reporting.paper import (DAMPING_RATIOS, FIGURE3_BANDS, FIGURE8_UP, FIGURE9_DOWN, PAPER_LOADS, evaluate_claims,
                           reproduce)
-from hypoid.paper_report import render as render_paper
-from hypoid.report import case_report
+from hypoid.reporting.paper_page import render as render_paper
+from hypoid.reporting.case_report import case_report
 
 MB = 1e6
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -204,7 +204,7 @@ def test_report_file_for_the_dashboard_export_reuses_the_given_analysis():
     and jump analysis (a hand-made analysis with no jumps shows through, so it was not recomputed)."""
     import io
 
-    from hypoid.report import report_file, report_filename
+    from hypoid.reporting.case_report import report_file, report_filename
 
     result = hypoid.sweep(hypoid.LoadCase.from_table(2.81), hypoid.frequency_grid(0.8, 1.2, 0.05))
     jumps = find_jumps(result, refine=False)

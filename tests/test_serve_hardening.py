@@ -15,10 +15,10 @@ from urllib.parse import parse_qs, quote, urlparse
 
 import pytest
 
-from components.parameters import HARMONIC_PARAMS, table_defaults
+from hypoid.components.parameters import HARMONIC_PARAMS, table_defaults
 from dashboard_browser import (chromium_path, drag_tp, hypoid_server, page_url, spectrum_data,
                                wait_for_spectra, wait_until)
-from hypoid.tables import MAX_TABLE_BYTES
+from hypoid.model.tables import MAX_TABLE_BYTES
 
 pytest.importorskip("playwright")
 pytestmark = [pytest.mark.ui,

@@ -6,7 +6,7 @@ import sys
 
 from tornado.websocket import WebSocketClosedError
 
-from hypoid.cli_serve import ClosedTabFilter, keep_query_record
+from hypoid.components.serve import ClosedTabFilter, keep_query_record
 
 
 def record_of(exc: BaseException) -> logging.LogRecord:

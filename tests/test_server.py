@@ -3,7 +3,7 @@
 The server runs as ``hypoid serve`` in a subprocess (so its memory is its own and measurable
 with psutil) with a work limit and short session lifetimes; its ``/hypoid/status`` endpoint
 reports the live session count.  Pages are Playwright tabs of one headless Chromium.  What a
-page plots is read from BokehJS's data sources and compared with :func:`hypoid.sweep` of that
+page plots is read from BokehJS's data sources and compared with :func:`hypoid.solve.sweep` of that
 page's own parameters, computed here independently of the server.
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import hypoid
-from components.parameters import SweepParameters, case_from_key
+from hypoid.components.parameters import SweepParameters, case_from_key
 from dashboard_browser import (chromium_path, drag_tp, hypoid_server, page_url, spectrum_data,
                               wait_for_spectra, wait_until)
 

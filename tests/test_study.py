@@ -16,12 +16,12 @@ import pytest
 import xarray as xr
 
 import hypoid
-from hypoid import boundary
-from hypoid.backends import DaskBackend, LocalBackend, make_runner
+from hypoid.analysis import boundary_map as boundary
+from hypoid.studies.backends import DaskBackend, LocalBackend, make_runner
 from hypoid.cli import main
-from hypoid.study import Study, build_case, run_study
-from hypoid.study_config import MAX_CONFIG_BYTES, load_config, study_from_config
-from hypoid.study_store import CellStore
+from hypoid.studies.study import Study, build_case, run_study
+from hypoid.studies.config import MAX_CONFIG_BYTES, load_config, study_from_config
+from hypoid.studies.store import CellStore
 
 distributed = pytest.importorskip("distributed")
 
@@ -238,7 +238,7 @@ def test_resume_refuses_a_store_of_another_study(study, tmp_path):
 
 
 def _hypoid(*args, **kw):
-    return subprocess.Popen([sys.executable, "-m", "hypoid.cli", *args], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "hypoid.cli.options", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
 
 

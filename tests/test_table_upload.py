@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import hypoid
-from hypoid.tables import MAX_TABLE_BYTES, MeshTable
+from hypoid.model.tables import MAX_TABLE_BYTES, MeshTable
 
-from components import compute
-from components.dashboard import Dashboard
-from components.parameters import MAX_UI_HARMONICS, SweepParameters
+from hypoid.components import compute
+from hypoid.components.dashboard import Dashboard
+from hypoid.components.parameters import MAX_UI_HARMONICS, SweepParameters
 
 TP = 2.01
 

@@ -12,11 +12,11 @@ from bokeh.models import Plot
 from panel.io.location import Location
 
 import hypoid
-from components import compute
-from components.dashboard import Dashboard
-from components.units_controls import DisplaySettings
-from components.url import UrlState
-from hypoid.units import PhysicalSystem
+from hypoid.components import compute
+from hypoid.components.dashboard import Dashboard
+from hypoid.components.units_controls import DisplaySettings
+from hypoid.components.url import UrlState
+from hypoid.model.units import PhysicalSystem
 
 OMEGA_N = PhysicalSystem.table1().omega_n
 HZ = OMEGA_N / (2 * math.pi)
@@ -86,8 +86,8 @@ def test_switching_units_relabels_and_rescales_the_spectra_without_a_sweep(dash)
 
 
 def test_orbit_hovers_keep_their_digits_in_either_units():
-    from components.spectrum_figure import orbit_tooltips
-    from hypoid.display import DIMENSIONLESS, DisplayUnits
+    from hypoid.reporting.spectrum_figure import orbit_tooltips
+    from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 
     points, bifs = orbit_tooltips(DIMENSIONLESS)
     assert points[0] == ("ω/ωn (–)", "@w{0.00000}") and bifs[1] == ("ω/ωn (–)", "@w{0.000000}")  # located folds
@@ -173,7 +173,7 @@ def test_units_and_the_pair_sync_with_the_url():
 
 
 def test_periodic_orbit_overlay_follows_the_units():
-    from components.parameters import SweepParameters
+    from hypoid.components.parameters import SweepParameters
 
     d = Dashboard(params=SweepParameters(w_min=0.8, w_max=1.1), sync_url=False)
     d.spectra.orbits.enabled = True  # computed inline here (no server thread pool)

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from hypoid.units import PhysicalSystem
+from hypoid.model.units import PhysicalSystem
 from test_report import embedded_json
 
 

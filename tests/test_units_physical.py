@@ -12,8 +12,8 @@ import xarray as xr
 
 import hypoid
 from hypoid.cli import main
-from hypoid.display import DIMENSIONLESS, DisplayUnits, resolve_units, units_of_dataset
-from hypoid.units import PhysicalSystem
+from hypoid.model.display import DIMENSIONLESS, DisplayUnits, resolve_units, units_of_dataset
+from hypoid.model.units import PhysicalSystem
 from test_report import assert_self_contained, embedded_json, parse
 
 W = hypoid.frequency_grid(0.85, 1.05, 0.05)
@@ -39,7 +39,7 @@ def test_dimensionless_labels_are_the_dashboards_and_scale_by_one():
             d.time.title] == ["ω/ωn (–)", "Fd STD (–, dimensionless mesh force)",
                               "Fd mean (–, dimensionless mesh force)", "p (half backlash b)", "p′ (b ωn)",
                               "t (1/ωn)"]
-    from components import plots
+    from hypoid.reporting import plots
 
     assert (plots.W_LABEL, plots.P_LABEL, plots.T_LABEL) == (d.frequency.title, d.displacement.title, d.time.title)
     assert not d.is_physical and d.speed is None
@@ -216,7 +216,7 @@ def test_cli_system_file_sets_load_eta_and_zeta(tmp_path, capsys):
 
 # -- the report -----------------------------------------------------------------------------------
 def test_report_in_physical_units_labels_and_system_table(result, system):
-    from hypoid.report import spectrum_figure
+    from hypoid.reporting.case_report import spectrum_figure
 
     page = hypoid.report(result=result, units="physical", system=system)
     assert_self_contained(page)

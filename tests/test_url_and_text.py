@@ -16,13 +16,13 @@ import pytest
 from panel.io.location import Location
 
 import hypoid
-from components.dashboard import URL_PARAMS
-from components.parameters import SweepParameters, table_defaults
-from components.text import literal, markdown_literal, quoted
-from components.units_controls import DisplaySettings
-from components.url import UrlState
-from hypoid.cli import UsageError
-from hypoid.cli_serve import DEFAULT_MAX_MESSAGE, MIN_MAX_MESSAGE, _bytes
+from hypoid.components.dashboard import URL_PARAMS
+from hypoid.components.parameters import SweepParameters, table_defaults
+from hypoid.components.text import literal, markdown_literal, quoted
+from hypoid.components.units_controls import DisplaySettings
+from hypoid.components.url import UrlState
+from hypoid.cli.options import UsageError
+from hypoid.components.serve import DEFAULT_MAX_MESSAGE, MIN_MAX_MESSAGE, _bytes
 
 NASTY = ["<img src=x onerror=window.__pwned=1>", "[<b>x</b>]", "<script>alert(1)</script>",
          "a\n\n    <b>indented</b>", "**bold** _it_ `code` [link](javascript:alert(1))", "| a | b |\n|---|---|",
@@ -48,7 +48,7 @@ def test_quoted_cuts_long_values():
 
 
 def test_error_alerts_escape_what_they_echo():
-    from components.dashboard import Dashboard
+    from hypoid.components.dashboard import Dashboard
 
     d = Dashboard(sync_url=False)
     d.runner.error = "Invalid input — k: <img src=x onerror=1>"
@@ -133,5 +133,5 @@ def test_max_message_size_refuses_what_would_break_uploads_or_is_not_a_size(text
 
 def test_the_default_limit_lets_a_full_size_table_through():
     # the upload travels base64-encoded inside a JSON patch: 4/3 of the file, plus a few hundred bytes
-    assert MIN_MAX_MESSAGE > hypoid.tables.MAX_TABLE_BYTES * 4 / 3 + 10_000
+    assert MIN_MAX_MESSAGE > hypoid.model.tables.MAX_TABLE_BYTES * 4 / 3 + 10_000
     assert DEFAULT_MAX_MESSAGE >= MIN_MAX_MESSAGE

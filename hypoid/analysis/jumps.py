@@ -1,0 +1,423 @@
+"""Jumps of a frequency sweep: detect, classify and locate them; the paper's STD > Fs criterion.
+
+A *jump* is a discontinuity of the response amplitude (Fd STD) along one sweep branch.  On a
+grid every steep flank also shows a large difference between neighbouring frequencies, so the
+grid alone cannot tell the two apart.  What can: shrink the step.  Along a continuous flank the
+amplitude change across a bracket shrinks in proportion to the bracket width; across a jump it
+does not.  :func:`find_jumps` therefore takes every grid interval whose amplitude change is
+large and locally dominant as a *candidate*, re-runs the branch across it by bisection --
+continuing from the branch state just before it, with halved steps, exactly as the sweep would
+with a finer grid -- and keeps the candidate only if the change survives the refinement
+(``D_final >= sqrt(h_final / h_0) * D_0``: it shrinks slower than the square root of the step;
+a flank shrinks like the step itself, a jump hardly at all).  The bisection also locates the
+jump to ``|dw| <= tol``.
+
+Softening / hardening is judged against the resonance the jump belongs to: the jump joins a
+low-amplitude state to a high-amplitude one, and the high-amplitude side lies towards that
+resonance's peak.  If the high side is at the higher frequency, the jump sits on the
+low-frequency side of its peak (the response bends toward lower frequency): softening.
+Otherwise it is on the high-frequency side: hardening.
+
+Hysteresis intervals are where the up and down branches differ (coexisting responses).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hypoid.model.errors import ValidationError
+from hypoid.numerics import steady as sk
+from hypoid.solve.sweep import SweepResult
+
+#: Candidate intervals: amplitude change at least this fraction of max(Fs, max STD / 10) ...
+MIN_JUMP_REL = 0.02
+#: ... and at least this fraction of the larger neighbouring change (locally dominant).
+NEIGHBOUR_FRACTION = 0.5
+#: Without refinement: a candidate counts as a jump if its change exceeds the mean neighbouring
+#: change by this factor (a step-dependent heuristic; refinement is the real test).
+UNREFINED_FACTOR = 3.0
+#: Up and down differ (hysteresis) where |STD_up - STD_down| exceeds this fraction of the scale.
+HYSTERESIS_REL = 1e-3
+#: Fd trough at or below this fraction of Fs counts as contact loss (S1 troughs are exactly 0).
+CONTACT_EPS = 1e-9
+#: Bisection levels at least (so the step shrinks >= 8x before the persistence test).
+MIN_LEVELS = 3
+#: How far (in original steps) the refinement follows a jump that a finer step postpones.
+MAX_EXTENSION_STEPS = 3
+#: Refinement stops early (a flank) once the change falls below this fraction of the
+#: persistence threshold, after two levels.
+EARLY_STOP = 0.7
+
+
+@dataclass
+class Jump:
+    """One jump on one branch; frequencies in sweep order (``w_before`` is reached first)."""
+
+    branch: str
+    w_before: float
+    w_after: float
+    w_located: float | None
+    std_before: float
+    std_after: float
+    kind: str
+    #: Refined bracket (sweep order), width <= tol / 2; None when not refined.
+    bracket: tuple[float, float] | None = None
+    #: Amplitude change across the refined bracket over the change across the grid interval.
+    persistence: float | None = None
+    #: Amplitude change across the refined bracket (signed, sweep order); None when not refined.
+    size_located: float | None = None
+    impact_before: int = 0
+    impact_after: int = 0
+
+    @property
+    def w(self) -> float:
+        """Best estimate of the jump frequency (located, else the grid midpoint)."""
+        return self.w_located if self.w_located is not None else 0.5 * (self.w_before + self.w_after)
+
+    @property
+    def size(self) -> float:
+        return self.std_after - self.std_before
+
+    def to_dict(self, units=None) -> dict:
+        """The issue's JSON schema for one jump; with physical ``units`` (a
+        :class:`~hypoid.model.display.DisplayUnits`) also each frequency in mesh Hz and pinion rpm
+        (``w_located_hz``, ``w_located_rpm``, ...) and each STD in N (``std_after_N``)."""
+        d = {"branch": self.branch, "w_before": self.w_before, "w_after": self.w_after,
+             "w_located": self.w_located, "std_before": self.std_before,
+             "std_after": self.std_after, "kind": self.kind}
+        if units is not None and units.is_physical:
+            for key in ("w_before", "w_after", "w_located"):
+                w = d[key]  # w_located is None when not refined: so are its twins
+                d[f"{key}_hz"] = None if w is None else units.frequency.to_display(w)
+                d[f"{key}_rpm"] = None if w is None else units.speed.to_display(w)
+            for key in ("std_before", "std_after"):
+                d[f"{key}_N"] = units.fd_std.to_display(d[key])
+        return d
+
+
+@dataclass
+class JumpAnalysis:
+    """Jumps, hysteresis and the boundary criteria of one sweep."""
+
+    jumps: list[Jump]
+    hysteresis: list[tuple[float, float]]
+    fs: float
+    max_std: float
+    max_std_over_fs: float
+    criterion_jump: bool
+    criterion_frequencies: list[float]
+    contact_loss: bool
+    criterion_agrees: bool
+    load: float = math.nan
+    zeta: float = math.nan
+    refined: bool = False
+    tol: float = 1e-3
+
+    def on_branch(self, branch: str) -> list[Jump]:
+        return [j for j in self.jumps if j.branch == branch]
+
+    @property
+    def n_jumps(self) -> int:
+        """Jumps seen by one sweep: the larger of the per-branch counts.
+
+        A hysteresis loop shows one jump on the up sweep and one on the down sweep; the paper
+        counts it as one jump (each sweep direction sees it once), and so does this number.
+        """
+        return max((len(self.on_branch(b)) for b in ("up", "down")), default=0)
+
+    def kinds(self, branch: str | None = None) -> list[str]:
+        return [j.kind for j in self.jumps if branch is None or j.branch == branch]
+
+    def to_dict(self, units=None) -> dict:
+        """Exactly the issue's JSON schema.  Physical ``units`` (a
+        :class:`~hypoid.model.display.DisplayUnits`) add keys, changing none: the jumps' frequencies in
+        Hz and rpm and STDs in N (:meth:`Jump.to_dict`), ``fs_N``, ``max_std_N``,
+        ``hysteresis_hz``, ``hysteresis_rpm``, ``units`` and the gear pair (``system``, SI).
+        The ratio STD / Fs has no unit: it is the same in either."""
+        d = {"load": self.load, "zeta": self.zeta, "fs": self.fs, "max_std": self.max_std,
+             "criterion_jump": self.criterion_jump, "contact_loss": self.contact_loss,
+             "jumps": [j.to_dict(units) for j in self.jumps],
+             "hysteresis": [[lo, hi] for lo, hi in self.hysteresis]}
+        if units is not None and units.is_physical:
+            f, n = units.frequency.to_display, units.fd_std.to_display
+            d.update(units="physical", system=units.system.to_dict(), fs_N=n(self.fs), max_std_N=n(self.max_std),
+                     hysteresis_hz=[[f(lo), f(hi)] for lo, hi in self.hysteresis],
+                     hysteresis_rpm=[[units.speed.to_display(lo), units.speed.to_display(hi)]
+                                     for lo, hi in self.hysteresis])
+        return d
+
+
+# -- helpers ------------------------------------------------------------------------------------
+def _branch_arrays(result: SweepResult, branch: str):
+    """Frequencies, STD, status, impact and end states of a branch, in sweep order."""
+    b = result.branch(branch)
+    w = result.frequency.astype(float)
+    cols = [b["fd_std"].values.astype(float), b["status"].values.astype(int),
+            b["impact"].values.astype(int),
+            np.stack([b["end_p"].values, b["end_v"].values], axis=1).astype(float)]
+    if branch == "down":
+        w = w[::-1]
+        cols = [c[::-1] for c in cols]
+    return (w, *cols)
+
+
+def _kind(w_a: float, s_a: float, w_b: float, s_b: float) -> str:
+    """Softening if the high-amplitude side (towards the resonance peak) is at higher w."""
+    high_w = w_b if s_b > s_a else w_a
+    return "softening" if high_w > min(w_a, w_b) else "hardening"
+
+
+def _solve(prm, settings_array, freqs, x0):
+    stats, ends = sk.sweep_branch(prm, np.asarray(freqs, dtype=np.float64), np.asarray(x0, np.float64),
+                                  settings_array)
+    return stats, ends
+
+
+def refine_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.ndarray, s_a: float,
+                w_b: float, s_b: float, tol: float = 1e-3):
+    """Bisect a candidate bracket ``w_a -> w_b`` (sweep order) by continuation.
+
+    Each level re-runs the branch from the state ``x_a`` at ``w_a`` through the midpoint to
+    ``w_b`` (two half steps) and keeps the half with the larger amplitude change.  If the finer
+    steps no longer reach the post-jump state at ``w_b`` (a coarse step can push the state out of
+    the old branch's shrinking basin early), the branch is followed further forward with the
+    current step for up to :data:`MAX_EXTENSION_STEPS` original steps.
+
+    Returns ``dict(w_lo, w_hi, s_lo, s_hi, d0, d_final, persistence, is_jump_shape, ok)`` where
+    ``persistence = d_final / d0`` and the test ``persistence >= sqrt(width_final / width_0)``
+    is in ``is_jump_shape``; ``ok`` is False if a point diverged (no verdict).
+    """
+    x_a = np.asarray(x_a, dtype=float).copy()
+    h0 = abs(w_b - w_a)
+    sign = 1.0 if w_b > w_a else -1.0
+    d0 = abs(s_b - s_a)
+    limit = w_a + sign * (1 + MAX_EXTENSION_STEPS) * h0
+    d_last = d0
+    levels = 0
+    while abs(w_b - w_a) > 0.5 * tol or levels < MIN_LEVELS:
+        if levels >= 2 and d_last < EARLY_STOP * math.sqrt(abs(w_b - w_a) / h0) * d0:
+            break  # shrinking like the step: a flank; no need to locate it
+        target = s_b  # the amplitude at w_b the finer steps should reproduce
+        w_m = 0.5 * (w_a + w_b)
+        stats, ends = _solve(prm, settings_array, [w_m, w_b], x_a)
+        if np.any(stats[:, sk.ST_STATUS] == sk.STATUS_DIVERGED):
+            return {"ok": False}
+        s_m, s_b2 = stats[:, sk.ST_FD_STD]
+        if abs(s_b2 - s_a) < 0.5 * abs(target - s_a) and abs(s_m - s_a) < 0.5 * abs(target - s_a):
+            # Still on the old branch at w_b with the finer step: follow it forward.
+            half = 0.5 * abs(w_b - w_a)
+            n_ext = int(round(abs(limit - w_b) / half))
+            if n_ext < 1:
+                break
+            ext = w_b + sign * half * np.arange(1, n_ext + 1)
+            st2, en2 = _solve(prm, settings_array, ext, ends[1])
+            if np.any(st2[:, sk.ST_STATUS] == sk.STATUS_DIVERGED):
+                return {"ok": False}
+            s_all = np.concatenate([[s_b2], st2[:, sk.ST_FD_STD]])
+            x_all = np.concatenate([ends[1:2], en2])
+            w_all = np.concatenate([[w_b], ext])
+            k = int(np.argmax(np.abs(np.diff(s_all))))
+            w_a, x_a, s_a = w_all[k], x_all[k].copy(), s_all[k]
+            w_b, s_b = w_all[k + 1], s_all[k + 1]
+            d_last = abs(s_b - s_a)
+            levels += 1
+            continue
+        d1, d2 = abs(s_m - s_a), abs(s_b2 - s_m)
+        if d1 >= d2:
+            w_b, s_b = w_m, s_m
+        else:
+            w_a, x_a, s_a, s_b = w_m, ends[0].copy(), s_m, s_b2
+        d_last = max(d1, d2)
+        levels += 1
+    width = abs(w_b - w_a)
+    persistence = d_last / d0 if d0 > 0 else 0.0
+    return {"ok": True, "w_lo": float(w_a), "w_hi": float(w_b), "s_lo": float(s_a), "s_hi": float(s_b),
+            "d0": float(d0), "d_final": float(d_last), "persistence": float(persistence),
+            "is_jump_shape": bool(persistence >= math.sqrt(width / h0)) if h0 > 0 else False}
+
+
+def _candidates(s: np.ndarray, status: np.ndarray, floor: float, forced: set[int]) -> list[int]:
+    """Intervals i (between points i and i+1) worth testing: big and locally dominant changes."""
+    d = np.abs(np.diff(s))
+    out = []
+    for i in range(d.size):
+        if status[i] == sk.STATUS_DIVERGED or status[i + 1] == sk.STATUS_DIVERGED or not np.isfinite(d[i]):
+            continue
+        nb = max(d[i - 1] if i > 0 else 0.0, d[i + 1] if i + 1 < d.size else 0.0)
+        nb = 0.0 if not np.isfinite(nb) else nb
+        if d[i] >= floor and (d[i] >= NEIGHBOUR_FRACTION * nb or i in forced):
+            out.append(i)
+    return out
+
+
+def hysteresis_intervals(result: SweepResult, rel: float = HYSTERESIS_REL) -> list[tuple[float, float]]:
+    """Maximal runs of grid frequencies where the up and down branches differ in STD."""
+    if set(result.directions) != {"up", "down"}:
+        return []
+    ds = result.dataset
+    up = ds["fd_std"].sel(direction="up").values
+    down = ds["fd_std"].sel(direction="down").values
+    scale = max(result.fs, float(np.nanmax(ds["fd_std"].values)))
+    diff = np.abs(up - down) > rel * scale
+    w = result.frequency
+    out = []
+    i = 0
+    while i < w.size:
+        if diff[i]:
+            j = i
+            while j + 1 < w.size and diff[j + 1]:
+                j += 1
+            out.append((float(w[i]), float(w[j])))
+            i = j + 1
+        else:
+            i += 1
+    return out
+
+
+def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
+               min_jump: float | None = None) -> JumpAnalysis:
+    """Detect, classify and (with ``refine``) locate the jumps of a sweep; evaluate the criteria.
+
+    ``min_jump`` is the smallest amplitude change that counts (default ``0.02 max(Fs, max
+    STD / 10)``).  With ``refine=False`` no extra integration is done and jumps are judged from
+    the grid alone (a change exceeding its neighbours' mean by :data:`UNREFINED_FACTOR`) -- a
+    step-dependent heuristic; ``w_located`` is then None.
+    """
+    if not isinstance(result, SweepResult):
+        raise ValidationError("result", f"expected a SweepResult, got {type(result).__name__}")
+    tol = float(tol)
+    if not (math.isfinite(tol) and tol > 0):
+        raise ValidationError("tol", f"must be a positive number, got {tol}")
+    ds = result.dataset
+    # A sweep read back from CSV has no attributes: no Fs, and no case to re-run for refinement.
+    needed = ("fs", "case_json", "settings_json") if refine else ("fs",)
+    missing = [k for k in needed if k not in ds.attrs]
+    if missing:
+        raise ValidationError("result", f"the sweep lacks {', '.join(missing)} (save sweeps as .nc or .json "
+                                        "to analyse them later)")
+    fs = result.fs
+    std_all = ds["fd_std"].values
+    max_std = float(np.nanmax(std_all)) if np.isfinite(std_all).any() else math.nan
+    floor = MIN_JUMP_REL * max(fs, 0.1 * max_std) if min_jump is None else float(min_jump)
+    w_grid = result.frequency
+    hyst = hysteresis_intervals(result)
+
+    jumps: list[Jump] = []
+    prm = settings_array = None
+    if refine:
+        prm = result.case.to_array()
+        settings_array = result.settings.to_array()
+    for branch in result.directions:
+        w, s, status, impact, ends = _branch_arrays(result, branch)
+        # Grid points at the edges of hysteresis intervals: a branch change must happen there.
+        forced = set()
+        for lo, hi in hyst:
+            for edge in (lo, hi):
+                k = int(np.argmin(np.abs(w - edge)))
+                forced.update({k - 1, k})
+        found: list[Jump] = []
+        for i in _candidates(s, status, floor, forced):
+            jump = Jump(branch=branch, w_before=float(w[i]), w_after=float(w[i + 1]), w_located=None,
+                        std_before=float(s[i]), std_after=float(s[i + 1]),
+                        kind=_kind(w[i], s[i], w[i + 1], s[i + 1]),
+                        impact_before=int(impact[i]), impact_after=int(impact[i + 1]))
+            verdict = None
+            if refine:
+                r = refine_jump(prm, settings_array, w[i], ends[i], s[i],
+                                w[i + 1], s[i + 1], tol)
+                if r["ok"]:
+                    verdict = r["is_jump_shape"] and r["d_final"] >= floor
+                    if verdict:
+                        jump.w_located = round(0.5 * (r["w_lo"] + r["w_hi"]), 9)
+                        jump.bracket = (r["w_lo"], r["w_hi"])
+                        jump.persistence = r["persistence"]
+                        jump.size_located = r["s_hi"] - r["s_lo"]
+                        jump.kind = _kind(r["w_lo"], r["s_lo"], r["w_hi"], r["s_hi"])
+            if verdict is None:  # not refined (or refinement diverged): judge from the grid
+                d = np.abs(np.diff(s))
+                nbs = [d[k] for k in (i - 1, i + 1) if 0 <= k < d.size and np.isfinite(d[k])]
+                verdict = bool(d[i] > UNREFINED_FACTOR * (np.mean(nbs) if nbs else 0.0))
+            if verdict:
+                found.append(jump)
+        jumps.extend(_merge(found, tol))
+    jumps.sort(key=lambda j: (j.branch != "up", j.w))
+
+    if refine:
+        hyst = [_widen(lo, hi, jumps) for lo, hi in hyst]
+        step = float(np.min(np.diff(w_grid))) if w_grid.size > 1 else 0.0
+        hyst = sorted(hyst + _sub_grid_loops(jumps, hyst, step, tol))
+    crit_w = sorted({float(x) for x in w_grid[np.any(std_all > fs, axis=0)]})
+    fd_min = ds["fd_min"].values
+    contact_loss = bool(np.any(fd_min[np.isfinite(fd_min)] <= CONTACT_EPS * max(1.0, fs)))
+    criterion_jump = bool(max_std > fs)
+    return JumpAnalysis(
+        jumps=jumps, hysteresis=hyst, fs=float(fs), max_std=max_std, max_std_over_fs=max_std / fs,
+        criterion_jump=criterion_jump, criterion_frequencies=crit_w, contact_loss=contact_loss,
+        criterion_agrees=criterion_jump == bool(jumps),
+        load=float(ds.attrs.get("tp", math.nan)), zeta=float(ds.attrs.get("zeta", math.nan)),
+        refined=bool(refine), tol=tol)
+
+
+def _merge(found: list[Jump], tol: float) -> list[Jump]:
+    """One jump per discontinuity: neighbouring grid intervals can refine to the same one.
+
+    That happens when a grid point falls (within tol) on the jump itself, so both intervals
+    around it bracket it.  ``found`` is in sweep order; merged jumps span both intervals and
+    keep the location of the larger refined change.
+    """
+    out: list[Jump] = []
+    for j in found:
+        prev = out[-1] if out else None
+        if (prev is not None and j.w_located is not None and prev.w_located is not None
+                and abs(j.w_located - prev.w_located) <= tol and prev.w_after == j.w_before):
+            best = max((prev, j), key=lambda x: abs(x.size_located or 0.0))
+            out[-1] = Jump(branch=j.branch, w_before=prev.w_before, w_after=j.w_after,
+                           w_located=best.w_located, std_before=prev.std_before, std_after=j.std_after,
+                           kind=best.kind, bracket=best.bracket, persistence=best.persistence,
+                           size_located=best.size_located, impact_before=prev.impact_before,
+                           impact_after=j.impact_after)
+        else:
+            out.append(j)
+    return out
+
+
+def _widen(lo: float, hi: float, jumps: list[Jump]) -> tuple[float, float]:
+    """Stretch a grid hysteresis interval to the located jumps at its ends.
+
+    The grid interval runs between the first and last grid points where the branches differ;
+    the loop really ends at the jumps whose grid brackets contain those end points (a finer
+    step may move a jump slightly beyond its grid bracket, so no fixed margin is used).
+    """
+    new_lo, new_hi = lo, hi
+    for j in jumps:
+        if j.w_located is None:
+            continue
+        a, b = sorted((j.w_before, j.w_after))
+        if a - 1e-12 <= lo <= b + 1e-12:
+            new_lo = min(new_lo, j.w_located)
+        if a - 1e-12 <= hi <= b + 1e-12:
+            new_hi = max(new_hi, j.w_located)
+    return (float(new_lo), float(new_hi))
+
+
+def _sub_grid_loops(jumps: list[Jump], hyst: list[tuple[float, float]], step: float, tol: float) -> list[tuple[float, float]]:
+    """Hysteresis loops narrower than the grid, from an up jump and a reverse down jump.
+
+    With no grid point inside the loop the branches agree at every grid frequency, but the
+    located jumps show it: the up branch jumps A -> B at w1, the down branch B -> A at w2 < w1.
+    Only loops wider than the location tolerance are reported (narrower ones are not resolved).
+    """
+    out = []
+    for ju in (j for j in jumps if j.branch == "up" and j.w_located is not None):
+        for jd in (j for j in jumps if j.branch == "down" and j.w_located is not None):
+            lo, hi = sorted((ju.w_located, jd.w_located))
+            reverse = (ju.std_after - ju.std_before) * (jd.std_after - jd.std_before) < 0
+            if reverse and tol < hi - lo <= 1.5 * step and jd.w_located < ju.w_located \
+                    and not any(a - 1e-12 <= lo and hi <= b + 1e-12 for a, b in hyst):
+                out.append((float(lo), float(hi)))
+    return out
+
+
+__all__ = ["Jump", "JumpAnalysis", "find_jumps", "hysteresis_intervals", "refine_jump"]

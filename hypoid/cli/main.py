@@ -1,0 +1,74 @@
+"""The ``hypoid`` command line: the parser and the entry point.
+
+Subcommands live in their own modules (listed in :data:`COMMAND_MODULES`); each exposes
+``register(subparsers)``, adding a parser whose ``func(args)`` runs it.  ``serve`` belongs to the
+dashboard package (:mod:`hypoid.components.serve`), which imports Panel only when it runs.
+"""
+from __future__ import annotations
+
+import importlib
+import re
+import sys
+
+from hypoid._version import __version__
+from hypoid.cli.options import Parser, UsageError
+from hypoid.model.errors import ValidationError
+
+COMMAND_MODULES = ["hypoid.cli.run", "hypoid.cli.jumps", "hypoid.cli.branches", "hypoid.components.serve",
+                   "hypoid.cli.convert", "hypoid.cli.report", "hypoid.cli.study"]
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="hypoid", description="Nonlinear hypoid/spur gear mesh dynamics: sweeps, jumps, impacts.")
+    parser.add_argument("--version", action="version", version=f"hypoid {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name == name:  # command module not shipped in this build
+                continue
+            raise
+        mod.register(sub)
+    return parser
+
+
+_NEGATIVE_VALUE = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?(pi|π)?$", re.IGNORECASE)
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """``--phi-k -0.9pi`` -> ``--phi-k=-0.9pi``: argparse would read ``-0.9pi`` as an option."""
+    out = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a.startswith("--") and "=" not in a and i + 1 < len(argv) and _NEGATIVE_VALUE.match(argv[i + 1]):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+def main(argv=None) -> int:
+    try:
+        parser = build_parser()
+        argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            raise UsageError("hypoid: a command is required (try hypoid --help)")
+        return int(args.func(args) or 0)
+    except (UsageError, ValidationError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"error: {err.strerror or err}: {getattr(err, 'filename', '') or ''}".rstrip(": "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,565 @@
+"""Numba kernels: one generic Runge-Kutta stage routine, the fixed-step RK4 period integrator
+(tabulated coefficients, per-regime affine step maps, located contact switches) and the adaptive
+Dormand-Prince 5(4) period integrator (PI control, dense output, event location).
+
+Both integrate one mesh period at a time from local time 0 (the coefficients are T-periodic, so
+period k starts at the same phase as period 0) and return the per-period integrals the steady
+state driver (:mod:`hypoid.numerics.steady`) combines.  Everything is module level with
+``cache=True, nogil=True`` so threads run branches in parallel and warm processes start at once.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hypoid.numerics.equation import (
+    COEF_DK,
+    COEF_DL,
+    COEF_F,
+    COEF_K,
+    COEF_L,
+    NCOEF,
+    NSTATE,
+    acceleration,
+    coefficient_row,
+    derivatives,
+    mesh_force,
+    mesh_force_rate,
+    regime_of,
+)
+from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP
+
+# Per-period record: integrals over the period, extremes, visited-regime mask, switch count.
+PS_IFD, PS_IFD2, PS_ILFD, PS_FDMIN, PS_FDMAX, PS_PMIN, PS_PMAX, PS_MASK, PS_EVENTS = range(9)
+NPS = 9
+
+#: Switches allowed inside one step before the step is accepted as is (grazing chatter guard).
+MAX_SWITCHES_PER_STEP = 8
+#: Dormand-Prince controller constants (Hairer, Norsett & Wanner; Gustafsson's PI control).
+SAFETY = 0.9
+MIN_FACTOR = 0.2
+MAX_FACTOR = 10.0
+PI_ALPHA = 0.7 / 5.0
+PI_BETA = 0.4 / 5.0
+
+
+@njit(cache=True, nogil=True)
+def regime_bit(r):
+    if r > 0:
+        return BIT_DRIVE
+    if r < 0:
+        return BIT_BACK
+    return BIT_GAP
+
+
+@njit(cache=True, nogil=True)
+def leaves(r, p):
+    """True when ``p`` lies outside regime ``r`` (a contact switch happened)."""
+    if r == 1:
+        return p < 1.0
+    if r == -1:
+        return p > -1.0
+    return p >= 1.0 or p <= -1.0
+
+
+@njit(cache=True, nogil=True)
+def switch_boundary(r, p_out):
+    """The boundary p = +-1 crossed when leaving regime ``r`` towards ``p_out``."""
+    if r != 0:
+        return float(r)
+    return 1.0 if p_out >= 1.0 else -1.0
+
+
+@njit(cache=True, nogil=True)
+def regime_after(r, b):
+    """Regime entered when crossing boundary ``b`` from regime ``r``."""
+    if r != 0:
+        return 0
+    return 1 if b > 0 else -1
+
+
+@njit(cache=True, nogil=True)
+def rk_stages(y, h, r, prm, shift, A, stage_cf, K, ytmp):
+    """The generic explicit Runge-Kutta stages: ``K[i] = f(y + h sum_j A[i, j] K[j])``.
+
+    ``stage_cf[i]`` holds the coefficient row at the stage time (from a table or evaluated
+    directly); the regime ``r`` is fixed over the step.
+    """
+    s = A.shape[0]
+    for i in range(s):
+        for j in range(NSTATE):
+            ytmp[j] = y[j]
+        for m in range(i):
+            a = A[i, m]
+            if a != 0.0:
+                for j in range(NSTATE):
+                    ytmp[j] += h * a * K[m, j]
+        derivatives(stage_cf[i], ytmp, r, prm, shift, K[i])
+
+
+@njit(cache=True, nogil=True)
+def rk_combine(y, h, B, K, out):
+    for j in range(NSTATE):
+        acc = 0.0
+        for i in range(B.shape[0]):
+            acc += B[i] * K[i, j]
+        out[j] = y[j] + h * acc
+
+
+@njit(cache=True, nogil=True)
+def direct_step(t, y, h, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, out):
+    """One step with the coefficients evaluated at the stage times ``t + C h``."""
+    for i in range(C.shape[0]):
+        coefficient_row(t + C[i] * h, w, prm, stage_cf[i])
+    rk_stages(y, h, r, prm, shift, A, stage_cf, K, ytmp)
+    rk_combine(y, h, B, K, out)
+
+
+# ----------------------------------------------------------------------------------------
+# Fixed-step RK4 on a tabulated period
+# ----------------------------------------------------------------------------------------
+
+
+@njit(cache=True, nogil=True)
+def tabulate(w, prm, n_steps):
+    """Coefficient rows at the 2N+1 step and half-step times of one mesh period."""
+    period = 2.0 * np.pi / w
+    h = period / n_steps
+    table = np.empty((2 * n_steps + 1, NCOEF))
+    for j in range(2 * n_steps + 1):
+        coefficient_row(0.5 * h * j, w, prm, table[j])
+    return table
+
+
+@njit(cache=True, nogil=True)
+def build_affine_maps(table, h, r, prm, A, B, C, maps):
+    """Affine maps ``x_{n+1} = M_n x_n + d_n`` of one RK4 step in regime ``r``.
+
+    Within one regime the equation is linear in ``(p, v)``, so the generic RK step applied to
+    the origin and the two unit vectors gives the map exactly (``maps[n] = (M00, M01, M10, M11,
+    d0, d1)``); stepping is then a 2x2 multiply-add, with no coefficient evaluation.
+    """
+    s = C.shape[0]
+    stage_cf = np.empty((s, NCOEF))
+    K = np.empty((s, NSTATE))
+    ytmp = np.empty(NSTATE)
+    y = np.zeros(NSTATE)
+    out0 = np.empty(NSTATE)
+    out = np.empty(NSTATE)
+    for n in range(maps.shape[0]):
+        for i in range(s):
+            idx = 2 * n + int(round(2.0 * C[i]))
+            for q in range(NCOEF):
+                stage_cf[i, q] = table[idx, q]
+        y[0] = 0.0
+        y[1] = 0.0
+        rk_stages(y, h, r, prm, 0.0, A, stage_cf, K, ytmp)
+        rk_combine(y, h, B, K, out0)
+        y[0] = 1.0
+        rk_stages(y, h, r, prm, 0.0, A, stage_cf, K, ytmp)
+        rk_combine(y, h, B, K, out)
+        maps[n, 0] = out[0] - out0[0]
+        maps[n, 2] = out[1] - out0[1]
+        y[0] = 0.0
+        y[1] = 1.0
+        rk_stages(y, h, r, prm, 0.0, A, stage_cf, K, ytmp)
+        rk_combine(y, h, B, K, out)
+        maps[n, 1] = out[0] - out0[0]
+        maps[n, 3] = out[1] - out0[1]
+        maps[n, 4] = out0[0]
+        maps[n, 5] = out0[1]
+
+
+@njit(cache=True, nogil=True)
+def point_values(p, v, r, cf, prm):
+    """Fd, dFd/dt, L and dL/dt at one state: the endpoint data of the quadrature."""
+    a = acceleration(p, v, r, cf[0], cf[COEF_F], prm)
+    fd = mesh_force(p, v, r, cf[COEF_K], prm)
+    dfd = mesh_force_rate(p, v, a, r, cf[COEF_K], cf[COEF_DK], prm)
+    return fd, dfd, cf[COEF_L], cf[COEF_DL]
+
+
+@njit(cache=True, nogil=True)
+def quad_add(ps, s, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift):
+    """Add the integrals over a sub-interval of length ``s`` inside one regime.
+
+    Corrected trapezoid rule (Euler-Maclaurin with exact end derivatives): exact for cubics,
+    4th order like RK4, and never straddles a contact switch, where Fd jumps.
+    """
+    c = s * s / 12.0
+    ps[PS_IFD] += 0.5 * s * (fd0 + fd1) + c * (dfd0 - dfd1)
+    g0 = fd0 - shift
+    g1 = fd1 - shift
+    ps[PS_IFD2] += 0.5 * s * (g0 * g0 + g1 * g1) + c * (2.0 * g0 * dfd0 - 2.0 * g1 * dfd1)
+    ps[PS_ILFD] += 0.5 * s * (l0 * fd0 + l1 * fd1) + c * (
+        dl0 * fd0 + l0 * dfd0 - dl1 * fd1 - l1 * dfd1
+    )
+
+
+@njit(cache=True, nogil=True)
+def reset_period_stats(ps):
+    ps[PS_IFD] = 0.0
+    ps[PS_IFD2] = 0.0
+    ps[PS_ILFD] = 0.0
+    ps[PS_FDMIN] = np.inf
+    ps[PS_FDMAX] = -np.inf
+    ps[PS_PMIN] = np.inf
+    ps[PS_PMAX] = -np.inf
+    ps[PS_MASK] = 0.0
+    ps[PS_EVENTS] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def observe(ps, p, fd, r):
+    if fd < ps[PS_FDMIN]:
+        ps[PS_FDMIN] = fd
+    if fd > ps[PS_FDMAX]:
+        ps[PS_FDMAX] = fd
+    if p < ps[PS_PMIN]:
+        ps[PS_PMIN] = p
+    if p > ps[PS_PMAX]:
+        ps[PS_PMAX] = p
+    ps[PS_MASK] = float(int(ps[PS_MASK]) | regime_bit(r))
+
+
+@njit(cache=True, nogil=True)
+def window_statistics(pstats, lo, hi, period, shift):
+    """Combine per-period records ``pstats[lo:hi]`` into steady-window statistics.
+
+    Returns ``(fd_std, fd_mean, fd_min, fd_max, p_min, p_max, mask, switches_per_period,
+    lfd_mean)``: time averages over the whole periods of the window (the integrals are exact per
+    regime segment, so the STD converges at the integrator's order).
+    """
+    ifd = 0.0
+    ifd2 = 0.0
+    ilfd = 0.0
+    fdmin = np.inf
+    fdmax = -np.inf
+    pmin = np.inf
+    pmax = -np.inf
+    mask = 0
+    events = 0.0
+    for j in range(lo, hi):
+        ifd += pstats[j, PS_IFD]
+        ifd2 += pstats[j, PS_IFD2]
+        ilfd += pstats[j, PS_ILFD]
+        fdmin = min(fdmin, pstats[j, PS_FDMIN])
+        fdmax = max(fdmax, pstats[j, PS_FDMAX])
+        pmin = min(pmin, pstats[j, PS_PMIN])
+        pmax = max(pmax, pstats[j, PS_PMAX])
+        mask |= int(pstats[j, PS_MASK])
+        events += pstats[j, PS_EVENTS]
+    nwin = hi - lo
+    tw = nwin * period
+    mean = ifd / tw
+    std = np.sqrt(max(ifd2 / tw - (mean - shift) ** 2, 0.0))
+    return std, mean, fdmin, fdmax, pmin, pmax, mask, events / nwin, ilfd / tw
+
+
+@njit(cache=True, nogil=True)
+def hermite_root(p0, d0, p1, d1, b):
+    """First crossing of ``b`` in (0, 1] by the cubic Hermite interpolant of a step.
+
+    ``d0``, ``d1`` are the end slopes scaled by the step length.  The start is taken to be
+    inside the regime (also when it sits on the boundary, moving inward).
+    """
+    s0 = p0 - b
+    if s0 == 0.0:
+        s0 = d0 if d0 != 0.0 else -(p1 - b)
+    sign = 1.0 if s0 > 0.0 else -1.0
+    lo = 0.0
+    hi = 1.0
+    for k in range(1, 17):
+        th = k / 16.0
+        h00 = (1 + 2 * th) * (1 - th) ** 2
+        h10 = th * (1 - th) ** 2
+        h01 = th * th * (3 - 2 * th)
+        h11 = th * th * (th - 1)
+        if (h00 * p0 + h10 * d0 + h01 * p1 + h11 * d1 - b) * sign <= 0.0:
+            hi = th
+            lo = (k - 1) / 16.0
+            break
+    for _ in range(48):
+        th = 0.5 * (lo + hi)
+        h00 = (1 + 2 * th) * (1 - th) ** 2
+        h10 = th * (1 - th) ** 2
+        h01 = th * th * (3 - 2 * th)
+        h11 = th * th * (th - 1)
+        if (h00 * p0 + h10 * d0 + h01 * p1 + h11 * d1 - b) * sign > 0.0:
+            lo = th
+        else:
+            hi = th
+    return hi
+
+
+@njit(cache=True, nogil=True)
+def locate_switch(t0, pa, va, pb, vb, rem, b, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, y, yout):
+    """Fraction ``theta`` of the sub-step ``[t0, t0 + rem]`` at which p reaches ``b``.
+
+    Cubic Hermite estimate from the step's end points, then Newton on the direct partial RK
+    step (kept inside a bracket around the estimate, so grazing double roots cannot pull it
+    away).  On return ``yout`` holds the partial step's state at the switch (its p is b to
+    ~1e-13); ``y`` is scratch.
+    """
+    theta = hermite_root(pa, va * rem, pb, vb * rem, b)
+    theta0 = theta
+    for _ in range(4):
+        y[0] = pa
+        y[1] = va
+        direct_step(t0, y, theta * rem, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, yout)
+        g = yout[0] - b
+        slope = yout[1] * rem
+        if abs(g) <= 1e-13 or slope == 0.0:
+            break
+        step = g / slope
+        if theta - step < 0.5 * theta0 or theta - step > min(1.0, 2.0 * theta0):
+            break
+        theta -= step
+    return theta
+
+
+@njit(cache=True, nogil=True)
+def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_off):
+    """Integrate one mesh period with RK4 on the tabulated grid; returns the end regime.
+
+    Steps that stay in one regime use the affine maps; a step that crosses p = +-1 is split at
+    the located switch (Hermite estimate, then Newton on the direct partial step) and finished
+    in the new regime with directly evaluated coefficients, so the discontinuous damping never
+    sits inside a step and the grid stays aligned with the table.
+    """
+    n_steps = maps.shape[1]
+    record = rec.shape[0] > 0
+    reset_period_stats(ps)
+    s = C.shape[0]
+    stage_cf = np.empty((s, NCOEF))
+    K = np.empty((s, NSTATE))
+    ytmp = np.empty(NSTATE)
+    y = np.zeros(NSTATE)
+    yout = np.zeros(NSTATE)
+    cfe = np.empty(NCOEF)
+    p = x[0]
+    v = x[1]
+    r = regime_of(p)
+    if built[r + 1] == 0:
+        build_affine_maps(table, h, r, prm, A, B, C, maps[r + 1])
+        built[r + 1] = 1
+    fd0, dfd0, l0, dl0 = point_values(p, v, r, table[0], prm)
+    observe(ps, p, fd0, r)
+    for n in range(n_steps):
+        if record:
+            rec[rec_off + n, 0] = p
+            rec[rec_off + n, 1] = v
+            rec[rec_off + n, 2] = fd0
+        m = maps[r + 1, n]
+        p1 = m[0] * p + m[1] * v + m[4]
+        v1 = m[2] * p + m[3] * v + m[5]
+        cf1 = table[2 * n + 2]
+        if not leaves(r, p1):
+            fd1, dfd1, l1, dl1 = point_values(p1, v1, r, cf1, prm)
+            quad_add(ps, h, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
+        else:
+            t_n = n * h
+            tau = 0.0
+            pa = p
+            va = v
+            ra = r
+            fda, dfda, la, dla = fd0, dfd0, l0, dl0
+            pb = p1
+            vb = v1
+            n_switch = 0
+            while True:
+                rem = h - tau
+                if n_switch >= MAX_SWITCHES_PER_STEP or not leaves(ra, pb) or rem <= 1e-13 * h:
+                    fd1, dfd1, l1, dl1 = point_values(pb, vb, ra, cf1, prm)
+                    quad_add(ps, rem, fda, dfda, la, dla, fd1, dfd1, l1, dl1, shift)
+                    p1 = pb
+                    v1 = vb
+                    r = ra
+                    break
+                b = switch_boundary(ra, pb)
+                theta = locate_switch(t_n + tau, pa, va, pb, vb, rem, b, ra, w, prm, shift, A, B, C,
+                                      stage_cf, K, ytmp, y, yout)
+                ve = yout[1]
+                t_e = t_n + tau + theta * rem
+                coefficient_row(t_e, w, prm, cfe)
+                fde, dfde, le, dle = point_values(b, ve, ra, cfe, prm)
+                quad_add(ps, theta * rem, fda, dfda, la, dla, fde, dfde, le, dle, shift)
+                observe(ps, b, fde, ra)
+                ra = regime_after(ra, b)
+                ps[PS_EVENTS] += 1.0
+                fda, dfda, la, dla = point_values(b, ve, ra, cfe, prm)
+                observe(ps, b, fda, ra)
+                tau += theta * rem
+                pa = b
+                va = ve
+                n_switch += 1
+                rem = h - tau
+                if rem > 1e-13 * h:
+                    y[0] = pa
+                    y[1] = va
+                    direct_step(t_n + tau, y, rem, ra, w, prm, shift, A, B, C, stage_cf, K, ytmp, yout)
+                    pb = yout[0]
+                    vb = yout[1]
+                else:
+                    pb = pa
+                    vb = va
+            if built[r + 1] == 0:
+                build_affine_maps(table, h, r, prm, A, B, C, maps[r + 1])
+                built[r + 1] = 1
+        p = p1
+        v = v1
+        fd0, dfd0, l0, dl0 = point_values(p, v, r, cf1, prm)
+        observe(ps, p, fd0, r)
+    x[0] = p
+    x[1] = v
+    return r
+
+
+@njit(cache=True, nogil=True)
+def dense_eval(y, h, K, P, theta, out):
+    """Dormand-Prince continuous extension at ``theta`` in [0, 1] of the last step."""
+    for j in range(NSTATE):
+        acc = 0.0
+        for i in range(P.shape[0]):
+            q = 0.0
+            th = theta
+            for c in range(P.shape[1]):
+                q += P[i, c] * th
+                th *= theta
+            acc += K[i, j] * q
+        out[j] = y[j] + h * acc
+
+
+@njit(cache=True, nogil=True)
+def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ps, rec, rec_off, n_rec):
+    """Integrate one mesh period with adaptive Dormand-Prince 5(4); returns the end regime.
+
+    PI step-size control on (p, v); the mesh-force integrals ride along as extra states, so the
+    averages are 5th-order accurate. After each accepted step the dense output is scanned for a
+    contact switch, which is located by bisection on the continuous extension; integration
+    restarts there in the new regime. ``hs = (h, previous error)`` carries the controller state
+    between periods.
+    """
+    period = 2.0 * np.pi / w
+    record = rec.shape[0] > 0
+    reset_period_stats(ps)
+    s = C.shape[0]
+    stage_cf = np.empty((s, NCOEF))
+    K = np.empty((s, NSTATE))
+    ytmp = np.empty(NSTATE)
+    y = np.zeros(NSTATE)
+    ynew = np.zeros(NSTATE)
+    yd = np.zeros(NSTATE)
+    cf = np.empty(NCOEF)
+    y[0] = x[0]
+    y[1] = x[1]
+    r = regime_of(y[0])
+    coefficient_row(0.0, w, prm, cf)
+    observe(ps, y[0], mesh_force(y[0], y[1], r, cf[COEF_K], prm), r)
+    t = 0.0
+    h = hs[0] if hs[0] > 0.0 else 0.05 * hmax
+    err_prev = hs[1] if hs[1] > 0.0 else 1e-4
+    next_out = 0
+    if record:
+        rec[rec_off, 0] = y[0]
+        rec[rec_off, 1] = y[1]
+        rec[rec_off, 2] = mesh_force(y[0], y[1], r, cf[COEF_K], prm)
+        next_out = 1
+    t_end_tol = 1e-12 * period
+    while t < period - t_end_tol:
+        h = min(h, hmax)
+        last = t + h >= period - t_end_tol
+        if last:
+            h = period - t
+        direct_step(t, y, h, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, ynew)
+        err = 0.0
+        for j in range(2):
+            e = 0.0
+            for i in range(s):
+                e += E[i] * K[i, j]
+            sc = atol + rtol * max(abs(y[j]), abs(ynew[j]))
+            err += (h * e / sc) ** 2
+        err = np.sqrt(0.5 * err)
+        if not np.isfinite(err):
+            h *= MIN_FACTOR
+            if h < 1e-14 * period:
+                x[0] = np.nan
+                x[1] = np.nan
+                return r
+            continue
+        if err > 1.0:
+            h *= max(MIN_FACTOR, SAFETY * err ** (-1.0 / 5.0))
+            continue
+        # accepted: look for a contact switch at four points of the continuous extension
+        theta_hit = -1.0
+        b = 0.0
+        for q in range(1, 5):
+            th = q / 4.0
+            if q < 4:
+                dense_eval(y, h, K, P, th, yd)
+                pq = yd[0]
+            else:
+                pq = ynew[0]
+            if leaves(r, pq):
+                b = switch_boundary(r, pq)
+                lo = (q - 1) / 4.0
+                hi = th
+                sign = 1.0 if (y[0] - b) > 0.0 or (y[0] == b and y[1] > 0.0) else -1.0
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    dense_eval(y, h, K, P, mid, yd)
+                    if (yd[0] - b) * sign > 0.0:
+                        lo = mid
+                    else:
+                        hi = mid
+                theta_hit = hi
+                break
+        t_stop = t + (theta_hit * h if theta_hit > 0.0 else h)
+        # outputs and extremes over (t, t_stop] in regime r
+        if record:
+            while next_out < n_rec and next_out * period / n_rec <= t_stop + 1e-15:
+                th = (next_out * period / n_rec - t) / h
+                dense_eval(y, h, K, P, th, yd)
+                coefficient_row(next_out * period / n_rec, w, prm, cf)
+                rec[rec_off + next_out, 0] = yd[0]
+                rec[rec_off + next_out, 1] = yd[1]
+                rec[rec_off + next_out, 2] = mesh_force(yd[0], yd[1], r, cf[COEF_K], prm)
+                next_out += 1
+        frac = theta_hit if theta_hit > 0.0 else 1.0
+        for q in range(1, 4):
+            th = frac * q / 4.0
+            dense_eval(y, h, K, P, th, yd)
+            coefficient_row(t + th * h, w, prm, cf)
+            observe(ps, yd[0], mesh_force(yd[0], yd[1], r, cf[COEF_K], prm), r)
+        if theta_hit > 0.0:
+            dense_eval(y, h, K, P, theta_hit, yd)
+            yd[0] = b
+            coefficient_row(t_stop, w, prm, cf)
+            observe(ps, b, mesh_force(b, yd[1], r, cf[COEF_K], prm), r)
+            r = regime_after(r, b)
+            observe(ps, b, mesh_force(b, yd[1], r, cf[COEF_K], prm), r)
+            ps[PS_EVENTS] += 1.0
+            for j in range(NSTATE):
+                y[j] = yd[j]
+            t = t_stop
+            # restart: keep the step size that was just accepted, at most
+            continue
+        for j in range(NSTATE):
+            y[j] = ynew[j]
+        t = period if last else t + h
+        coefficient_row(t, w, prm, cf)
+        observe(ps, y[0], mesh_force(y[0], y[1], r, cf[COEF_K], prm), r)
+        factor = SAFETY * err ** (-PI_ALPHA) * err_prev**PI_BETA if err > 0.0 else MAX_FACTOR
+        factor = min(MAX_FACTOR, max(MIN_FACTOR, factor))
+        err_prev = max(err, 1e-4)
+        if not last:
+            h *= factor
+        else:
+            hs[0] = h * factor
+    ps[PS_IFD] = y[2]
+    ps[PS_IFD2] = y[3]
+    ps[PS_ILFD] = y[4]
+    hs[1] = err_prev
+    x[0] = y[0]
+    x[1] = y[1]
+    return r

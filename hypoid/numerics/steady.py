@@ -1,0 +1,272 @@
+"""Steady state at one frequency, detected from stroboscopic samples, and the sweep loop.
+
+The state is sampled once per mesh period.  Periodicity of order m (in mesh cycles) is declared
+when two consecutive samples agree with the samples m periods earlier, within ``ss_tol``
+(relative to 1 + |x|), after at least ``min_periods``.  Points whose samples never agree within
+``max_periods`` are reported as not converged (period 0), with statistics over the last
+``window_periods`` periods.
+
+Shortcut for always-in-contact points: there the period map is affine, ``x -> Phi x + c``, and
+its fixed point is the periodic orbit.  It is taken only when provably equivalent to iterating:
+the orbit through the fixed point stays in contact with a margin larger than a bound on the
+transient's excursion from it (``max_j |Phi^j e| * max_n |row 0 of the partial maps|``).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hypoid.numerics.equation import ETA, TP, coefficients, mesh_force, regime_of
+from hypoid.numerics.impact import impact_from_mask
+from hypoid.numerics.kernels import (
+    NPS,
+    PS_MASK,
+    PS_PMAX,
+    PS_PMIN,
+    dp5_period,
+    rk4_period,
+    tabulate,
+    window_statistics,
+)
+from hypoid.numerics.tableau import DP_A, DP_B, DP_C, DP_E, DP_P, RK4_A, RK4_B, RK4_C
+
+# Tableau arrays as module globals: numba freezes them into the compiled code (they are
+# constants), which keeps ``cache=True`` valid.
+
+# Solver settings array (flat float64, one documented order).
+(S_METHOD, S_STEPS, S_RTOL, S_ATOL, S_SS_TOL, S_MIN_PERIODS, S_MAX_PERIODS, S_MAX_ORDER,
+ S_WINDOW, S_SHORTCUT, S_HMAX_DIV) = range(11)
+NSETTINGS = 11
+METHOD_RK4, METHOD_DOPRI5 = 0, 1
+
+# Per-point statistics array.
+(ST_FD_STD, ST_FD_MEAN, ST_FD_MIN, ST_FD_MAX, ST_P_MIN, ST_P_MAX, ST_IMPACT, ST_PERIOD,
+ ST_TRANSIENT, ST_CONVERGED, ST_LFD_MEAN, ST_STATUS, ST_SWITCHES, ST_RESIDUAL) = range(14)
+NSTAT = 14
+STAT_NAMES = ("fd_std", "fd_mean", "fd_min", "fd_max", "p_min", "p_max", "impact", "period",
+              "transient_periods", "converged", "lfd_mean", "status", "switches_per_period",
+              "residual")
+STATUS_OK, STATUS_NOT_CONVERGED, STATUS_DIVERGED = 0, 1, 2
+#: |p| beyond this (in half-backlash units) is a blow-up, not a response.
+DIVERGENCE_BOUND = 1e6
+#: Stroboscopic points of a period-m orbit closer than this (relative) count as one point.
+DISTINCT_POINTS = 1e-6
+
+
+@njit(cache=True, nogil=True)
+def steps_per_period(w, n_min):
+    """Grid steps per mesh period: ``n_min`` for w >= 1, more below so h <= 2 pi / n_min."""
+    return int(n_min) * max(1, int(np.ceil(1.0 / w - 1e-12)))
+
+
+@njit(cache=True, nogil=True)
+def affine_period_map(maps_r):
+    """Period map ``(Phi, c)`` of one regime and the largest row-0 norm of the partial maps."""
+    a00, a01, a10, a11, c0, c1 = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
+    row0 = 1.0
+    for n in range(maps_r.shape[0]):
+        m = maps_r[n]
+        b00 = m[0] * a00 + m[1] * a10
+        b01 = m[0] * a01 + m[1] * a11
+        b10 = m[2] * a00 + m[3] * a10
+        b11 = m[2] * a01 + m[3] * a11
+        d0 = m[0] * c0 + m[1] * c1 + m[4]
+        d1 = m[2] * c0 + m[3] * c1 + m[5]
+        a00, a01, a10, a11, c0, c1 = b00, b01, b10, b11, d0, d1
+        nr = abs(a00) + abs(a01)
+        if nr > row0:
+            row0 = nr
+    return a00, a01, a10, a11, c0, c1, row0
+
+
+@njit(cache=True, nogil=True)
+def transient_excursion(a00, a01, a10, a11, e0, e1):
+    """max over j >= 0 of |Phi^j e|_inf (the transient's stroboscopic deviation)."""
+    best = max(abs(e0), abs(e1))
+    x0, x1 = e0, e1
+    for _ in range(100000):
+        y0 = a00 * x0 + a01 * x1
+        y1 = a10 * x0 + a11 * x1
+        x0, x1 = y0, y1
+        nrm = max(abs(x0), abs(x1))
+        if nrm > best:
+            best = nrm
+        if nrm < 1e-6 * best or nrm < 1e-300:
+            break
+    return best
+
+
+@njit(cache=True, nogil=True)
+def solve_frequency(prm, w, x0, settings, n_record):
+    """Steady response at frequency ``w`` from start state ``x0``.
+
+    Returns ``(stats, x_end, record)``; ``record`` holds ``(p, v, Fd)`` on the uniform grid of
+    ``n_record`` further steady periods (``n_record * N + 1`` rows).
+    """
+    method = int(settings[S_METHOD])
+    n_steps = steps_per_period(w, settings[S_STEPS])
+    period = 2.0 * np.pi / w
+    h = period / n_steps
+    shift = (1.0 + prm[ETA]) * prm[TP]
+    tol = settings[S_SS_TOL]
+    min_periods = int(settings[S_MIN_PERIODS])
+    max_periods = int(settings[S_MAX_PERIODS])
+    max_order = int(settings[S_MAX_ORDER])
+    shortcut = settings[S_SHORTCUT] > 0.0 and method == METHOD_RK4
+    rtol = settings[S_RTOL]
+    atol = settings[S_ATOL]
+    hmax = min(period, 2.0 * np.pi) / settings[S_HMAX_DIV]
+
+    if method == METHOD_RK4:
+        table = tabulate(w, prm, n_steps)
+    else:
+        table = np.zeros((1, 6))
+    maps = np.zeros((3, n_steps if method == METHOD_RK4 else 1, 6))
+    built = np.zeros(3, dtype=np.int64)
+    hs = np.zeros(2)
+    empty = np.zeros((0, 3))
+
+    strobe = np.empty((max_periods + 1, 2))
+    pstats = np.empty((max_periods + 1, NPS))
+    x = x0.copy()
+    strobe[0, 0] = x[0]
+    strobe[0, 1] = x[1]
+    stats = np.full(14, np.nan)
+    status = STATUS_NOT_CONVERGED
+    order = 0
+    k = 0
+    win_lo = 0
+    win_hi = 0
+    last_try = -1000
+    residual = np.nan
+    xv = np.empty(2)
+    while k < max_periods:
+        if method == METHOD_RK4:
+            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0)
+        else:
+            dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P,
+                       pstats[k], empty, 0, 0)
+        k += 1
+        strobe[k, 0] = x[0]
+        strobe[k, 1] = x[1]
+        if not (np.isfinite(x[0]) and np.isfinite(x[1])) or abs(x[0]) > DIVERGENCE_BOUND:
+            status = STATUS_DIVERGED
+            break
+        mask = int(pstats[k - 1, PS_MASK])
+        if shortcut and k - last_try >= 16 and (mask == 1 or mask == 4):
+            last_try = k
+            r = 1 if mask == 1 else -1
+            a00, a01, a10, a11, c0, c1, row0 = affine_period_map(maps[r + 1])
+            det = (1.0 - a00) * (1.0 - a11) - a01 * a10
+            if abs(det) > 1e-12:
+                xs0 = ((1.0 - a11) * c0 + a01 * c1) / det
+                xs1 = (a10 * c0 + (1.0 - a00) * c1) / det
+                bound = row0 * transient_excursion(a00, a01, a10, a11, x[0] - xs0, x[1] - xs1)
+                xv[0] = xs0
+                xv[1] = xs1
+                rk4_period(xv, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C,
+                           pstats[k], empty, 0)
+                if r == 1:
+                    margin = pstats[k, PS_PMIN] - 1.0
+                else:
+                    margin = -1.0 - pstats[k, PS_PMAX]
+                scale = 1.0 + max(abs(xs0), abs(xs1))
+                dev = max(abs(xv[0] - xs0), abs(xv[1] - xs1)) / scale
+                if int(pstats[k, PS_MASK]) == mask and margin > bound and dev <= tol:
+                    x[0] = xv[0]
+                    x[1] = xv[1]
+                    residual = dev
+                    order = 1
+                    win_lo = k
+                    win_hi = k + 1
+                    status = STATUS_OK
+                    stats[ST_TRANSIENT] = k
+                    break
+        if k >= min_periods:
+            scale = 1.0 + max(abs(x[0]), abs(x[1]))
+            for m in range(1, max_order + 1):
+                if k - 1 - m < 0:
+                    break
+                d1 = max(abs(strobe[k, 0] - strobe[k - m, 0]), abs(strobe[k, 1] - strobe[k - m, 1]))
+                d2 = max(abs(strobe[k - 1, 0] - strobe[k - 1 - m, 0]),
+                         abs(strobe[k - 1, 1] - strobe[k - 1 - m, 1]))
+                if m == 1:
+                    residual = d1 / scale
+                if d1 <= tol * scale and d2 <= tol * scale:
+                    # A slowly converging period-1 transient that rotates (complex multipliers)
+                    # can return close to itself after m periods; a period-m orbit must visit
+                    # m clearly distinct stroboscopic points.
+                    distinct = True
+                    for j in range(1, m):
+                        dj = max(abs(strobe[k, 0] - strobe[k - j, 0]), abs(strobe[k, 1] - strobe[k - j, 1]))
+                        if dj <= DISTINCT_POINTS * scale:
+                            distinct = False
+                    if distinct:
+                        order = m
+                        break
+            if order > 0:
+                win_lo = k - order
+                win_hi = k
+                status = STATUS_OK
+                stats[ST_TRANSIENT] = k - order
+                break
+    if status == STATUS_NOT_CONVERGED:
+        nwin = min(int(settings[S_WINDOW]), k)
+        win_lo = k - nwin
+        win_hi = k
+        stats[ST_TRANSIENT] = k - nwin
+    stats[ST_STATUS] = status
+    stats[ST_PERIOD] = order
+    stats[ST_CONVERGED] = 1.0 if status == STATUS_OK else 0.0
+    stats[ST_RESIDUAL] = residual
+    if status == STATUS_DIVERGED:
+        stats[ST_IMPACT] = 0
+        stats[ST_TRANSIENT] = k
+        return stats, x, np.zeros((0, 3))
+    (stats[ST_FD_STD], stats[ST_FD_MEAN], stats[ST_FD_MIN], stats[ST_FD_MAX], stats[ST_P_MIN],
+     stats[ST_P_MAX], mask, stats[ST_SWITCHES], stats[ST_LFD_MEAN]) = window_statistics(
+        pstats, win_lo, win_hi, period, shift)
+    stats[ST_IMPACT] = impact_from_mask(mask)
+
+    if n_record <= 0:
+        return stats, x, np.zeros((0, 3))
+    rec = np.empty((n_record * n_steps + 1, 3))
+    xr = x.copy()
+    ps = np.empty(NPS)
+    for j in range(n_record):
+        if method == METHOD_RK4:
+            r = rk4_period(xr, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, rec, j * n_steps)
+        else:
+            r = dp5_period(xr, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P,
+                           ps, rec, j * n_steps, n_steps)
+    c, F, kk, dk, L, dL = coefficients(0.0, w, prm)
+    rr = regime_of(xr[0])
+    rec[n_record * n_steps, 0] = xr[0]
+    rec[n_record * n_steps, 1] = xr[1]
+    rec[n_record * n_steps, 2] = mesh_force(xr[0], xr[1], rr, kk, prm)
+    return stats, x, rec
+
+
+@njit(cache=True, nogil=True)
+def sweep_branch(prm, frequencies, x0, settings):
+    """Solve the frequencies in the given order, each from the previous end state.
+
+    A diverged point restarts the next one from the static deflection (so one blow-up does not
+    poison the branch).  Returns ``(stats[n, NSTAT], end_states[n, 2])``.
+    """
+    n = frequencies.shape[0]
+    out = np.empty((n, NSTAT))
+    ends = np.empty((n, 2))
+    x = x0.copy()
+    for i in range(n):
+        st, xe, _ = solve_frequency(prm, frequencies[i], x, settings, 0)
+        out[i] = st
+        ends[i, 0] = xe[0]
+        ends[i, 1] = xe[1]
+        if st[ST_STATUS] == STATUS_DIVERGED:
+            x[0] = 1.0 + (1.0 + prm[ETA]) * prm[TP]
+            x[1] = 0.0
+        else:
+            x[0] = xe[0]
+            x[1] = xe[1]
+    return out, ends

@@ -1,0 +1,82 @@
+"""Solver settings: which stepper, its resolution or tolerances, and the steady-state test."""
+from __future__ import annotations
+
+import numpy as np
+import param
+
+from hypoid.model.errors import ValidationError
+from hypoid.model.params import Count, Finite
+from hypoid.numerics import steady as sk
+
+METHODS = {"rk4": sk.METHOD_RK4, "dopri5": sk.METHOD_DOPRI5}
+
+
+class SolverSettings(param.Parameterized):
+    """How each frequency point is integrated and when it counts as steady.
+
+    Defaults meet the accuracy target (Fd STD and mean within 1e-4 relative of a DOP853
+    reference at rtol 1e-11) at every point of the paper's sweeps; see ``tests/test_accuracy.py``.
+    """
+
+    method = param.Selector(default="rk4", objects=list(METHODS),
+                            doc="rk4: fixed step h = T/N on tabulated coefficients (fast); "
+                                "dopri5: adaptive Dormand-Prince 5(4) with PI control (reference-grade)")
+    steps_per_period = Count(256, bounds=(16, 65536),
+                             doc="RK4 steps per mesh period N at w >= 1 (below w = 1 the count grows "
+                                 "as ceil(1/w) N so the step stays <= 2 pi / N); also the sampling "
+                                 "of recorded time histories [–]")
+    rtol = Finite(1e-9, bounds=(1e-14, 1e-2), doc="dopri5 relative tolerance [–]")
+    atol = Finite(1e-11, bounds=(1e-16, 1e-2), doc="dopri5 absolute tolerance [half backlash b]")
+    steady_tol = Finite(1e-9, bounds=(1e-14, 1e-2),
+                        doc="Stroboscopic convergence: state change over m periods below steady_tol (1 + |x|) [–]")
+    min_periods = Count(4, bounds=(2, 100000), doc="Minimum transient periods before testing convergence [periods]")
+    max_periods = Count(500, bounds=(4, 100000), doc="Maximum transient periods; beyond, the point is 'not converged' [periods]")
+    max_order = Count(8, bounds=(1, 64), doc="Largest period (in mesh cycles) detected as periodic [periods]")
+    window_periods = Count(16, bounds=(1, 10000), doc="Averaging window for points that never converge [periods]")
+    contact_shortcut = param.Boolean(True, doc="Solve always-in-contact points from the affine period map "
+                                               "(only when provably equivalent to iterating)")
+    hmax_divisor = Count(16, bounds=(2, 10000), doc="dopri5 maximum step = min(T, 2 pi) / hmax_divisor [–]")
+
+    def __init__(self, **params):
+        unknown = set(params) - set(self.param) 
+        if unknown:
+            raise ValidationError(sorted(unknown)[0], f"unknown solver setting; expected one of {sorted(p for p in self.param if p != 'name')}")
+        if "method" in params and params["method"] not in METHODS:
+            raise ValidationError("method", f"unknown method {params['method']!r}; expected one of {list(METHODS)}")
+        if "contact_shortcut" in params and not isinstance(params["contact_shortcut"], bool):
+            raise ValidationError("contact_shortcut", f"expected True or False, got {params['contact_shortcut']!r}")
+        super().__init__(**params)
+        if self.min_periods > self.max_periods:
+            raise ValidationError("min_periods", f"{self.min_periods} exceeds max_periods = {self.max_periods}")
+
+    def to_array(self) -> np.ndarray:
+        a = np.zeros(sk.NSETTINGS)
+        a[sk.S_METHOD] = METHODS[self.method]
+        a[sk.S_STEPS] = self.steps_per_period
+        a[sk.S_RTOL] = self.rtol
+        a[sk.S_ATOL] = self.atol
+        a[sk.S_SS_TOL] = self.steady_tol
+        a[sk.S_MIN_PERIODS] = self.min_periods
+        a[sk.S_MAX_PERIODS] = self.max_periods
+        a[sk.S_MAX_ORDER] = self.max_order
+        a[sk.S_WINDOW] = self.window_periods
+        a[sk.S_SHORTCUT] = 1.0 if self.contact_shortcut else 0.0
+        a[sk.S_HMAX_DIV] = self.hmax_divisor
+        return a
+
+    def to_dict(self) -> dict:
+        return {p: getattr(self, p) for p in self.param if p != "name"}
+
+    def copy(self, **overrides) -> "SolverSettings":
+        return SolverSettings(**{**self.to_dict(), **overrides})
+
+
+def resolve_settings(settings: SolverSettings | None = None, method: str | None = None, **overrides) -> SolverSettings:
+    """Settings from an object, a method name and keyword overrides (``None`` values ignored)."""
+    if method is not None:
+        if method not in METHODS:
+            raise ValidationError("method", f"unknown method {method!r}; expected one of {list(METHODS)}")
+        overrides["method"] = method
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    base = settings if settings is not None else SolverSettings()
+    return base.copy(**overrides) if overrides else base

@@ -1,0 +1,173 @@
+"""Frequency sweeps with continuation, and steady time histories at one frequency."""
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from hypoid.model.case import LoadCase
+from hypoid.model.errors import ValidationError
+from hypoid.model.params import check_range
+from hypoid.numerics import steady as sk
+from hypoid.numerics.equation import static_state
+from hypoid.solve.results import (  # noqa: F401
+    DIRECTIONS,
+    MAX_SWEEP_POINTS,
+    PROGRESS_CHUNK,
+    Simulation,
+    SweepResult,
+)
+from hypoid.solve.settings import SolverSettings, resolve_settings
+
+
+def frequency_grid(w_min: float = 0.1, w_max: float = 2.5, w_step: float = 0.01) -> np.ndarray:
+    """Frequencies ``w_min, w_min + w_step, ..., w_max`` (w_max included; one point if equal)."""
+    w_min = check_range("w_min", w_min, 1e-3, 100.0)
+    w_max = check_range("w_max", w_max, 1e-3, 100.0)
+    if w_max < w_min:
+        raise ValidationError("w_max", f"{w_max} is below w_min = {w_min}")
+    if w_max == w_min:
+        return np.array([w_min])
+    w_step = check_range("w_step", w_step, 1e-6, None)
+    n = int(math.floor((w_max - w_min) / w_step + 1e-9)) + 1
+    if n > MAX_SWEEP_POINTS:
+        raise ValidationError("w_step", f"{n} frequencies requested; at most {MAX_SWEEP_POINTS}")
+    grid = np.round(w_min + w_step * np.arange(n), 12)
+    if w_max - grid[-1] > 1e-9 * max(1.0, w_max):
+        grid = np.append(grid, w_max)
+    return grid
+
+
+def check_frequencies(frequencies) -> np.ndarray:
+    try:
+        w = np.asarray(frequencies, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValidationError("frequencies", "expected a sequence of numbers") from None
+    if w.size == 0:
+        raise ValidationError("frequencies", "empty frequency list")
+    if w.size > MAX_SWEEP_POINTS:
+        raise ValidationError("frequencies", f"{w.size} frequencies requested; at most {MAX_SWEEP_POINTS}")
+    if not np.all(np.isfinite(w)):
+        raise ValidationError("frequencies", "all frequencies must be finite")
+    if np.any(w <= 0):
+        raise ValidationError("frequencies", f"must be > 0, got {w[w <= 0][0]}")
+    w = np.unique(w)
+    return w
+
+
+def _directions(direction: str) -> tuple[str, ...]:
+    if direction == "both":
+        return DIRECTIONS
+    if direction in DIRECTIONS:
+        return (direction,)
+    raise ValidationError("direction", f"unknown direction {direction!r}; expected up, down or both")
+
+
+def run_branch(prm: np.ndarray, frequencies: np.ndarray, x0: np.ndarray, settings_array: np.ndarray,
+               progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel call for one branch, in chunks when progress is reported (same result)."""
+    if progress is None:
+        return sk.sweep_branch(prm, frequencies, x0, settings_array)
+    stats = np.empty((frequencies.size, sk.NSTAT))
+    ends = np.empty((frequencies.size, 2))
+    x = np.asarray(x0, float).copy()
+    for lo in range(0, frequencies.size, PROGRESS_CHUNK):
+        hi = min(lo + PROGRESS_CHUNK, frequencies.size)
+        s, e = sk.sweep_branch(prm, frequencies[lo:hi], x, settings_array)
+        stats[lo:hi], ends[lo:hi] = s, e
+        last = s[-1]
+        x = static_state(prm) if last[sk.ST_STATUS] == sk.STATUS_DIVERGED else e[-1].copy()
+        progress(hi - lo)
+    return stats, ends
+
+
+def _branch_order(frequencies: np.ndarray, direction: str) -> np.ndarray:
+    return frequencies if direction == "up" else frequencies[::-1].copy()
+
+
+def sweep(case: LoadCase, frequencies: Sequence[float] | None = None, direction: str = "both",
+          method: str | None = None, settings: SolverSettings | None = None, *,
+          x0: Sequence[float] | None = None, progress: Callable[[int], None] | None = None,
+          parallel: bool = True, **overrides) -> SweepResult:
+    """Sweep the mesh frequency up and/or down with continuation.
+
+    Each frequency starts from the end state of the previous one (the first from the static
+    deflection, or ``x0``), so coexisting stable responses appear as different up and down
+    branches.  ``frequencies`` defaults to the paper's 0.1..2.5 in steps of 0.01; ``settings`` /
+    keyword overrides set the solver (:class:`~hypoid.solve.settings.SolverSettings`).
+    Up and down run concurrently (the kernels release the GIL).
+    """
+    if not isinstance(case, LoadCase):
+        raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
+    st = resolve_settings(settings, method, **overrides)
+    w = frequency_grid() if frequencies is None else check_frequencies(frequencies)
+    dirs = _directions(direction)
+    prm = case.to_array()
+    start = static_state(prm) if x0 is None else np.asarray(x0, dtype=float)
+    if start.shape != (2,) or not np.all(np.isfinite(start)):
+        raise ValidationError("x0", "expected a finite (p, p') pair")
+    sa = st.to_array()
+    jobs = {d: (prm, _branch_order(w, d), start, sa, progress) for d in dirs}
+    if parallel and len(dirs) > 1:
+        with ThreadPoolExecutor(max_workers=min(len(dirs), os.cpu_count() or 1)) as ex:
+            futures = {d: ex.submit(run_branch, *args) for d, args in jobs.items()}
+            raw = {d: f.result() for d, f in futures.items()}
+    else:
+        raw = {d: run_branch(*args) for d, args in jobs.items()}
+    branches = {}
+    for d, (stats, ends) in raw.items():
+        if d == "down":
+            stats, ends = stats[::-1], ends[::-1]
+        branches[d] = (stats, ends)
+    return SweepResult.from_arrays(case, st, w, branches)
+
+
+def sweep_many(cases: Iterable[LoadCase], frequencies=None, direction: str = "both", method=None,
+               settings=None, max_workers: int | None = None, **overrides) -> list[SweepResult]:
+    """Independent sweeps of several cases, run concurrently on the local cores."""
+    cases = list(cases)
+    workers = max_workers or os.cpu_count() or 1
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        futs = [ex.submit(sweep, c, frequencies, direction, method, settings, parallel=False, **overrides)
+                for c in cases]
+        return [f.result() for f in futs]
+
+
+def simulate(case: LoadCase, w: float, *, from_w: float | None = None, w_step: float = 0.01,
+             periods: int = 8, x0: Sequence[float] | None = None, method: str | None = None,
+             settings: SolverSettings | None = None, **overrides) -> Simulation:
+    """Steady response at frequency ``w`` with its time history over ``periods`` mesh periods.
+
+    ``from_w`` reaches the branch by continuation: the frequency is swept from ``from_w`` to
+    ``w`` in steps of ``w_step`` first (the paper's Figure 9 sweeps down from 1.1 to 0.9).
+    ``x0`` starts from a given state instead (e.g. a sweep point's ``end_p, end_v``).
+    """
+    if not isinstance(case, LoadCase):
+        raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
+    w = check_range("w", w, 1e-3, 100.0)
+    periods = int(check_range("periods", periods, 1, 10000))
+    st = resolve_settings(settings, method, **overrides)
+    prm = case.to_array()
+    sa = st.to_array()
+    x = static_state(prm) if x0 is None else np.asarray(x0, dtype=float)
+    path = np.zeros(0)
+    if from_w is not None:
+        from_w = check_range("from_w", from_w, 1e-3, 100.0)
+        w_step = check_range("w_step", w_step, 1e-6, 10.0)
+        n = int(round(abs(w - from_w) / w_step))
+        path = np.linspace(from_w, w, n + 1)[:-1] if n > 0 else np.zeros(0)
+        if path.size:
+            stats, ends = sk.sweep_branch(prm, path, x, sa)
+            x = static_state(prm) if stats[-1, sk.ST_STATUS] == sk.STATUS_DIVERGED else ends[-1].copy()
+    stats, xe, rec = sk.solve_frequency(prm, w, x, sa, periods)
+    sd = {name: float(v) for name, v in zip(sk.STAT_NAMES, stats)}
+    sd["end_p"], sd["end_v"] = float(xe[0]), float(xe[1])
+    if rec.shape[0] == 0:
+        raise ValidationError("w", f"the response at w = {w} diverged; no time history to show")
+    n = rec.shape[0]
+    t = np.linspace(0.0, periods * 2 * np.pi / w, n)
+    return Simulation(case=case, w=w, t=t, p=rec[:, 0].copy(), dp=rec[:, 1].copy(), fd=rec[:, 2].copy(),
+                      stats=sd, path=path)
