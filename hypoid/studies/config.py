@@ -43,9 +43,13 @@ from __future__ import annotations
 import math
 import numbers
 from pathlib import Path
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
 import pandas as pd
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, StrictBool, StrictInt,
+                      StrictStr, Tag, ValidationInfo, field_validator)
+from pydantic import ValidationError as SchemaError
 
 from hypoid.model.errors import ValidationError
 from hypoid.model.files import read_document
@@ -56,7 +60,120 @@ from hypoid.studies.study import MAX_CELLS, Scatter, Study, check_parameter
 
 #: A config is a few lines; anything bigger is a mistake (or an attack on the parser).
 MAX_CONFIG_BYTES = 256 * 1024
-TOP_LEVEL = ("task", "case", "extrapolate", "table", "frequencies", "solver", "grid", "samples", "jumps", "run")
+
+
+def _finite_number(v):
+    # Booleans are not numbers here (TOML ``true`` for a load is a typo, not 1.0), nor are strings.
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(float(v)):
+        raise ValueError("expected a finite number")
+    return float(v)
+
+
+Number = Annotated[float, BeforeValidator(_finite_number)]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Range(_Section):
+    """``{lo, hi, n}``: n values, ends included (``hypoid map``'s ``LO:HI:N``)."""
+
+    lo: Number
+    n: Annotated[StrictInt, Field(ge=1, le=MAX_CELLS)]
+    hi: Number
+
+    @field_validator("hi")
+    @classmethod
+    def _above_lo(cls, hi, info: ValidationInfo):
+        lo, n = info.data.get("lo"), info.data.get("n")
+        if lo is not None and n is not None and n > 1 and not hi > lo:
+            raise ValueError(f"must exceed lo = {lo}")
+        return hi
+
+    def values(self) -> np.ndarray:
+        # rounded as `hypoid map`'s LO:HI:N grids are, so both name the same cases
+        return np.round(np.linspace(self.lo, self.hi, self.n), 12) if self.n > 1 else np.array([self.lo])
+
+
+#: A list of numbers or a range; the tag picks the form, so an error speaks of the form given.
+Values = Annotated[
+    Union[Annotated[Range, Tag("range")], Annotated[list[Number], Field(max_length=MAX_CELLS), Tag("list")]],
+    Discriminator(lambda v: "range" if isinstance(v, (dict, Range)) else "list"),
+]
+_TAGS = {"range", "list"}
+
+
+def values_of(v) -> np.ndarray:
+    return v.values() if isinstance(v, Range) else np.asarray(v, dtype=float)
+
+
+class Frequencies(_Section):
+    w_min: Number = 0.1
+    w_max: Number = 2.5
+    w_step: Number = 0.01
+    values: Values | None = None
+
+    def grid(self) -> np.ndarray:
+        if self.values is not None:
+            if self.model_fields_set - {"values"}:
+                raise ValidationError("frequencies.values", "give values or w_min/w_max/w_step, not both")
+            return np.unique(values_of(self.values))
+        return frequency_grid(self.w_min, self.w_max, self.w_step)
+
+
+class ScatterSpec(_Section):
+    dist: Literal["normal", "uniform"] = "normal"
+    sd: Annotated[Number, Field(gt=0)] | None = None
+    half_width: Annotated[Number, Field(gt=0)] | None = None
+    relative: StrictBool = False
+
+    def scatter(self, where: str) -> Scatter:
+        size_key = "sd" if self.dist == "normal" else "half_width"
+        other = "half_width" if size_key == "sd" else "sd"
+        if other in self.model_fields_set:
+            raise ValidationError(f"{where}.{other}", f"not a field of a {self.dist} scatter; use {size_key}")
+        size = getattr(self, size_key)
+        if size is None:
+            raise ValidationError(f"{where}.{size_key}", f"missing (the {self.dist} scatter's size)")
+        return Scatter(self.dist, size, self.relative)
+
+
+class Samples(_Section):
+    n: Annotated[StrictInt, Field(ge=1, le=MAX_CELLS)]
+    seed: Annotated[StrictInt, Field(ge=0)] = 0
+    scatter: dict[str, ScatterSpec] = {}
+
+
+class Jumps(_Section):
+    refine: StrictBool = True
+    tol: Annotated[Number, Field(gt=0)] = 1e-3
+
+
+class Run(_Section):
+    batch: Annotated[StrictInt, Field(ge=1)] = 1
+
+
+class InlineTable(_Section):
+    """A mesh table written inline, as :meth:`Study.to_config` does."""
+
+    source: StrictStr = "table"
+    rows: list[dict[str, Any]]
+
+
+class StudyConfig(_Section):
+    """The schema of a study config; :func:`study_from_config` turns it into a :class:`Study`."""
+
+    task: StrictStr = "jumps"
+    case: dict[str, Union[StrictStr, Number]] = {}
+    extrapolate: StrictBool = False
+    table: Union[StrictStr, InlineTable, None] = None
+    frequencies: Frequencies = Frequencies()
+    solver: dict[str, Any] = {}
+    grid: dict[str, Values] | None = None
+    samples: Samples | None = None
+    jumps: Jumps = Jumps()
+    run: Run = Run()
 
 
 def load_config(path) -> dict:
@@ -64,64 +181,48 @@ def load_config(path) -> dict:
     return read_document(path, "config", "a study config", max_bytes=MAX_CONFIG_BYTES)
 
 
-def _table(cfg: dict, key: str, allowed: tuple[str, ...] | None = None) -> dict:
-    v = cfg.get(key, {})
-    if not isinstance(v, dict):
-        raise ValidationError(key, f"expected a table / object, got {type(v).__name__}")
-    if allowed is not None:
-        _no_unknown(v, allowed, key)
-    return v
+def _field_path(loc) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part not in _TAGS and not str(part).startswith(("function-", "union[", "[key]")):
+            out += f".{part}" if out else str(part)
+    return out
 
 
-def _no_unknown(d: dict, allowed, where: str) -> None:
-    for k in d:
-        if k not in allowed:
-            raise ValidationError(f"{where}.{k}" if where else k,
-                                  f"unknown field; expected one of {', '.join(allowed)}")
+def _section_fields(loc) -> list[str]:
+    """The fields allowed where ``loc`` points (for an unknown-field message)."""
+    model = StudyConfig
+    for part in loc[:-1]:
+        field = model.model_fields.get(part) if isinstance(part, str) else None
+        if field is None:  # a list index or a key of a {name: section} table
+            continue
+        args = get_args(field.annotation) or (field.annotation,)
+        args = [b for a in args for b in (get_args(a)[1:] if get_origin(a) is dict else (a,))]  # dict values
+        nested = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+        if nested:
+            model = nested[0]
+    return list(model.model_fields)
 
 
-def _number(v, where: str, integer: bool = False) -> float:
-    ok = isinstance(v, numbers.Integral) if integer else isinstance(v, numbers.Real)
-    if isinstance(v, bool) or not ok or not math.isfinite(float(v)):
-        raise ValidationError(where, f"expected a finite {'integer' if integer else 'number'}, got {v!r}")
-    return int(v) if integer else float(v)
-
-
-def _values(v, where: str) -> np.ndarray:
-    """A list of numbers, or ``{lo, hi, n}`` (n values, ends included)."""
-    if isinstance(v, dict):
-        _no_unknown(v, ("lo", "hi", "n"), where)
-        for k in ("lo", "hi", "n"):
-            if k not in v:
-                raise ValidationError(f"{where}.{k}", "missing (a range is {lo, hi, n})")
-        lo, hi = _number(v["lo"], f"{where}.lo"), _number(v["hi"], f"{where}.hi")
-        n = _number(v["n"], f"{where}.n", integer=True)
-        if not 1 <= n <= MAX_CELLS:
-            raise ValidationError(f"{where}.n", f"expected 1..{MAX_CELLS}, got {n}")
-        if n > 1 and not hi > lo:
-            raise ValidationError(f"{where}.hi", f"must exceed lo = {lo}")
-        # rounded as `hypoid map`'s LO:HI:N grids are, so both name the same cases
-        return np.round(np.linspace(lo, hi, n), 12) if n > 1 else np.array([lo])
-    if not isinstance(v, list):
-        raise ValidationError(where, "expected a list of numbers or {lo, hi, n}")
-    if len(v) > MAX_CELLS:
-        raise ValidationError(where, f"{len(v)} values; at most {MAX_CELLS}")
-    return np.array([_number(x, f"{where}[{i}]") for i, x in enumerate(v)])
+def _schema_error(err: SchemaError) -> ValidationError:
+    """The first schema error as one :class:`ValidationError` naming the field, as the CLI prints it."""
+    e = err.errors(include_url=False)[0]
+    where = _field_path(e["loc"]) or "config"
+    if e["type"] == "extra_forbidden":
+        return ValidationError(where, f"unknown field; expected one of {', '.join(_section_fields(e['loc']))}")
+    if e["type"] == "missing":
+        return ValidationError(where, "missing")
+    return ValidationError(where, f"{e['msg'].removeprefix('Value error, ')}, got {e['input']!r}"
+                           if not isinstance(e["input"], (dict, list)) else e["msg"])
 
 
 def _mesh_table(v, base_dir):
-    """The config's ``table``: a file path (relative to ``base_dir``) or, as :meth:`Study.to_config`
-    writes it, ``{source, rows}`` inline."""
-
-
+    """The config's ``table``: a file path (relative to ``base_dir``) or an inline table."""
     if isinstance(v, str):
         return MeshTable.read(Path(base_dir or ".") / v)
-    if not isinstance(v, dict) or not isinstance(v.get("rows"), list) or not all(isinstance(r, dict)
-                                                                                 for r in v["rows"]):
-        raise ValidationError("table", "expected a mesh table file name, or {source, rows} with rows a list of "
-                                       "row objects")
-    _no_unknown(v, ("source", "rows"), "table")
-    return MeshTable(pd.DataFrame(v["rows"]), source=str(v.get("source", "table")))
+    return MeshTable(pd.DataFrame(v.rows), source=v.source)
 
 
 def study_from_config(cfg: dict, base_dir=None, table=None) -> Study:
@@ -131,89 +232,46 @@ def study_from_config(cfg: dict, base_dir=None, table=None) -> Study:
     ``table``: a :class:`~hypoid.model.tables.MeshTable` replacing the config's (``--table``)."""
     if not isinstance(cfg, dict):
         raise ValidationError("config", "the top level must be a table / object")
-    _no_unknown(cfg, TOP_LEVEL, "")
-    task = cfg.get("task", "jumps")
-    if not isinstance(task, str):
-        raise ValidationError("task", f"expected a string, got {task!r}")
-    extrapolate = cfg.get("extrapolate", False)
-    if not isinstance(extrapolate, bool):
-        raise ValidationError("extrapolate", f"expected true or false, got {extrapolate!r}")
+    try:
+        c = StudyConfig.model_validate(cfg)
+    except SchemaError as err:
+        raise _schema_error(err) from None
 
     base = {}
-    for k, v in _table(cfg, "case").items():
+    for k, v in c.case.items():
         if k == "damping":
             if not isinstance(v, str):
                 raise ValidationError("case.damping", f"expected a string, got {v!r}")
-            base[k] = v
-            continue
-        check_parameter(k, f"case.{k}")
-        base[k] = _number(v, f"case.{k}")
-
-    fr = _table(cfg, "frequencies", ("w_min", "w_max", "w_step", "values"))
-    if "values" in fr:
-        if len(fr) > 1:
-            raise ValidationError("frequencies.values", "give values or w_min/w_max/w_step, not both")
-        w = np.unique(_values(fr["values"], "frequencies.values"))
-    else:
-        w = frequency_grid(*(_number(fr[k], f"frequencies.{k}") if k in fr else d
-                             for k, d in (("w_min", 0.1), ("w_max", 2.5), ("w_step", 0.01))))
-
-    solver = _table(cfg, "solver")
+        else:
+            check_parameter(k, f"case.{k}")
+            if isinstance(v, str):
+                raise ValidationError(f"case.{k}", f"expected a finite number, got {v!r}")
+        base[k] = v
     try:
-        settings = SolverSettings(**solver)
+        settings = SolverSettings(**c.solver)
     except ValidationError as err:
         raise ValidationError(f"solver.{err.field}", str(err).split(": ", 1)[1]) from None
-    except ValueError as err:  # param's own bound / type checks
+    except (ValueError, TypeError) as err:  # param's own bound / type checks
         raise ValidationError("solver", str(err)) from None
+    if table is None and c.table is not None:
+        table = _mesh_table(c.table, base_dir)
+    common = dict(base=base, frequencies=c.frequencies.grid(), settings=settings, task=c.task,
+                  refine=c.jumps.refine, tol=c.jumps.tol, batch=c.run.batch, extrapolate=c.extrapolate, table=table)
 
-    jumps = _table(cfg, "jumps", ("refine", "tol"))
-    refine = jumps.get("refine", True)
-    if not isinstance(refine, bool):
-        raise ValidationError("jumps.refine", f"expected true or false, got {refine!r}")
-    tol = _number(jumps.get("tol", 1e-3), "jumps.tol")
-    run = _table(cfg, "run", ("batch",))
-    batch = _number(run.get("batch", 1), "run.batch", integer=True)
-    if table is None and "table" in cfg:
-        table = _mesh_table(cfg["table"], base_dir)
-    common = dict(base=base, frequencies=w, settings=settings, task=task, refine=refine, tol=tol, batch=batch,
-                  extrapolate=extrapolate, table=table)
-
-    has_grid, has_samples = "grid" in cfg, "samples" in cfg
-    if has_grid == has_samples:
+    if (c.grid is None) == (c.samples is None):
         raise ValidationError("grid", "give exactly one of [grid] (a grid study) or [samples] (Monte Carlo)")
-    if has_grid:
-        grid = _table(cfg, "grid")
+    if c.grid is not None:
         axes = {}
-        for k, v in grid.items():
+        for k, v in c.grid.items():
             check_parameter(k, f"grid.{k}")
-            axes[k] = _values(v, f"grid.{k}")
+            axes[k] = values_of(v)
         return Study.grid(axes, **common)
-    samples = _table(cfg, "samples", ("n", "seed", "scatter"))
-    if "n" not in samples:
-        raise ValidationError("samples.n", "missing (how many samples to draw)")
-    n = _number(samples["n"], "samples.n", integer=True)
-    seed = _number(samples.get("seed", 0), "samples.seed", integer=True)
     scatter = {}
-    for k, spec in _table(samples, "scatter").items():
+    for k, spec in c.samples.scatter.items():
         where = f"samples.scatter.{k}"
         check_parameter(k, where)
-        if not isinstance(spec, dict):
-            raise ValidationError(where, "expected {dist = \"normal\", sd = ...} or {dist = \"uniform\", half_width = ...}")
-        dist = spec.get("dist", "normal")
-        if dist not in ("normal", "uniform"):
-            raise ValidationError(f"{where}.dist", f"expected normal or uniform, got {dist!r}")
-        size_key = "sd" if dist == "normal" else "half_width"
-        _no_unknown(spec, ("dist", size_key, "relative"), where)
-        if size_key not in spec:
-            raise ValidationError(f"{where}.{size_key}", f"missing (the {dist} scatter's size)")
-        size = _number(spec[size_key], f"{where}.{size_key}")
-        if size <= 0:
-            raise ValidationError(f"{where}.{size_key}", f"must be > 0, got {size}")
-        relative = spec.get("relative", False)
-        if not isinstance(relative, bool):
-            raise ValidationError(f"{where}.relative", f"expected true or false, got {relative!r}")
-        scatter[k] = Scatter(dist, size, relative)
-    return Study.samples(n, scatter, seed=seed, **common)
+        scatter[k] = spec.scatter(where)
+    return Study.samples(c.samples.n, scatter, seed=c.samples.seed, **common)
 
 
-__all__ = ["MAX_CONFIG_BYTES", "load_config", "study_from_config"]
+__all__ = ["MAX_CONFIG_BYTES", "StudyConfig", "load_config", "study_from_config"]
