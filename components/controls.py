@@ -17,7 +17,7 @@ import param
 from panel.viewable import Viewer
 
 import hypoid
-from hypoid.model.mesh import PHASE_LIMIT
+from hypoid.model.mesh import PHASE_LIMIT, QUANTITY_INFO
 from hypoid.model.tables import MAX_TABLE_BYTES, MeshTable
 
 from .lifecycle import release_links
@@ -71,7 +71,7 @@ class HarmonicControls(Viewer):
         q = self.quantity
         amps, phs = self.params.harmonics(q)
         lo, hi, step = AMP_SLIDER[q]
-        hard = hypoid.model.case.QUANTITY_INFO[q][1]
+        hard = QUANTITY_INFO[q][1]
         release_links(*self._rows.objects)  # the old sliders leave the page for good
         self._sliders, rows = [], []
         for n, (a, ph) in enumerate(zip(amps, phs)):

@@ -15,11 +15,13 @@ finished page, and :meth:`OfflineDocument.render` refuses to return one that ref
 """
 from __future__ import annotations
 
-import html
 import json
 import re
 from dataclasses import dataclass
 from html.parser import HTMLParser
+
+from jinja2 import Environment, PackageLoader, StrictUndefined
+from markupsafe import Markup
 
 #: Attributes that make a browser fetch (or navigate to) another resource.
 URL_ATTRIBUTES = {"src", "href", "srcset", "data", "poster", "action", "formaction", "background",
@@ -99,6 +101,10 @@ def ensure_holoviews() -> None:
         hv.extension("bokeh", logo=False)
 
 
+#: The page skeleton, tables and plot grids; autoescaped, so only Markup passes unescaped.
+_TEMPLATES = Environment(loader=PackageLoader("hypoid.reporting", "templates"), autoescape=True,
+                         undefined=StrictUndefined, keep_trailing_newline=True)
+
 STYLE = """
 body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; margin: 0 auto;
        max-width: 1200px; padding: 1.5em 2em 3em; color: #222; line-height: 1.45; }
@@ -129,38 +135,26 @@ class OfflineDocument:
 
     # -- content ---------------------------------------------------------------------------
     def heading(self, text: str, level: int = 2, anchor: str | None = None) -> None:
-        ident = f' id="{html.escape(anchor)}"' if anchor else ""
-        self._parts.append(f"<h{level}{ident}>{html.escape(text)}</h{level}>")
+        ident = Markup(' id="{}"').format(anchor) if anchor else ""
+        self._parts.append(Markup("<h{0}{1}>{2}</h{0}>").format(int(level), ident, text))
 
     def text(self, text: str, css: str | None = None) -> None:
         """A paragraph of plain text (escaped)."""
-        cls = f' class="{css}"' if css else ""
-        self._parts.append(f"<p{cls}>{html.escape(text)}</p>")
+        cls = Markup(' class="{}"').format(css) if css else ""
+        self._parts.append(Markup("<p{}>{}</p>").format(cls, text))
 
     def raw(self, markup: str) -> None:
         """Trusted markup, inserted as is (callers escape what they interpolate)."""
-        self._parts.append(markup)
+        self._parts.append(Markup(markup))
 
     def table(self, header: list[str], rows: list[list], caption: str | None = None,
               css: str | None = None) -> None:
         """A table; cells are escaped, numbers right-aligned.  A cell may be ``(text, class)``."""
-        out = [f'<table class="{html.escape(css)}">' if css else "<table>"]
-        if caption:
-            out.append(f"<caption>{html.escape(caption)}</caption>")
-        out.append("<tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in header) + "</tr>")
-        for row in rows:
-            cells = []
-            for c in row:
-                cls = None
-                if isinstance(c, tuple):
-                    c, cls = c
-                elif isinstance(c, (int, float)) and not isinstance(c, bool):
-                    cls = "num"
-                attr = f' class="{cls}"' if cls else ""
-                cells.append(f"<td{attr}>{html.escape(str(c))}</td>")
-            out.append("<tr>" + "".join(cells) + "</tr>")
-        out.append("</table>")
-        self._parts.append("".join(out))
+        cells = [[c if isinstance(c, tuple) else
+                  (c, "num" if isinstance(c, (int, float)) and not isinstance(c, bool) else None) for c in row]
+                 for row in rows]
+        self._parts.append(Markup(_TEMPLATES.get_template("table.html.j2").render(
+            header=header, rows=cells, caption=caption, css=css)))
 
     def plot(self, obj):
         """Add one plot (full width); returns its Bokeh model (e.g. to link ranges)."""
@@ -206,26 +200,17 @@ class OfflineDocument:
             # bundle.js_files / css_files are the unused extension files (see module docstring)
             js_raw, css_raw = list(bundle.js_raw), list(bundle.css_raw)
             it = iter(divs)
+        plots = _TEMPLATES.get_template("plots.html.j2")
         for part in self._parts:
             if isinstance(part, tuple):
                 _, ms, ncols = part
-                cells = "".join(f'<div class="plot">{next(it)}</div>' for _ in ms)
-                body.append(cells if ncols == 1 else
-                            f'<div class="grid" style="grid-template-columns: repeat({ncols}, minmax(0, 1fr));">'
-                            f"{cells}</div>")
+                body.append(Markup(plots.render(divs=[next(it) for _ in ms], ncols=ncols)))
             else:
                 body.append(part)
-        for ident, obj in self._data.items():
-            text = json.dumps(obj, default=_json_default).replace("</", "<\\/")
-            body.append(f'<script type="application/json" id="{html.escape(ident)}">{text}</script>')
-        head_js = "".join(f'<script type="text/javascript">\n{js}\n</script>\n' for js in js_raw)
-        head_css = "".join(f"<style>\n{css}\n</style>\n" for css in css_raw)
-        page = (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
-                f'<meta name="viewport" content="width=device-width, initial-scale=1">\n'
-                # an empty icon: otherwise the browser asks the directory for favicon.ico
-                f'<link rel="icon" href="data:,">\n'
-                f"<title>{html.escape(self.title)}</title>\n<style>{STYLE}</style>\n{head_css}{head_js}"
-                f"</head>\n<body>\n" + "\n".join(body) + f"\n{script}\n</body>\n</html>\n")
+        data = [(ident, json.dumps(obj, default=_json_default).replace("</", "<\\/"))
+                for ident, obj in self._data.items()]
+        page = _TEMPLATES.get_template("page.html.j2").render(
+            title=self.title, style=STYLE, css_raw=css_raw, js_raw=js_raw, body=body, data=data, script=script)
         refs = find_references(page)
         if refs:
             raise RuntimeError(f"the page would load {len(refs)} outside resource(s), e.g. {refs[0]}")
