@@ -39,8 +39,8 @@ def test_sweep_writes_netcdf_and_json(tmp_path, suffix):
         assert ds.sizes["frequency"] == 1 and list(ds.direction.values) == ["up"]
         case = json.loads(ds.attrs["case_json"])
     else:
-        doc = json.loads(out.read_text())
-        assert doc["frequency"] == [1.0]
+        doc = json.loads(out.read_text())  # xarray's dict form
+        assert doc["coords"]["frequency"]["data"] == [1.0] and doc["coords"]["direction"]["data"] == ["up"]
         case = json.loads(doc["attrs"]["case_json"])
     assert case["mesh"]["k"]["amplitudes"] == [0.05]
     assert case["mesh"]["k"]["phases"][0] == pytest.approx(-0.9 * 3.141592653589793)

@@ -1,6 +1,8 @@
 """Impact classification rules on synthetic signals; sweep results saved and loaded back."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -56,6 +58,18 @@ def test_save_and_load_round_trip(result, tmp_path, suffix):
     back = hypoid.SweepResult.load(path)
     for var in ("fd_std", "fd_mean", "impact", "period", "end_p"):
         np.testing.assert_array_equal(back.dataset[var].values, result.dataset[var].values)
+    assert back.case.to_dict() == result.case.to_dict()
+
+
+def test_json_of_hypoid_0_1_still_loads(result, tmp_path):
+    """0.1 wrote one object per branch; files in that layout load into the same dataset."""
+    ds = result.dataset
+    old = {"attrs": dict(ds.attrs), "frequency": ds["frequency"].values.tolist(), "coords": {},
+           "branches": {d: {k: ds[k].sel(direction=d).values.tolist() for k in ds.data_vars} for d in ("up", "down")}}
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    back = hypoid.SweepResult.load(tmp_path / "old.json")
+    for var in ds.data_vars:
+        np.testing.assert_array_equal(back.dataset[var].values, ds[var].values)
     assert back.case.to_dict() == result.case.to_dict()
 
 

@@ -149,9 +149,11 @@ def test_physical_netcdf_and_json_round_trip(result, system, tmp_path):
     np.testing.assert_array_equal(again.dataset["fd_std"].values, result.dataset["fd_std"].values)
     result.save(tmp_path / "s.json", units=system)
     doc = json.loads((tmp_path / "s.json").read_text())
-    np.testing.assert_allclose(doc["coords"]["mesh_hz"], W * OMEGA_N / (2 * math.pi), rtol=1e-12)
-    np.testing.assert_array_equal(doc["branches"]["up"]["fd_std_N"],
+    np.testing.assert_allclose(doc["coords"]["mesh_hz"]["data"], W * OMEGA_N / (2 * math.pi), rtol=1e-12)
+    up = doc["coords"]["direction"]["data"].index("up")
+    np.testing.assert_array_equal(doc["data_vars"]["fd_std_N"]["data"][up],
                                   result.branch("up")["fd_std"].values * 1e4)
+    xr.testing.assert_identical(hypoid.SweepResult.load(tmp_path / "s.json").dataset, back)  # JSON == netCDF
 
 
 def test_physical_csv_columns(result, system):

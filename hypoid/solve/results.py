@@ -63,6 +63,28 @@ def _version() -> str:
 
 
 
+def _json_scalar(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _dataset_from_json(doc: dict) -> xr.Dataset:
+    """A sweep dataset from its JSON: xarray's dict form, or the per-branch layout of hypoid 0.1."""
+    if "data_vars" in doc:
+        ds = xr.Dataset.from_dict(doc)
+        for name, var in doc["data_vars"].items():  # from_dict leaves the dtypes to the lists' types
+            if "dtype" in var:
+                ds[name] = ds[name].astype(var["dtype"])
+        return ds
+    dirs = list(doc["branches"])
+    data = {k: (("direction", "frequency"), np.array([doc["branches"][d][k] for d in dirs]))
+            for k in doc["branches"][dirs[0]]}
+    ds = xr.Dataset(data, coords={"direction": dirs, "frequency": doc["frequency"]})
+    ds.attrs.update(doc["attrs"])
+    return ds
+
+
 @dataclass
 class SweepResult:
     """Up and/or down branches of a frequency sweep, backed by an :class:`xarray.Dataset`."""
@@ -205,15 +227,10 @@ class SweepResult:
         self._dataset_in(units).to_netcdf(path)
 
     def to_json(self, path=None, units=None) -> str | None:
-        ds = self._dataset_in(units)
-        doc = {
-            "attrs": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in ds.attrs.items()},
-            "frequency": self.frequency.tolist(),
-            "coords": {str(c): ds[c].values.tolist() for c in ds.coords if c not in ds.dims},
-            "branches": {d: {k: np.asarray(ds.sel(direction=d)[k].values).tolist() for k in ds.data_vars}
-                         for d in self.directions},
-        }
-        text = json.dumps(doc, allow_nan=True)
+        """The dataset as JSON (xarray's dict form: ``dims``, ``coords``, ``data_vars``, ``attrs``,
+        with dtypes); :meth:`load` reads it back into the same dataset."""
+        doc = self._dataset_in(units).to_dict(data="list", encoding=True)
+        text = json.dumps(doc, allow_nan=True, default=_json_scalar)
         if path is None:
             return text
         Path(path).write_text(text)
@@ -239,12 +256,7 @@ class SweepResult:
             return cls(xr.load_dataset(path))
         if suffix == ".json":
             doc = json.loads(path.read_text())
-            dirs = list(doc["branches"])
-            data = {k: (("direction", "frequency"), np.array([doc["branches"][d][k] for d in dirs]))
-                    for k in doc["branches"][dirs[0]]}
-            ds = xr.Dataset(data, coords={"direction": dirs, "frequency": doc["frequency"]})
-            ds.attrs.update(doc["attrs"])
-            return cls(ds)
+            return cls(_dataset_from_json(doc))
         if suffix == ".csv":
             df = pd.read_csv(path)
             df["impact"] = [ImpactType[c].value for c in df["impact"]]
