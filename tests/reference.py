@@ -1,9 +1,10 @@
 """High-accuracy reference for the engine: scipy DOP853, restarted at every contact switch.
 
-Written independently of the engine (the equation is re-typed from shared/model.md in plain
-numpy), so agreement checks the equation as well as the integrators.  The state is augmented
-with the running integrals of Fd and Fd^2, so the averages are exact to the integrator's
-tolerance although Fd jumps at p = +-1 (each integration segment lies inside one regime).
+Written independently of the engine (the equation is re-typed from docs/model.md,
+"Dimensionless equation", in plain numpy), so agreement checks the equation as well as the
+integrators.  The state is augmented with the running integrals of Fd and Fd^2, so the averages
+are exact to the integrator's tolerance although Fd jumps at p = +-1 (each integration segment
+lies inside one regime).
 """
 from __future__ import annotations
 

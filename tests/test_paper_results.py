@@ -1,4 +1,4 @@
-"""The paper's reported results (shared/model.md, last section), reproduced by full sweeps."""
+"""The paper's reported results (docs/model.md, "The paper's claims"), reproduced by full sweeps."""
 from __future__ import annotations
 
 import numpy as np
@@ -61,7 +61,10 @@ def test_paper_figure8_time_history_trough_signatures():
 
 @pytest.mark.parametrize("tp", PAPER_LOADS)
 def test_mean_of_L_times_Fd_equals_Fs_at_every_converged_point(tp):
-    """Averaging the equation over a period gives mean(L Fd) = Fs exactly (shared/model.md)."""
+    """Averaging the equation over a period gives mean(L Fd) = Fs exactly.
+
+    See docs/model.md, "Mean force identity".
+    """
     ds = paper_sweep(tp).dataset
     fs = ds.attrs["fs"]
     ok = ds["status"].values == 0

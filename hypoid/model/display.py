@@ -1,6 +1,7 @@
 """Display units: the one place that says how each quantity is labelled and scaled.
 
-The engine computes in the model's dimensionless quantities (shared/model.md).  A
+The engine computes in the model's dimensionless quantities (docs/model.md,
+"Dimensionless equation"; "Physical units" for the factors).  A
 :class:`DisplayUnits` turns them into what a plot, a table or a file shows: either those same
 dimensionless quantities (:data:`DIMENSIONLESS`, the default) or SI-based engineering units of a
 :class:`~hypoid.model.units.PhysicalSystem`::

@@ -1,4 +1,5 @@
-"""Physical <-> dimensionless conversion (shared/model.md, "Dimensionless equation").
+"""Physical <-> dimensionless conversion (docs/model.md, "Dimensionless equation" and
+"Physical units").
 
     m_em    = 1 / (lambda_pm^2 / Ip + lambda_gm^2 / Ig)          mean equivalent mass [kg]
     omega_n = sqrt(k_mm / m_em)                                   natural frequency [rad/s]

@@ -272,9 +272,9 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
              "hover a marker for its values; the toolbar's reset restores the view. "
              + ("Quantities are in physical units of the gear pair below: mesh frequency in Hz (pinion speed "
                 "in the hover), forces in N, transmission error in µm, time in ms; the computation is the "
-                "dimensionless model's (shared/model.md)." if phys is not None else
-                "Quantities are dimensionless (shared/model.md): frequency ω/ωn, force in units of the mesh "
-                "stiffness times half the backlash."), css="note")
+                "dimensionless model's (docs/model.md)." if phys is not None else
+                "Quantities are dimensionless (docs/model.md, \"Dimensionless equation\"): frequency ω/ωn, "
+                "force in units of the mesh stiffness times half the backlash."), css="note")
 
     doc.heading("Parameters", anchor="parameters")
     scalars, harmonics = parameter_rows(case)

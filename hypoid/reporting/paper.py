@@ -1,5 +1,5 @@
 """Reproduction of Wang & Lim (2011): the runs behind Figures 2-5 and 7-9, and the paper's claims
-(shared/model.md, last section) checked against them.
+(docs/model.md, "The paper's claims") checked against them.
 
 :func:`reproduce` runs the load study (Table 2's five loads, zeta 0.04), the damping study
 (zeta 0.01, 0.02, 0.04, 0.08 at Tp 2.01), locates every jump, and takes the time histories of
@@ -171,8 +171,8 @@ def mean_claims(rep: Reproduction) -> list[Claim]:
                          f"the paper's axis would clip them")
         out.append(Claim(f"mean-band-{tp}", "3", f"Tp {tp}: mean mesh force stays near Fs",
                          f"mean within about {lo:.2f} … {hi:.2f} (Fig. 3 axis)"
-                         + ("; and (shared/model.md) several per cent below Fs at light load with "
-                            "double-sided impacts" if tp == min(PAPER_LOADS) else ""), computed, agrees, values))
+                         + ("; and (docs/model.md, \"Mean force identity\") several per cent below Fs "
+                            "at light load with double-sided impacts" if tp == min(PAPER_LOADS) else ""), computed, agrees, values))
     worst = {}
     for tp, s in rep.loads.items():
         _, mean, codes, _ = _arrays(s.result)

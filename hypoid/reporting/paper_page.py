@@ -47,7 +47,8 @@ def claims_table(doc: OfflineDocument, rep: Reproduction) -> None:
              ("agrees", "ok verdict") if c.agrees else ("does not agree", "bad verdict")]
             for i, c in enumerate(rep.claims, start=1)]
     doc.table(["#", "figure", "claim", "what the paper says", "what hypoid computes", "verdict"], rows,
-              caption="The paper's claims (shared/model.md, last section) against this run", css="claims")
+              caption="The paper's claims (docs/model.md, \"The paper's claims\") against this run",
+              css="claims")
 
 
 def _study_figures(doc, studies: dict, label, fig_std: str, fig_mean: str, bands=None) -> None:

@@ -14,8 +14,12 @@ METHODS = {"rk4": sk.METHOD_RK4, "dopri5": sk.METHOD_DOPRI5}
 class SolverSettings(param.Parameterized):
     """How each frequency point is integrated and when it counts as steady.
 
-    Defaults meet the accuracy target (Fd STD and mean within 1e-4 relative of a DOP853
-    reference at rtol 1e-11) at every point of the paper's sweeps; see ``tests/test_accuracy.py``.
+    Accuracy target of the defaults: Fd STD and mean within 1e-4 relative of an independent
+    DOP853 reference at rtol 1e-11 (``tests/reference.py``).  Checked, for both methods, at
+    points of the paper's sweeps covering every impact kind that occurs there (N1, S1, D) by
+    ``tests/test_numerics.py::test_steady_fd_std_and_mean_agree_with_dop853_reference``
+    (asserted at 1e-5); over the whole Tp 2.01 sweep rk4 and dopri5 agree to 1e-6
+    (``test_rk4_and_dopri5_sweeps_agree_everywhere_at_tp_2_01``, same file).
     """
 
     method = param.Selector(default="rk4", objects=list(METHODS),
