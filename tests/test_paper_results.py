@@ -78,8 +78,8 @@ def test_paper_figure3_mean_mesh_force_stays_in_band(tp):
     """Fig. 3: the mean stays close to Fs, inside the plotted band.
 
     At Tp 0.99 the strongest double-sided impacts (near w = 0.94) pull the mean up to 9 % below
-    Fs (shared/notes.md), below the paper's plotted axis (1.60); there we allow 3 % below the
-    band, for double-sided points only.
+    Fs (docs/model.md, "Mean force identity": only the correlation of L with Fd moves it), below
+    the paper's plotted axis (1.60); there we allow 3 % below the band, for double-sided points only.
     """
     ds = paper_sweep(tp).dataset
     lo, hi = FIGURE3_BANDS[tp]

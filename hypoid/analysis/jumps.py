@@ -40,7 +40,8 @@ NEIGHBOUR_FRACTION = 0.5
 UNREFINED_FACTOR = 3.0
 #: Up and down differ (hysteresis) where |STD_up - STD_down| exceeds this fraction of the scale.
 HYSTERESIS_REL = 1e-3
-#: Fd trough at or below this fraction of Fs counts as contact loss (S1 troughs are exactly 0).
+#: Fd trough at or below this fraction of Fs counts as contact loss (an S1 trough is 0 or, from
+#: the damping force 2 zeta k p' just before separation, slightly negative).
 CONTACT_EPS = 1e-9
 #: Bisection levels at least (so the step shrinks >= 8x before the persistence test).
 MIN_LEVELS = 3

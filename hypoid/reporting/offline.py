@@ -61,8 +61,9 @@ class _References(HTMLParser):
             self._in_style = False
 
     def handle_data(self, data):
-        # script text is JavaScript, not markup: a URL string inside code (Bokeh's lazy MathJax
-        # loader) is not a reference of the page unless that code runs -- see shared/notes.md
+        # script text is JavaScript, not markup: a URL string inside code (Bokeh's inline bundle
+        # holds a lazy MathJax loader's CDN address) is not a reference unless that code runs,
+        # and it runs only when a plot renders math, which no hypoid plot does
         if self._in_style:
             self._css("style", data)
 
