@@ -17,7 +17,19 @@ def _range_text(bounds, inclusive) -> str:
     return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
 
 
-class Finite(param.Number):
+class _NamedBounds:
+    """param's bound check, re-raised as a :class:`ValidationError` naming the field."""
+
+    def _check_bounds_named(self, name, val):
+        try:
+            super()._validate(val)
+        except ValueError:
+            raise ValidationError(
+                name, f"{val!r} is outside the allowed range {_range_text(self.bounds, self.inclusive_bounds)}"
+            ) from None
+
+
+class Finite(_NamedBounds, param.Number):
     """A finite number within bounds; the doc string carries the unit in brackets."""
 
     def _validate(self, val):
@@ -28,29 +40,17 @@ class Finite(param.Number):
             raise ValidationError(name, f"expected a number, got {val!r}")
         if not math.isfinite(float(val)):
             raise ValidationError(name, f"must be finite, got {val!r}")
-        try:
-            super()._validate(val)
-        except ValueError:
-            raise ValidationError(
-                name, f"{val!r} is outside the allowed range {_range_text(self.bounds, self.inclusive_bounds)}"
-            ) from None
+        self._check_bounds_named(name, val)
 
 
-class Count(param.Integer):
+class Count(_NamedBounds, param.Integer):
     """A bounded integer count."""
 
     def _validate(self, val):
         name = self.name or "value"
         if isinstance(val, bool) or not isinstance(val, numbers.Integral):
-            if isinstance(val, float) and val.is_integer():
-                raise ValidationError(name, f"expected an integer, got {val!r}")
             raise ValidationError(name, f"expected an integer, got {val!r}")
-        try:
-            super()._validate(val)
-        except ValueError:
-            raise ValidationError(
-                name, f"{val!r} is outside the allowed range {_range_text(self.bounds, self.inclusive_bounds)}"
-            ) from None
+        self._check_bounds_named(name, val)
 
 
 def check_range(field: str, value: float, lo: float | None, hi: float | None) -> float:

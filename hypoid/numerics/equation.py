@@ -28,6 +28,26 @@ from hypoid.model.layout import COAST_RATIO, DAMPING_MODEL, ETA, HEADER, NHARM, 
 
 
 @njit(cache=True, nogil=True)
+def harmonic_series(prm, first, nh, w, t, mean):
+    """``mean + sum_n a_n cos(n w t + phi_n)`` of the quantity whose ``a_1`` is at ``first``, its
+    rate, and minus its second derivative (``e''`` enters the equation with that sign)."""
+    v = mean
+    dv = 0.0
+    dd_neg = 0.0
+    for n in range(1, nh + 1):
+        i = first + 2 * (n - 1)
+        a = prm[i]
+        if a != 0.0:
+            nw = n * w
+            arg = nw * t + prm[i + 1]
+            c = np.cos(arg)
+            v += a * c
+            dv -= a * nw * np.sin(arg)
+            dd_neg += a * nw * nw * c
+    return v, dv, dd_neg
+
+
+@njit(cache=True, nogil=True)
 def coefficients(t, w, prm):
     """Time-varying coefficients at dimensionless time ``t`` and mesh frequency ``w``.
 
@@ -38,38 +58,11 @@ def coefficients(t, w, prm):
     eta = prm[ETA]
     tp = prm[TP]
     nh = int(prm[NHARM])
-    lp = 1.0
-    dlp = 0.0
-    lg = 1.0
-    dlg = 0.0
-    k = 1.0
-    dk = 0.0
-    e_dd_neg = 0.0
-    base = HEADER
-    for n in range(1, nh + 1):
-        nw = n * w
-        i = base + 2 * (n - 1)
-        a = prm[i]
-        if a != 0.0:
-            arg = nw * t + prm[i + 1]
-            lp += a * np.cos(arg)
-            dlp -= a * nw * np.sin(arg)
-        i += 2 * nh
-        a = prm[i]
-        if a != 0.0:
-            arg = nw * t + prm[i + 1]
-            lg += a * np.cos(arg)
-            dlg -= a * nw * np.sin(arg)
-        i += 2 * nh
-        a = prm[i]
-        if a != 0.0:
-            arg = nw * t + prm[i + 1]
-            k += a * np.cos(arg)
-            dk -= a * nw * np.sin(arg)
-        i += 2 * nh
-        a = prm[i]
-        if a != 0.0:
-            e_dd_neg += a * nw * nw * np.cos(nw * t + prm[i + 1])
+    stride = 2 * nh  # the four quantities' harmonics follow each other (hypoid.model.layout)
+    lp, dlp, _ = harmonic_series(prm, HEADER, nh, w, t, 1.0)
+    lg, dlg, _ = harmonic_series(prm, HEADER + stride, nh, w, t, 1.0)
+    k, dk, _ = harmonic_series(prm, HEADER + 2 * stride, nh, w, t, 1.0)
+    _, _, e_dd_neg = harmonic_series(prm, HEADER + 3 * stride, nh, w, t, 0.0)
     L = (lp * lp + eta * lg * lg) / (1.0 + eta)
     dL = 2.0 * (lp * dlp + eta * lg * dlg) / (1.0 + eta)
     F = tp * lp + eta * tp * lg + e_dd_neg
