@@ -63,7 +63,8 @@ def kernel_steps_per_second(case, w: float, periods: int = 2000) -> float:
     ps = np.zeros(kernels.NPS)
     x = np.array([1 + case.fs, 0.0])
     empty = np.zeros((0, 3))
-    args = (prm, w, h, table, maps, built, case.fs, steady.RK4_A, steady.RK4_B, steady.RK4_C, ps, empty, 0)
+    args = (prm, w, h, table, maps, built, case.fs, steady.RK4_A, steady.RK4_B, steady.RK4_C, ps, empty, 0,
+            kernels.NO_JACOBIAN)
     for _ in range(50):
         kernels.rk4_period(x, *args)
     t0 = time.perf_counter()

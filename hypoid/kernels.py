@@ -22,6 +22,7 @@ from .equation import (
     NSTATE,
     acceleration,
     coefficient_row,
+    coefficients,
     derivatives,
     mesh_force,
     mesh_force_rate,
@@ -32,6 +33,11 @@ from .impact import BIT_BACK, BIT_DRIVE, BIT_GAP
 # Per-period record: integrals over the period, extremes, visited-regime mask, switch count.
 PS_IFD, PS_IFD2, PS_ILFD, PS_FDMIN, PS_FDMAX, PS_PMIN, PS_PMAX, PS_MASK, PS_EVENTS = range(9)
 NPS = 9
+
+#: Empty record / Jacobian arguments of :func:`rk4_period` for Python callers (0 rows switch
+#: them off; jitted callers make their own: numba freezes globals read-only).
+NO_RECORD = np.zeros((0, 3))
+NO_JACOBIAN = np.zeros((0, 2))
 
 #: Switches allowed inside one step before the step is accepted as is (grazing chatter guard).
 MAX_SWITCHES_PER_STEP = 8
@@ -113,6 +119,54 @@ def direct_step(t, y, h, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, out):
         coefficient_row(t + C[i] * h, w, prm, stage_cf[i])
     rk_stages(y, h, r, prm, shift, A, stage_cf, K, ytmp)
     rk_combine(y, h, B, K, out)
+
+
+#: Imaginary step of the complex-step derivative; any tiny value works (no subtraction occurs).
+CSTEP = 1e-30
+
+
+@njit(cache=True, nogil=True)
+def rk_step_complex(t0, s, p, v, r, w, prm, A, B, C):
+    """One explicit RK step of length ``s`` from time ``t0`` on the state ``(p, v)`` in regime ``r``.
+
+    Generic in the number type: called with complex arguments it yields complex-step
+    derivatives.  Same tableau and stage order as the engine's ``direct_step``.
+    """
+    ns = C.shape[0]
+    kp = np.zeros(ns, dtype=np.complex128)
+    kv = np.zeros(ns, dtype=np.complex128)
+    for i in range(ns):
+        yp = p + 0j
+        yv = v + 0j
+        for m in range(i):
+            a = A[i, m]
+            if a != 0.0:
+                yp += s * a * kp[m]
+                yv += s * a * kv[m]
+        c, F, k, dk, L, dL = coefficients(t0 + C[i] * s + 0j, w, prm)
+        kp[i] = yv
+        kv[i] = acceleration(yp, yv, r, c, F, prm)
+    ap = 0j
+    av = 0j
+    for i in range(ns):
+        ap += B[i] * kp[i]
+        av += B[i] * kv[i]
+    return p + s * ap, v + s * av
+
+
+@njit(cache=True, nogil=True)
+def step_derivatives(t0, s, p, v, r, w, prm, A, B, C, out):
+    """Derivatives of one RK step's end state: ``out[:, 0:2]`` d/d(p, v), ``out[:, 2]`` d/dt0,
+    ``out[:, 3]`` d/ds (rows: p, v), by complex steps of size :data:`CSTEP`."""
+    e = CSTEP * 1j
+    for q in range(4):
+        tq = t0 + (e if q == 2 else 0j)
+        sq = s + (e if q == 3 else 0j)
+        pq = p + (e if q == 0 else 0j)
+        vq = v + (e if q == 1 else 0j)
+        p1, v1 = rk_step_complex(tq, sq, pq, vq, r, w, prm, A, B, C)
+        out[0, q] = p1.imag / CSTEP
+        out[1, q] = v1.imag / CSTEP
 
 
 # ----------------------------------------------------------------------------------------
@@ -319,16 +373,28 @@ def locate_switch(t0, pa, va, pb, vb, rem, b, r, w, prm, shift, A, B, C, stage_c
 
 
 @njit(cache=True, nogil=True)
-def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_off):
+def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_off, J):
     """Integrate one mesh period with RK4 on the tabulated grid; returns the end regime.
 
     Steps that stay in one regime use the affine maps; a step that crosses p = +-1 is split at
     the located switch (Hermite estimate, then Newton on the direct partial step) and finished
     in the new regime with directly evaluated coefficients, so the discontinuous damping never
     sits inside a step and the grid stays aligned with the table.
+
+    With a 2x2 ``J`` (pass a ``(0, 2)`` array for none) the same loop also carries the exact
+    Jacobian of the *discrete* period map, ``J <- (d x_end / d x_start) J``.  It is one loop on
+    purpose: the Newton-accelerated steady state and the Floquet analysis then differentiate
+    exactly the map the sweeps iterate, with no second copy of the step logic to keep in step.
+
+    * a step inside one regime contributes ``M_n`` (exact: the step is affine);
+    * a split step is ``x -> Psi(t_e, t_{n+1} - t_e, (b, Phi_v(t_a, s, x)))`` with the partial
+      step length ``s`` fixed implicitly by ``Phi_p(t_a, s, x) = b``; its Jacobian needs
+      ``ds/dx = -(dPhi_p/dx) / (dPhi_p/ds)``, the discrete counterpart of the saltation matrix.
+      The partial steps' derivatives are complex-step ones (:func:`step_derivatives`).
     """
     n_steps = maps.shape[1]
     record = rec.shape[0] > 0
+    jac = J.shape[0] > 0
     reset_period_stats(ps)
     s = C.shape[0]
     stage_cf = np.empty((s, NCOEF))
@@ -337,6 +403,9 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     y = np.zeros(NSTATE)
     yout = np.zeros(NSTATE)
     cfe = np.empty(NCOEF)
+    D = np.empty((2, 4))
+    Ja = np.empty((2, 2))
+    g = np.zeros(2)  # d(switch time within the step) / d(start state of the step)
     p = x[0]
     v = x[1]
     r = regime_of(p)
@@ -357,6 +426,12 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
         if not leaves(r, p1):
             fd1, dfd1, l1, dl1 = point_values(p1, v1, r, cf1, prm)
             quad_add(ps, h, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
+            if jac:
+                j00 = m[0] * J[0, 0] + m[1] * J[1, 0]
+                j01 = m[0] * J[0, 1] + m[1] * J[1, 1]
+                j10 = m[2] * J[0, 0] + m[3] * J[1, 0]
+                j11 = m[2] * J[0, 1] + m[3] * J[1, 1]
+                J[0, 0], J[0, 1], J[1, 0], J[1, 1] = j00, j01, j10, j11
         else:
             t_n = n * h
             tau = 0.0
@@ -367,11 +442,34 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
             pb = p1
             vb = v1
             n_switch = 0
+            if jac:
+                for i in range(2):
+                    g[i] = 0.0
+                    for j in range(2):
+                        Ja[i, j] = J[i, j]
             while True:
                 rem = h - tau
                 if n_switch >= MAX_SWITCHES_PER_STEP or not leaves(ra, pb) or rem <= 1e-13 * h:
                     fd1, dfd1, l1, dl1 = point_values(pb, vb, ra, cf1, prm)
                     quad_add(ps, rem, fda, dfda, la, dla, fd1, dfd1, l1, dl1, shift)
+                    if jac:
+                        if n_switch == 0:
+                            # the full affine step was accepted as is
+                            for j in range(2):
+                                J[0, j] = m[0] * Ja[0, j] + m[1] * Ja[1, j]
+                                J[1, j] = m[2] * Ja[0, j] + m[3] * Ja[1, j]
+                        elif rem > 1e-13 * h:
+                            # last sub-step, switch -> grid point t_{n+1}: its start time moves
+                            # with the switch time, its end time does not
+                            step_derivatives(t_n + tau, rem, pa, va, ra, w, prm, A, B, C, D)
+                            for i in range(2):
+                                dt = D[i, 2] - D[i, 3]
+                                for j in range(2):
+                                    J[i, j] = D[i, 0] * Ja[0, j] + D[i, 1] * Ja[1, j] + dt * g[j]
+                        else:
+                            for i in range(2):
+                                for j in range(2):
+                                    J[i, j] = Ja[i, j]
                     p1 = pb
                     v1 = vb
                     r = ra
@@ -380,6 +478,22 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                 theta = locate_switch(t_n + tau, pa, va, pb, vb, rem, b, ra, w, prm, shift, A, B, C,
                                       stage_cf, K, ytmp, y, yout)
                 ve = yout[1]
+                if jac:
+                    # switch correction: the partial step length sl is fixed by p(sl) = b
+                    sl = theta * rem
+                    step_derivatives(t_n + tau, sl, pa, va, ra, w, prm, A, B, C, D)
+                    tot00 = D[0, 0] * Ja[0, 0] + D[0, 1] * Ja[1, 0] + D[0, 2] * g[0]
+                    tot01 = D[0, 0] * Ja[0, 1] + D[0, 1] * Ja[1, 1] + D[0, 2] * g[1]
+                    tot10 = D[1, 0] * Ja[0, 0] + D[1, 1] * Ja[1, 0] + D[1, 2] * g[0]
+                    tot11 = D[1, 0] * Ja[0, 1] + D[1, 1] * Ja[1, 1] + D[1, 2] * g[1]
+                    ds0 = -tot00 / D[0, 3]
+                    ds1 = -tot01 / D[0, 3]
+                    Ja[0, 0] = 0.0  # p = b exactly at the switch
+                    Ja[0, 1] = 0.0
+                    Ja[1, 0] = tot10 + D[1, 3] * ds0
+                    Ja[1, 1] = tot11 + D[1, 3] * ds1
+                    g[0] += ds0
+                    g[1] += ds1
                 t_e = t_n + tau + theta * rem
                 coefficient_row(t_e, w, prm, cfe)
                 fde, dfde, le, dle = point_values(b, ve, ra, cfe, prm)

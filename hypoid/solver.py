@@ -35,6 +35,11 @@ class SolverSettings(param.Parameterized):
     window_periods = Count(16, bounds=(1, 10000), doc="Averaging window for points that never converge [periods]")
     contact_shortcut = param.Boolean(True, doc="Solve always-in-contact points from the affine period map "
                                                "(only when provably equivalent to iterating)")
+    accelerate = param.Boolean(True, doc="rk4: at impacting points, solve the shooting equation P^m(x) = x "
+                                         "(m = 1, 2) by Newton with the exact Jacobian of the period map "
+                                         "from the first transient periods, accepted only for a stable orbit "
+                                         "the transient is approaching; False: iterate to the stroboscopic "
+                                         "test only (bit for bit the previous engine)")
     hmax_divisor = Count(16, bounds=(2, 10000), doc="dopri5 maximum step = min(T, 2 pi) / hmax_divisor [–]")
 
     def __init__(self, **params):
@@ -43,8 +48,9 @@ class SolverSettings(param.Parameterized):
             raise ValidationError(sorted(unknown)[0], f"unknown solver setting; expected one of {sorted(p for p in self.param if p != 'name')}")
         if "method" in params and params["method"] not in METHODS:
             raise ValidationError("method", f"unknown method {params['method']!r}; expected one of {list(METHODS)}")
-        if "contact_shortcut" in params and not isinstance(params["contact_shortcut"], bool):
-            raise ValidationError("contact_shortcut", f"expected True or False, got {params['contact_shortcut']!r}")
+        for flag in ("contact_shortcut", "accelerate"):
+            if flag in params and not isinstance(params[flag], bool):
+                raise ValidationError(flag, f"expected True or False, got {params[flag]!r}")
         super().__init__(**params)
         if self.min_periods > self.max_periods:
             raise ValidationError("min_periods", f"{self.min_periods} exceeds max_periods = {self.max_periods}")
@@ -62,6 +68,7 @@ class SolverSettings(param.Parameterized):
         a[sk.S_WINDOW] = self.window_periods
         a[sk.S_SHORTCUT] = 1.0 if self.contact_shortcut else 0.0
         a[sk.S_HMAX_DIV] = self.hmax_divisor
+        a[sk.S_ACCELERATE] = 1.0 if self.accelerate else 0.0
         return a
 
     def to_dict(self) -> dict:

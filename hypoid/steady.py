@@ -37,8 +37,8 @@ DP_A, DP_B, DP_C, DP_E, DP_P = DOPRI5.A, DOPRI5.B, DOPRI5.C, DOPRI5.E, DOPRI5.P
 
 # Solver settings array (flat float64, one documented order).
 (S_METHOD, S_STEPS, S_RTOL, S_ATOL, S_SS_TOL, S_MIN_PERIODS, S_MAX_PERIODS, S_MAX_ORDER,
- S_WINDOW, S_SHORTCUT, S_HMAX_DIV) = range(11)
-NSETTINGS = 11
+ S_WINDOW, S_SHORTCUT, S_HMAX_DIV, S_ACCELERATE) = range(12)
+NSETTINGS = 12
 METHOD_RK4, METHOD_DOPRI5 = 0, 1
 
 # Per-point statistics array.
@@ -53,6 +53,21 @@ STATUS_OK, STATUS_NOT_CONVERGED, STATUS_DIVERGED = 0, 1, 2
 DIVERGENCE_BOUND = 1e6
 #: Stroboscopic points of a period-m orbit closer than this (relative) count as one point.
 DISTINCT_POINTS = 1e-6
+
+# Newton-accelerated steady state (``S_ACCELERATE``): the transient periods after which the
+# shooting equation P^m(x) = x is tried from the current state (geometric, so a point whose
+# transient first has to leave a vanished branch gets a second chance near its new attractor
+# at a bounded extra cost), the orders m tried, and the Newton budget per try.
+NEWTON_TRIES = (2, 16, 64, 256)
+NEWTON_MAX_ORDER = 2
+NEWTON_MAX_ITER = 8
+#: Newton stops once the residual is below this fraction of the steady-state tolerance (one
+#: more quadratic step costs one evaluation and makes the orbit independent of the start).
+NEWTON_TOL_FRACTION = 1e-3
+#: Newton's answer replaces iterating only if iterating would have converged (predicted from
+#: the multipliers) within this fraction of ``max_periods``: the stroboscopic verdict on slow
+#: points (multipliers near the unit circle) is left to the stroboscopic detector.
+NEWTON_HORIZON = 0.5
 
 
 @njit(cache=True, nogil=True)
@@ -99,6 +114,114 @@ def transient_excursion(a00, a01, a10, a11, e0, e1):
 
 
 @njit(cache=True, nogil=True)
+def spectral_radius(J):
+    """Largest modulus of the eigenvalues of a 2x2 matrix (the Floquet multipliers)."""
+    tr = J[0, 0] + J[1, 1]
+    det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+    disc = 0.25 * tr * tr - det
+    if disc >= 0.0:
+        sq = np.sqrt(disc)
+        return max(abs(0.5 * tr + sq), abs(0.5 * tr - sq))
+    return np.sqrt(det)
+
+
+@njit(cache=True, nogil=True)
+def newton_orbit(xs, prm, w, h, table, maps, built, shift, m, tol, ps_win, pts, x_end, J, x_first):
+    """Newton on the shooting equation ``P^m(x) = x`` of the RK4 period map from ``xs``.
+
+    Each evaluation is ``m`` periods of :func:`~hypoid.kernels.rk4_period` with its Jacobian
+    option, so the statistics of the last evaluation (``ps_win``, ``m`` rows) are those of the
+    orbit through the returned state, exactly what the stroboscopic window would average.
+    Gives up (returns ``ok = False``) at a non-finite value, a residual that grows (the start
+    is outside Newton's region: a jump is under way) or after ``NEWTON_MAX_ITER`` steps.
+
+    Returns ``(ok, residual, periods)``: ``xs`` holds the solution, ``x_end = P^m(xs)``, ``J``
+    the monodromy of ``P^m`` at ``xs``; ``residual = max|P^m(xs) - xs| / (1 + max|xs|)``;
+    ``pts[j] = P^j(xs)`` for ``j < m`` (the orbit's stroboscopic points); ``x_first`` is
+    ``P^m`` of the start state (the first evaluation), for :func:`accept_newton`.
+    """
+    periods = 0
+    prev = np.inf
+    for it in range(NEWTON_MAX_ITER + 1):
+        x_end[0] = xs[0]
+        x_end[1] = xs[1]
+        J[0, 0] = 1.0
+        J[0, 1] = 0.0
+        J[1, 0] = 0.0
+        J[1, 1] = 1.0
+        for j in range(m):
+            pts[j, 0] = x_end[0]
+            pts[j, 1] = x_end[1]
+            rk4_period(x_end, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps_win[j],
+                       np.zeros((0, 3)), 0, J)
+        periods += m
+        if it == 0:
+            x_first[0] = x_end[0]
+            x_first[1] = x_end[1]
+        g0 = x_end[0] - xs[0]
+        g1 = x_end[1] - xs[1]
+        res = max(abs(g0), abs(g1)) / (1.0 + max(abs(xs[0]), abs(xs[1])))
+        if not np.isfinite(res) or abs(x_end[0]) > DIVERGENCE_BOUND:
+            return False, res, periods
+        if res <= NEWTON_TOL_FRACTION * tol or (res <= tol and res >= 0.5 * prev):
+            # converged (or stagnating at rounding level, below the tolerance)
+            return True, res, periods
+        if res >= prev or it == NEWTON_MAX_ITER:
+            return False, res, periods
+        prev = res
+        a00 = J[0, 0] - 1.0
+        a01 = J[0, 1]
+        a10 = J[1, 0]
+        a11 = J[1, 1] - 1.0
+        det = a00 * a11 - a01 * a10
+        if det == 0.0 or not np.isfinite(det):
+            return False, res, periods
+        xs[0] -= (a11 * g0 - a01 * g1) / det
+        xs[1] -= (-a10 * g0 + a00 * g1) / det
+    return False, np.inf, periods
+
+
+@njit(cache=True, nogil=True)
+def accept_newton(x, x_prev, x_next, xs, J, rho, m, k, tol_abs, max_periods):
+    """Whether a stable Newton orbit ``xs`` of ``P^m`` is what iterating from ``x`` would reach.
+
+    ``x_prev`` is the state ``m`` periods before ``x``, ``x_next = P^m(x)``, ``J`` the
+    monodromy at ``xs`` and ``rho`` its spectral radius (< 1).  Three conditions on the
+    transient that Newton replaces, all of which must hold:
+
+    * it lies where the map is linear about the orbit to well within the contraction margin:
+      ``|P^m(x) - xs - J (x - xs)| <= (1 - rho) |x - xs| / 2``.  Then the next iterate is
+      closer than ``(1 + rho) / 2`` of the distance (for the spectral norm of J, approximately),
+      so iterating converges to ``xs`` rather than to a coexisting attractor: a start beyond the
+      saddle of a nearby fold, or on another orbit, is far outside this region;
+    * it is approaching ``xs``: the distance from ``x_prev`` has shrunk (Euclidean, which the
+      lightly damped rotation of the stroboscopic map roughly preserves where the max norm
+      would not);
+    * the multipliers predict that the stroboscopic test would have passed well within
+      ``max_periods`` (``NEWTON_HORIZON``), so points the detector would report as not
+      converged stay with the detector.
+    """
+    e0 = x[0] - xs[0]
+    e1 = x[1] - xs[1]
+    e_k = np.sqrt(e0 * e0 + e1 * e1)
+    if e_k <= tol_abs:
+        return True
+    l0 = x_next[0] - xs[0] - (J[0, 0] * e0 + J[0, 1] * e1)
+    l1 = x_next[1] - xs[1] - (J[1, 0] * e0 + J[1, 1] * e1)
+    if not np.sqrt(l0 * l0 + l1 * l1) <= 0.5 * (1.0 - rho) * e_k:
+        return False
+    e_prev = np.sqrt((x_prev[0] - xs[0]) ** 2 + (x_prev[1] - xs[1]) ** 2)
+    if not e_k < e_prev:
+        return False
+    if rho <= 1e-300:
+        needed = m
+    else:
+        # |x_j - x_(j-m)| <= (1 + rho) e_(j-m) must fall below the tolerance
+        needed = m * np.log(tol_abs / ((1.0 + rho) * e_k)) / np.log(rho)
+    return k + needed + 2 * m <= NEWTON_HORIZON * max_periods
+
+
+@njit(cache=True, nogil=True)
 def solve_frequency(prm, w, x0, settings, n_record):
     """Steady response at frequency ``w`` from start state ``x0``.
 
@@ -127,6 +250,7 @@ def solve_frequency(prm, w, x0, settings, n_record):
     built = np.zeros(3, dtype=np.int64)
     hs = np.zeros(2)
     empty = np.zeros((0, 3))
+    nojac = np.zeros((0, 2))  # a local, not a global: numba freezes globals read-only
 
     strobe = np.empty((max_periods + 1, 2))
     pstats = np.empty((max_periods + 1, NPS))
@@ -142,9 +266,18 @@ def solve_frequency(prm, w, x0, settings, n_record):
     last_try = -1000
     residual = np.nan
     xv = np.empty(2)
+    accelerate = settings[S_ACCELERATE] > 0.0 and method == METHOD_RK4
+    n_try = 0
+    newton_periods = 0
+    xs = np.empty(2)
+    x_end = np.empty(2)
+    x_first = np.empty(2)
+    Jn = np.empty((2, 2))
+    ps_win = np.empty((NEWTON_MAX_ORDER, NPS))
+    pts = np.empty((NEWTON_MAX_ORDER, 2))
     while k < max_periods:
         if method == METHOD_RK4:
-            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0)
+            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0, nojac)
         else:
             dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P,
                        pstats[k], empty, 0, 0)
@@ -167,7 +300,7 @@ def solve_frequency(prm, w, x0, settings, n_record):
                 xv[0] = xs0
                 xv[1] = xs1
                 rk4_period(xv, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C,
-                           pstats[k], empty, 0)
+                           pstats[k], empty, 0, nojac)
                 if r == 1:
                     margin = pstats[k, PS_PMIN] - 1.0
                 else:
@@ -184,6 +317,47 @@ def solve_frequency(prm, w, x0, settings, n_record):
                     status = STATUS_OK
                     stats[ST_TRANSIENT] = k
                     break
+        if accelerate and n_try < len(NEWTON_TRIES) and k == NEWTON_TRIES[n_try]:
+            n_try += 1
+            accepted = False
+            for m in range(1, min(NEWTON_MAX_ORDER, max_order) + 1):
+                if k - m < 0 or k + m > max_periods:
+                    break
+                xs[0] = x[0]
+                xs[1] = x[1]
+                ok, res, used = newton_orbit(xs, prm, w, h, table, maps, built, shift, m, tol,
+                                             ps_win, pts, x_end, Jn, x_first)
+                newton_periods += used
+                if not ok:
+                    continue
+                rho = spectral_radius(Jn)
+                if not rho < 1.0:
+                    continue  # an unstable orbit: not the attractor the sweep reaches
+                scale = 1.0 + max(abs(xs[0]), abs(xs[1]))
+                if m > 1:
+                    distinct = True
+                    for j in range(1, m):
+                        if max(abs(pts[j, 0] - xs[0]), abs(pts[j, 1] - xs[1])) <= DISTINCT_POINTS * scale:
+                            distinct = False
+                    if not distinct:
+                        break  # a stable orbit of lower order: already tried and declined
+                if accept_newton(x, strobe[k - m], x_first, xs, Jn, rho, m, k, tol * scale, max_periods):
+                    for j in range(m):
+                        for q in range(NPS):
+                            pstats[k + j, q] = ps_win[j, q]
+                    x[0] = x_end[0]
+                    x[1] = x_end[1]
+                    residual = res if m == 1 else max(abs(pts[1, 0] - xs[0]), abs(pts[1, 1] - xs[1])) / scale
+                    order = m
+                    win_lo = k
+                    win_hi = k + m
+                    status = STATUS_OK
+                    stats[ST_TRANSIENT] = k + newton_periods - m
+                    accepted = True
+                    break
+                break  # a stable orbit declined: higher orders would find it again
+            if accepted:
+                break
         if k >= min_periods:
             scale = 1.0 + max(abs(x[0]), abs(x[1]))
             for m in range(1, max_order + 1):
@@ -237,7 +411,7 @@ def solve_frequency(prm, w, x0, settings, n_record):
     ps = np.empty(NPS)
     for j in range(n_record):
         if method == METHOD_RK4:
-            r = rk4_period(xr, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, rec, j * n_steps)
+            r = rk4_period(xr, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, rec, j * n_steps, nojac)
         else:
             r = dp5_period(xr, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P,
                            ps, rec, j * n_steps, n_steps)

@@ -58,7 +58,7 @@ def run_rk4(case, w, x0, n_steps, periods):
     x = np.array(x0, float)
     for _ in range(periods):
         kernels.rk4_period(x, prm, w, h, table, maps, built, case.fs, steady.RK4_A, steady.RK4_B,
-                           steady.RK4_C, ps, np.zeros((0, 3)), 0)
+                           steady.RK4_C, ps, np.zeros((0, 3)), 0, kernels.NO_JACOBIAN)
     assert int(ps[kernels.PS_MASK]) == 1  # stayed in drive contact: the exact solution applies
     return x
 

@@ -49,7 +49,7 @@ def test_period_map_is_the_engine_map_bit_for_bit_on_an_impacting_orbit():
     h = 2 * np.pi / w / n
     xr_ = x0.copy()
     kk.rk4_period(xr_, prm, w, h, kk.tabulate(w, prm, n), np.zeros((3, n, 6)), np.zeros(3, np.int64), 0.0,
-                  sk.RK4_A, sk.RK4_B, sk.RK4_C, np.empty(kk.NPS), np.zeros((0, 3)), 0)
+                  sk.RK4_A, sk.RK4_B, sk.RK4_C, np.empty(kk.NPS), np.zeros((0, 3)), 0, kk.NO_JACOBIAN)
     assert switches == 4
     assert np.array_equal(x, xr_)
 
