@@ -20,6 +20,7 @@ from .equation import ETA, TP, coefficients, mesh_force, regime_of
 from .impact import impact_from_mask
 from .kernels import (
     NPS,
+    PS_EVENTS,
     PS_MASK,
     PS_PMAX,
     PS_PMIN,
@@ -58,16 +59,16 @@ DISTINCT_POINTS = 1e-6
 # shooting equation P^m(x) = x is tried from the current state (geometric, so a point whose
 # transient first has to leave a vanished branch gets a second chance near its new attractor
 # at a bounded extra cost), the orders m tried, and the Newton budget per try.
-NEWTON_TRIES = (2, 16, 64, 256)
+NEWTON_TRIES = (2, 12, 32, 64, 128, 256)
 NEWTON_MAX_ORDER = 2
 NEWTON_MAX_ITER = 8
 #: Newton stops once the residual is below this fraction of the steady-state tolerance (one
 #: more quadratic step costs one evaluation and makes the orbit independent of the start).
 NEWTON_TOL_FRACTION = 1e-3
 #: Newton's answer replaces iterating only if iterating would have converged (predicted from
-#: the multipliers) within this fraction of ``max_periods``: the stroboscopic verdict on slow
-#: points (multipliers near the unit circle) is left to the stroboscopic detector.
-NEWTON_HORIZON = 0.5
+#: the linearized transient) within this fraction of ``max_periods``: the stroboscopic verdict
+#: on slow points (multipliers near the unit circle) is left to the stroboscopic detector.
+NEWTON_HORIZON = 0.8
 
 
 @njit(cache=True, nogil=True)
@@ -197,9 +198,10 @@ def accept_newton(x, x_prev, x_next, xs, J, rho, m, k, tol_abs, max_periods):
     * it is approaching ``xs``: the distance from ``x_prev`` has shrunk (Euclidean, which the
       lightly damped rotation of the stroboscopic map roughly preserves where the max norm
       would not);
-    * the multipliers predict that the stroboscopic test would have passed well within
-      ``max_periods`` (``NEWTON_HORIZON``), so points the detector would report as not
-      converged stay with the detector.
+    * the linearized transient ``e_(i+1) = J e_i`` (accurate here, by the first condition)
+      passes the stroboscopic test (two consecutive changes ``|(J - I) e_i|`` below the
+      tolerance) within ``NEWTON_HORIZON * max_periods``, so points whose transient the detector
+      would give up on, or only just accept, stay with the detector and keep its verdict.
     """
     e0 = x[0] - xs[0]
     e1 = x[1] - xs[1]
@@ -213,12 +215,43 @@ def accept_newton(x, x_prev, x_next, xs, J, rho, m, k, tol_abs, max_periods):
     e_prev = np.sqrt((x_prev[0] - xs[0]) ** 2 + (x_prev[1] - xs[1]) ** 2)
     if not e_k < e_prev:
         return False
-    if rho <= 1e-300:
-        needed = m
-    else:
-        # |x_j - x_(j-m)| <= (1 + rho) e_(j-m) must fall below the tolerance
-        needed = m * np.log(tol_abs / ((1.0 + rho) * e_k)) / np.log(rho)
-    return k + needed + 2 * m <= NEWTON_HORIZON * max_periods
+    limit = NEWTON_HORIZON * max_periods
+    y0, y1 = e0, e1
+    passed = 0
+    j = k
+    while j <= limit:
+        d = max(abs((J[0, 0] - 1.0) * y0 + J[0, 1] * y1), abs(J[1, 0] * y0 + (J[1, 1] - 1.0) * y1))
+        j += m
+        passed = passed + 1 if d <= tol_abs else 0
+        if passed >= 2:
+            return True
+        y0, y1 = J[0, 0] * y0 + J[0, 1] * y1, J[1, 0] * y0 + J[1, 1] * y1
+    return False
+
+
+@njit(cache=True, nogil=True)
+def widest_deviation(J, e0, e1):
+    """The largest deviation ``J^j e`` (Euclidean) of the linearized transient, and ``j``.
+
+    The transient from ``xs + e`` swings out before it settles when the multipliers are complex
+    (the stroboscopic map rotates) or ``J`` is far from normal; its widest swing, not its start,
+    is where the linear model must still hold (an in-contact orbit's transient can lose contact
+    there although the map is exactly affine where it starts).
+    """
+    best = np.sqrt(e0 * e0 + e1 * e1)
+    b0, b1 = e0, e1
+    jbest = 0
+    y0, y1 = e0, e1
+    for j in range(1, 100000):
+        y0, y1 = J[0, 0] * y0 + J[0, 1] * y1, J[1, 0] * y0 + J[1, 1] * y1
+        nrm = np.sqrt(y0 * y0 + y1 * y1)
+        if nrm > best:
+            best = nrm
+            b0, b1 = y0, y1
+            jbest = j
+        if nrm < 1e-3 * best:
+            break
+    return b0, b1, jbest
 
 
 @njit(cache=True, nogil=True)
@@ -317,8 +350,9 @@ def solve_frequency(prm, w, x0, settings, n_record):
                     status = STATUS_OK
                     stats[ST_TRANSIENT] = k
                     break
-        if accelerate and n_try < len(NEWTON_TRIES) and k == NEWTON_TRIES[n_try]:
-            n_try += 1
+        if accelerate and n_try < len(NEWTON_TRIES) and k >= NEWTON_TRIES[n_try]:
+            while n_try < len(NEWTON_TRIES) and NEWTON_TRIES[n_try] <= k:
+                n_try += 1
             accepted = False
             for m in range(1, min(NEWTON_MAX_ORDER, max_order) + 1):
                 if k - m < 0 or k + m > max_periods:
@@ -341,7 +375,44 @@ def solve_frequency(prm, w, x0, settings, n_record):
                             distinct = False
                     if not distinct:
                         break  # a stable orbit of lower order: already tried and declined
-                if accept_newton(x, strobe[k - m], x_first, xs, Jn, rho, m, k, tol * scale, max_periods):
+                good = accept_newton(x, strobe[k - m], x_first, xs, Jn, rho, m, k, tol * scale, max_periods)
+                if good:
+                    # Shadow the real transient through its widest predicted swing: every block
+                    # of m periods must keep the orbit's contact structure (regimes visited and
+                    # switch count per period) and follow the linear model.  This is where a
+                    # transient that loses contact later (or finds another attractor) is caught;
+                    # the periods integrated here are the plain path's own transient, so
+                    # declining costs only the Newton evaluations.
+                    e0 = x[0] - xs[0]
+                    e1 = x[1] - xs[1]
+                    y0, y1, jw = widest_deviation(Jn, e0, e1)
+                    widest = np.sqrt(y0 * y0 + y1 * y1)
+                    i = 0
+                    while good:
+                        e0 = x[0] - xs[0]
+                        e1 = x[1] - xs[1]
+                        dev = np.sqrt(e0 * e0 + e1 * e1)
+                        if dev <= tol * scale or (i > jw and dev <= 0.25 * widest):
+                            break
+                        if k + 2 * m > max_periods:
+                            good = False
+                            break
+                        for j in range(m):
+                            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C,
+                                       pstats[k], empty, 0, nojac)
+                            k += 1
+                            strobe[k, 0] = x[0]
+                            strobe[k, 1] = x[1]
+                            if (pstats[k - 1, PS_MASK] != ps_win[j, PS_MASK]
+                                    or pstats[k - 1, PS_EVENTS] != ps_win[j, PS_EVENTS]
+                                    or not abs(x[0]) < DIVERGENCE_BOUND):
+                                good = False
+                        l0 = x[0] - xs[0] - (Jn[0, 0] * e0 + Jn[0, 1] * e1)
+                        l1 = x[1] - xs[1] - (Jn[1, 0] * e0 + Jn[1, 1] * e1)
+                        if not np.sqrt(l0 * l0 + l1 * l1) <= 0.5 * (1.0 - rho) * dev:
+                            good = False
+                        i += 1
+                if good:
                     for j in range(m):
                         for q in range(NPS):
                             pstats[k + j, q] = ps_win[j, q]
@@ -355,7 +426,8 @@ def solve_frequency(prm, w, x0, settings, n_record):
                     stats[ST_TRANSIENT] = k + newton_periods - m
                     accepted = True
                     break
-                break  # a stable orbit declined: higher orders would find it again
+                # declined (another attractor, or not reached yet): a period-m orbit the
+                # transient does approach may still exist, so the next order is tried too
             if accepted:
                 break
         if k >= min_periods:
