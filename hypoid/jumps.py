@@ -238,6 +238,100 @@ def refine_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np
             "is_jump_shape": bool(persistence >= math.sqrt(width / h0)) if h0 > 0 else False}
 
 
+#: Fold location: continuation steps allowed between the pre-jump point and the search limit.
+FOLD_MAX_STEPS = 60
+
+
+def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.ndarray, s_a: float,
+              period: int, w_b: float, s_b: float, tol: float = 1e-3):
+    """Locate a jump from the fold where the pre-jump branch ends (issue #15).
+
+    The sweep's state ``x_a`` at ``w_a`` (the last point before the jump, a period-``period``
+    orbit of the RK4 map) seeds pseudo-arclength continuation of that orbit towards ``w_b``; the
+    fold is the first sign change of ``det(J - I)`` along it, located by the continuation's
+    secant on the arclength (:meth:`~hypoid.continuation.Continuation.locate`), i.e. Newton on
+    the fold condition.  No transient is integrated, except one from the fold orbit to a point
+    ``tol / 2`` beyond it, to measure the amplitude after the jump.  The search runs as far as
+    the bisection would (:data:`MAX_EXTENSION_STEPS` grid steps beyond ``w_b``: a coarse step
+    can leave a shrinking basin before the fold).
+
+    Returns the :func:`refine_jump` dict -- a flank's (``is_jump_shape`` False) when the branch
+    passes ``w_b`` at the sweep's own amplitude there -- or None when the branch reaches the
+    search limit, meets another bifurcation first, or the continuation fails: the jump is then
+    not a fold (or not a clean one) and the caller bisects.
+    """
+    from .continuation import Continuation
+    from .orbits import ShootingError, newton_fixed_point
+
+    if int(settings_array[sk.S_METHOD]) != sk.METHOD_RK4 or period not in (1, 2):
+        return None
+    n_min = int(settings_array[sk.S_STEPS])
+    h0 = abs(w_b - w_a)
+    sign = 1.0 if w_b > w_a else -1.0
+    limit = w_a + sign * (1 + MAX_EXTENSION_STEPS) * h0
+    cont = Continuation(prm, n_min, period, ds=0.5 * h0 / 0.1, dw_max=0.5 * h0)
+    try:
+        x, J, _ = newton_fixed_point(prm, w_a, x_a, period, n_min)
+        u = np.array([x[0], x[1], w_a / cont.ws])
+        _, J, A = cont.system(u)
+        tau = cont.tangent(A, np.array([0.0, 0.0, sign]))
+        ds = cont.ds0
+        fold = None
+        passed_b = False
+        for _ in range(FOLD_MAX_STEPS):
+            ds_try = min(ds, cont.dw_max / cont.ws / max(abs(tau[2]), 1e-12))
+            step = cont.correct(u + ds_try * tau, tau)
+            if step is None:
+                ds = 0.5 * ds_try
+                if ds < cont.ds_min:
+                    return None
+                continue
+            u_new, J_new, A_new, it = step
+            tau_new = cont.tangent(A_new, tau)
+            kind = cont._crossing(J, J_new)
+            if kind == "fold":
+                fold = cont.locate("fold", u, tau, ds_try, J, J_new)
+                break
+            if kind is not None or float(np.dot(tau_new, tau)) < 0.0:
+                return None  # another bifurcation first: not a fold jump
+            w_old, w_new = u[2] * cont.ws, u_new[2] * cont.ws
+            if not passed_b and sign * (w_new - w_b) >= 0.0:
+                # The branch reaches w_b without a fold: if the sweep's amplitude there is this
+                # branch's, the sweep had not left it -- a steep flank, not this jump.  If not,
+                # a coarse step left the shrinking basin early: look for the fold beyond w_b.
+                passed_b = True
+                s_old = s_a if w_old == w_a else cont.orbit(u, J).fd_std
+                s_new = cont.orbit(u_new, J_new).fd_std
+                s_at_b = s_old + (s_new - s_old) * (w_b - w_old) / (w_new - w_old)
+                if abs(s_at_b - s_b) < 0.25 * abs(s_b - s_a):
+                    return {"ok": True, "w_lo": float(w_a), "w_hi": float(w_b), "s_lo": float(s_a),
+                            "s_hi": float(s_b), "d0": abs(s_b - s_a), "d_final": 0.0,
+                            "persistence": 0.0, "is_jump_shape": False}
+            u, J, tau = u_new, J_new, tau_new
+            if sign * (u[2] * cont.ws - limit) > 0.0:
+                return None
+            if it <= 3:
+                ds = min(cont.ds_max, 1.5 * ds_try)
+    except (ShootingError, np.linalg.LinAlgError):
+        return None
+    if fold is None or sign * (fold.w - w_a) <= 0.0 or sign * (fold.w - limit) > 0.0:
+        return None
+    # the amplitude just beyond the fold, where the sweep has jumped (from the fold orbit)
+    w_hi = fold.w + sign * 0.5 * tol
+    stats, _ = _solve(prm, settings_array, [w_hi], fold.x)
+    if stats[0, sk.ST_STATUS] == sk.STATUS_DIVERGED:
+        return {"ok": False}
+    s_lo, s_hi = float(fold.fd_std), float(stats[0, sk.ST_FD_STD])
+    d0 = abs(s_b - s_a)
+    d_final = abs(s_hi - s_lo)
+    persistence = d_final / d0 if d0 > 0 else 0.0
+    width = 0.5 * tol
+    return {"ok": True, "w_lo": float(fold.w), "w_hi": float(w_hi), "s_lo": s_lo, "s_hi": s_hi,
+            "d0": float(d0), "d_final": float(d_final), "persistence": float(persistence),
+            "is_jump_shape": bool(persistence >= math.sqrt(width / h0)) if h0 > 0 else False,
+            "w_fold": float(fold.w)}
+
+
 def _candidates(s: np.ndarray, status: np.ndarray, floor: float, forced: set[int]) -> list[int]:
     """Intervals i (between points i and i+1) worth testing: big and locally dominant changes."""
     d = np.abs(np.diff(s))
@@ -277,14 +371,24 @@ def hysteresis_intervals(result: SweepResult, rel: float = HYSTERESIS_REL) -> li
 
 
 def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
-               min_jump: float | None = None) -> JumpAnalysis:
+               min_jump: float | None = None, locate: str = "bisect") -> JumpAnalysis:
     """Detect, classify and (with ``refine``) locate the jumps of a sweep; evaluate the criteria.
 
     ``min_jump`` is the smallest amplitude change that counts (default ``0.02 max(Fs, max
     STD / 10)``).  With ``refine=False`` no extra integration is done and jumps are judged from
     the grid alone (a change exceeding its neighbours' mean by :data:`UNREFINED_FACTOR`) -- a
     step-dependent heuristic; ``w_located`` is then None.
+
+    ``locate="bisect"`` (default) bisects every candidate by re-running the branch;
+    ``locate="fold"`` places a jump at the fold where its pre-jump branch ends
+    (:func:`fold_jump`: exact, agrees with a ``tol = 1e-4`` bisection to 1e-4), falling back to
+    bisection for jumps that are not at a fold.  A fold's ``w_located`` is the fold itself; a
+    bisection's is its final bracket's midpoint (within ``tol / 4`` of the jump).  The fold path
+    is not the default yet: its continuation re-tabulates the coefficients at every shooting
+    evaluation and is slower than bisection on accelerated sweeps (issue #15).
     """
+    if locate not in ("fold", "bisect"):
+        raise ValidationError("locate", f"expected 'fold' or 'bisect', got {locate!r}")
     if not isinstance(result, SweepResult):
         raise ValidationError("result", f"expected a SweepResult, got {type(result).__name__}")
     tol = float(tol)
@@ -311,6 +415,9 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
         settings_array = result.settings.to_array()
     for branch in result.directions:
         w, s, status, impact, ends = _branch_arrays(result, branch)
+        period = result.branch(branch)["period"].values.astype(int)
+        if branch == "down":
+            period = period[::-1]
         # Grid points at the edges of hysteresis intervals: a branch change must happen there.
         forced = set()
         for lo, hi in hyst:
@@ -325,12 +432,17 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
                         impact_before=int(impact[i]), impact_after=int(impact[i + 1]))
             verdict = None
             if refine:
-                r = refine_jump(prm, settings_array, w[i], ends[i], s[i],
-                                w[i + 1], s[i + 1], tol)
+                r = None
+                if locate == "fold" and status[i] == sk.STATUS_OK:
+                    r = fold_jump(prm, settings_array, w[i], ends[i], s[i], int(period[i]),
+                                  w[i + 1], s[i + 1], tol)
+                if r is None:
+                    r = refine_jump(prm, settings_array, w[i], ends[i], s[i],
+                                    w[i + 1], s[i + 1], tol)
                 if r["ok"]:
                     verdict = r["is_jump_shape"] and r["d_final"] >= floor
                     if verdict:
-                        jump.w_located = round(0.5 * (r["w_lo"] + r["w_hi"]), 9)
+                        jump.w_located = round(r.get("w_fold", 0.5 * (r["w_lo"] + r["w_hi"])), 9)
                         jump.bracket = (r["w_lo"], r["w_hi"])
                         jump.persistence = r["persistence"]
                         jump.size_located = r["s_hi"] - r["s_lo"]
@@ -420,4 +532,4 @@ def _sub_grid_loops(jumps: list[Jump], hyst: list[tuple[float, float]], step: fl
     return out
 
 
-__all__ = ["Jump", "JumpAnalysis", "find_jumps", "hysteresis_intervals", "refine_jump"]
+__all__ = ["Jump", "JumpAnalysis", "find_jumps", "fold_jump", "hysteresis_intervals", "refine_jump"]

@@ -41,12 +41,38 @@ NO_JACOBIAN = np.zeros((0, 2))
 
 #: Switches allowed inside one step before the step is accepted as is (grazing chatter guard).
 MAX_SWITCHES_PER_STEP = 8
-#: Dormand-Prince controller constants (Hairer, Norsett & Wanner; Gustafsson's PI control).
+#: Step-size controller constants (Hairer, Norsett & Wanner; Gustafsson's PI control).  The
+#: exponents depend on the embedded error estimate's order q: see :func:`controller`.
 SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
-PI_ALPHA = 0.7 / 5.0
-PI_BETA = 0.4 / 5.0
+(CTRL_SAFETY, CTRL_MIN, CTRL_MAX, CTRL_ALPHA, CTRL_BETA, CTRL_REJECT) = range(6)
+
+
+def controller(error_order: int) -> np.ndarray:
+    """PI controller constants for an embedded pair whose error estimate is of order ``q``:
+    ``(safety, min factor, max factor, alpha, beta, rejection exponent)`` with the classical
+    ``alpha = 0.7 / (q + 1)``, ``beta = 0.4 / (q + 1)`` and ``-1 / (q + 1)`` after a rejection
+    (the local error of the estimate scales like ``h^(q + 1)``)."""
+    if error_order < 1:
+        raise ValueError("a step-size controller needs an embedded error estimate (error_order >= 1)")
+    q1 = float(error_order + 1)
+    return np.array([SAFETY, MIN_FACTOR, MAX_FACTOR, 0.7 / q1, 0.4 / q1, -1.0 / q1])
+
+
+@njit(cache=True, nogil=True)
+def accepted_factor(ctrl, err, err_prev):
+    """Step-size factor after an accepted step (PI control on this and the previous error)."""
+    if err <= 0.0:
+        return ctrl[CTRL_MAX]
+    factor = ctrl[CTRL_SAFETY] * err ** (-ctrl[CTRL_ALPHA]) * err_prev ** ctrl[CTRL_BETA]
+    return min(ctrl[CTRL_MAX], max(ctrl[CTRL_MIN], factor))
+
+
+@njit(cache=True, nogil=True)
+def rejected_factor(ctrl, err):
+    """Step-size factor after a rejected step (``err > 1``; no PI memory there)."""
+    return max(ctrl[CTRL_MIN], ctrl[CTRL_SAFETY] * err ** ctrl[CTRL_REJECT])
 
 
 @njit(cache=True, nogil=True)
@@ -91,8 +117,14 @@ def rk_stages(y, h, r, prm, shift, A, stage_cf, K, ytmp):
     ``stage_cf[i]`` holds the coefficient row at the stage time (from a table or evaluated
     directly); the regime ``r`` is fixed over the step.
     """
+    rk_stages_from(y, h, r, prm, shift, A, stage_cf, K, ytmp, 0)
+
+
+@njit(cache=True, nogil=True)
+def rk_stages_from(y, h, r, prm, shift, A, stage_cf, K, ytmp, first):
+    """:func:`rk_stages` from stage ``first`` on, ``K[:first]`` given (FSAL: ``first = 1``)."""
     s = A.shape[0]
-    for i in range(s):
+    for i in range(first, s):
         for j in range(NSTATE):
             ytmp[j] = y[j]
         for m in range(i):
@@ -545,14 +577,19 @@ def dense_eval(y, h, K, P, theta, out):
 
 
 @njit(cache=True, nogil=True)
-def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ps, rec, rec_off, n_rec):
+def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, rec, rec_off, n_rec):
     """Integrate one mesh period with adaptive Dormand-Prince 5(4); returns the end regime.
 
     PI step-size control on (p, v); the mesh-force integrals ride along as extra states, so the
     averages are 5th-order accurate. After each accepted step the dense output is scanned for a
     contact switch, which is located by bisection on the continuous extension; integration
     restarts there in the new regime. ``hs = (h, previous error)`` carries the controller state
-    between periods.
+    between periods; ``ctrl`` holds the controller's constants (:func:`controller`, from the
+    tableau's error order), which only :func:`accepted_factor` and :func:`rejected_factor` read.
+
+    FSAL: the last stage of an accepted step is ``f`` at its end point, so it is the next step's
+    first stage (Dormand-Prince's B row equals its last A row); it is re-evaluated only where
+    the state is reset (start of the period, located contact switch: the regime changes).
     """
     period = 2.0 * np.pi / w
     record = rec.shape[0] > 0
@@ -580,12 +617,18 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ps, rec, r
         rec[rec_off, 2] = mesh_force(y[0], y[1], r, cf[COEF_K], prm)
         next_out = 1
     t_end_tol = 1e-12 * period
+    fsal = False  # K[0] holds f(t, y) (from the last accepted step, or a rejected attempt)
     while t < period - t_end_tol:
         h = min(h, hmax)
         last = t + h >= period - t_end_tol
         if last:
             h = period - t
-        direct_step(t, y, h, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, ynew)
+        first = 1 if fsal else 0
+        for i in range(first, s):
+            coefficient_row(t + C[i] * h, w, prm, stage_cf[i])
+        rk_stages_from(y, h, r, prm, shift, A, stage_cf, K, ytmp, first)
+        rk_combine(y, h, B, K, ynew)
+        fsal = True  # whatever happens to this attempt, K[0] = f(t, y) stays valid
         err = 0.0
         for j in range(2):
             e = 0.0
@@ -595,14 +638,14 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ps, rec, r
             err += (h * e / sc) ** 2
         err = np.sqrt(0.5 * err)
         if not np.isfinite(err):
-            h *= MIN_FACTOR
+            h *= ctrl[CTRL_MIN]
             if h < 1e-14 * period:
                 x[0] = np.nan
                 x[1] = np.nan
                 return r
             continue
         if err > 1.0:
-            h *= max(MIN_FACTOR, SAFETY * err ** (-1.0 / 5.0))
+            h *= rejected_factor(ctrl, err)
             continue
         # accepted: look for a contact switch at four points of the continuous extension
         theta_hit = -1.0
@@ -656,15 +699,16 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ps, rec, r
             for j in range(NSTATE):
                 y[j] = yd[j]
             t = t_stop
+            fsal = False  # new state and regime: the first stage must be evaluated
             # restart: keep the step size that was just accepted, at most
             continue
         for j in range(NSTATE):
             y[j] = ynew[j]
+            K[0, j] = K[s - 1, j]  # FSAL
         t = period if last else t + h
         coefficient_row(t, w, prm, cf)
         observe(ps, y[0], mesh_force(y[0], y[1], r, cf[COEF_K], prm), r)
-        factor = SAFETY * err ** (-PI_ALPHA) * err_prev**PI_BETA if err > 0.0 else MAX_FACTOR
-        factor = min(MAX_FACTOR, max(MIN_FACTOR, factor))
+        factor = accepted_factor(ctrl, err, err_prev)
         err_prev = max(err, 1e-4)
         if not last:
             h *= factor

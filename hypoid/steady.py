@@ -19,6 +19,7 @@ from numba import njit
 from .equation import ETA, TP, coefficients, mesh_force, regime_of
 from .impact import impact_from_mask
 from .kernels import (
+    controller,
     NPS,
     PS_EVENTS,
     PS_MASK,
@@ -35,6 +36,11 @@ from .tableau import DOPRI5, RK4
 # constants), which keeps ``cache=True`` valid.
 RK4_A, RK4_B, RK4_C = RK4.A, RK4.B, RK4.C
 DP_A, DP_B, DP_C, DP_E, DP_P = DOPRI5.A, DOPRI5.B, DOPRI5.C, DOPRI5.E, DOPRI5.P
+# dp5_period reuses the last stage as the next first one (FSAL): only valid for such a tableau.
+if not DOPRI5.fsal:
+    raise RuntimeError("dp5_period needs an FSAL tableau")
+#: Its step-size controller, from the tableau's error order.
+DP_CTRL = controller(DOPRI5.error_order)
 
 # Solver settings array (flat float64, one documented order).
 (S_METHOD, S_STEPS, S_RTOL, S_ATOL, S_SS_TOL, S_MIN_PERIODS, S_MAX_PERIODS, S_MAX_ORDER,
@@ -312,7 +318,7 @@ def solve_frequency(prm, w, x0, settings, n_record):
         if method == METHOD_RK4:
             rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0, nojac)
         else:
-            dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P,
+            dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P, DP_CTRL,
                        pstats[k], empty, 0, 0)
         k += 1
         strobe[k, 0] = x[0]
@@ -485,7 +491,7 @@ def solve_frequency(prm, w, x0, settings, n_record):
         if method == METHOD_RK4:
             r = rk4_period(xr, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, rec, j * n_steps, nojac)
         else:
-            r = dp5_period(xr, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P,
+            r = dp5_period(xr, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P, DP_CTRL,
                            ps, rec, j * n_steps, n_steps)
     c, F, kk, dk, L, dL = coefficients(0.0, w, prm)
     rr = regime_of(xr[0])

@@ -26,6 +26,12 @@ class Tableau:
     def stages(self) -> int:
         return len(self.C)
 
+    @property
+    def fsal(self) -> bool:
+        """First same as last: the last stage sits at the step's end with the weights B, so it
+        is ``f`` at the new state, the next step's first stage."""
+        return bool(self.C[-1] == 1.0 and np.array_equal(self.A[-1], self.B) and self.B[-1] == 0.0)
+
 
 RK4 = Tableau(
     name="rk4",

@@ -72,7 +72,7 @@ def run_dopri5_fixed(case, w, x0, n_steps, periods):
     x = np.array(x0, float)
     for _ in range(periods):
         kernels.dp5_period(x, prm, w, case.fs, hs, 1e6, 1e6, period / n_steps, steady.DP_A, steady.DP_B,
-                           steady.DP_C, steady.DP_E, steady.DP_P, ps, np.zeros((0, 3)), 0, 0)
+                           steady.DP_C, steady.DP_E, steady.DP_P, steady.DP_CTRL, ps, np.zeros((0, 3)), 0, 0)
     return x
 
 
@@ -98,7 +98,7 @@ def test_dopri5_error_follows_the_tolerance():
         x, hs, ps = x0.copy(), np.zeros(2), np.zeros(kernels.NPS)
         for _ in range(3):
             kernels.dp5_period(x, prm, w, case.fs, hs, rtol, rtol * 1e-2, T / 4, steady.DP_A, steady.DP_B,
-                               steady.DP_C, steady.DP_E, steady.DP_P, ps, np.zeros((0, 3)), 0, 0)
+                               steady.DP_C, steady.DP_E, steady.DP_P, steady.DP_CTRL, ps, np.zeros((0, 3)), 0, 0)
         errs.append(np.max(np.abs(x - exact)))
     assert errs[0] > errs[1] > errs[2]
     assert all(e < 100 * r * 10 for e, r in zip(errs, (1e-6, 1e-8, 1e-10)))

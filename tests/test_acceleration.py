@@ -1,0 +1,114 @@
+"""The Newton-accelerated steady state equals the stroboscopic one, and never takes an orbit the
+sweep would not reach (issue #15)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hypoid
+from hypoid import kernels as kk
+from hypoid import steady as sk
+from hypoid.continuation import compute_branches
+from hypoid.errors import ValidationError
+from hypoid.solver import SolverSettings
+
+PLAIN = SolverSettings(accelerate=False)
+FAST = SolverSettings(accelerate=True)
+CASES = [(tp, 0.04) for tp in (0.99, 1.37, 2.01, 2.81, 3.27)] + [(2.01, z) for z in (0.01, 0.02, 0.08)]
+
+
+@pytest.mark.parametrize("tp, zeta", CASES, ids=[f"Tp{tp}-zeta{z}" for tp, z in CASES])
+def test_accelerated_sweep_equals_the_stroboscopic_sweep(tp, zeta):
+    case = hypoid.LoadCase.from_table(tp, zeta=zeta)
+    plain = hypoid.sweep(case, settings=PLAIN)
+    fast = hypoid.sweep(case, settings=FAST)
+    spent = {}
+    for d in ("up", "down"):
+        a, b = plain.branch(d), fast.branch(d)
+        for col in ("impact", "period", "status", "converged"):
+            assert np.array_equal(a[col].values, b[col].values), (d, col)
+        ok = a["status"].values == sk.STATUS_OK
+        for col in ("fd_std", "fd_mean"):
+            x, y = a[col].values[ok], b[col].values[ok]
+            assert np.all(np.abs(x - y) <= 1e-7 * np.abs(x)), (d, col, np.max(np.abs(x - y) / np.abs(x)))
+        spent[d] = (a["transient_periods"].values.sum(), b["transient_periods"].values.sum())
+    if tp < 3.0:  # impacting responses exist: there the shooting solution must have been taken
+        assert all(f < 0.8 * p for p, f in spent.values()), spent
+
+
+def test_newton_never_accepts_the_unstable_orbit_at_a_fold():
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    branches = compute_branches(case, 0.8, 1.1)
+    saddles = [o for o in branches.branches[0].points if not o.stable]
+    # the saddle nearest the upper fold: the stable node there is close, Newton's favourite trap
+    lo, hi = branches.folds()
+    saddle = min(saddles, key=lambda o: abs(o.w - hi))
+    assert np.max(np.abs(saddle.multipliers)) > 1.0
+    prm = case.to_array()
+    # Started exactly on the saddle, Newton converges at once, to the saddle: it must be declined
+    # and the transient followed to where it really goes, as the plain path does.
+    fast, _, _ = sk.solve_frequency(prm, saddle.w, saddle.x, FAST.to_array(), 0)
+    plain, _, _ = sk.solve_frequency(prm, saddle.w, saddle.x, PLAIN.to_array(), 0)
+    assert fast[sk.ST_STATUS] == plain[sk.ST_STATUS] == sk.STATUS_OK
+    assert fast[sk.ST_IMPACT] == plain[sk.ST_IMPACT]
+    assert abs(fast[sk.ST_FD_STD] - plain[sk.ST_FD_STD]) <= 1e-7 * plain[sk.ST_FD_STD]
+    assert abs(fast[sk.ST_FD_STD] - saddle.fd_std) > 1e-3 * saddle.fd_std
+    assert fast[sk.ST_TRANSIENT] > 10  # it left the saddle by integrating, not by Newton
+
+
+def test_the_jacobian_option_leaves_the_period_map_and_its_statistics_unchanged():
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    prm, w = case.to_array(), 0.95
+    n = sk.steps_per_period(w, 256)
+    h = 2 * np.pi / w / n
+    table = kk.tabulate(w, prm, n)
+    start = np.array([0.3, 2.0])  # inside the gap, moving: the period has contact switches
+    out = []
+    for J in (kk.NO_JACOBIAN, np.eye(2)):
+        x, ps = start.copy(), np.empty(kk.NPS)
+        kk.rk4_period(x, prm, w, h, table, np.zeros((3, n, 6)), np.zeros(3, np.int64), case.fs,
+                      sk.RK4_A, sk.RK4_B, sk.RK4_C, ps, np.zeros((0, 3)), 0, J)
+        out.append((x, ps))
+    assert out[0][1][kk.PS_EVENTS] >= 2
+    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+
+
+def test_accelerate_must_be_a_bool():
+    with pytest.raises(ValidationError):
+        SolverSettings(accelerate=1)
+    assert SolverSettings().accelerate is True
+    assert SolverSettings(accelerate=False).to_array()[sk.S_ACCELERATE] == 0.0
+
+
+# -- jumps located from folds ------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def sweeps_for_jumps():
+    return {tp: hypoid.sweep(hypoid.LoadCase.from_table(tp)) for tp in (1.37, 2.01)}
+
+
+@pytest.mark.parametrize("tp", [1.37, 2.01])
+def test_jumps_located_at_folds_agree_with_fine_bisection(sweeps_for_jumps, tp):
+    from hypoid.jumps import find_jumps
+
+    result = sweeps_for_jumps[tp]
+    fold = find_jumps(result, refine=True, locate="fold")
+    bisect = find_jumps(result, refine=True, tol=1e-4, locate="bisect")
+    assert len(fold.jumps) == len(bisect.jumps) >= 1
+    for a, b in zip(fold.jumps, bisect.jumps):
+        assert (a.branch, a.kind, a.w_before) == (b.branch, b.kind, b.w_before)
+        assert abs(a.w - b.w) <= 1e-4, (a, b)
+        # located by the fold, not by the fallback: the bracket starts at the fold orbit itself
+        assert a.bracket[0] == pytest.approx(a.w_located, abs=1e-9)
+
+
+def test_fold_jump_declines_a_steep_flank():
+    """No fold ahead of the start (the branch continues through the bracket): no verdict, so
+    the caller bisects."""
+    from hypoid.jumps import fold_jump
+
+    case = hypoid.LoadCase.from_table(2.01)
+    r = hypoid.sweep(case, hypoid.frequency_grid(1.2, 1.4, 0.01), direction="up")
+    b = r.branch("up")
+    x = np.array([float(b.end_p[0]), float(b.end_v[0])])
+    s = b.fd_std.values
+    assert fold_jump(case.to_array(), r.settings.to_array(), 1.2, x, s[0], 1, 1.21, s[1]) is None
