@@ -242,6 +242,12 @@ def refine_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np
 FOLD_MAX_STEPS = 60
 
 
+def _flank(w_a, s_a, w_b, s_b) -> dict:
+    """:func:`fold_jump`'s verdict on an interval the branch crosses continuously."""
+    return {"ok": True, "w_lo": float(w_a), "w_hi": float(w_b), "s_lo": float(s_a), "s_hi": float(s_b),
+            "d0": abs(float(s_b - s_a)), "d_final": 0.0, "persistence": 0.0, "is_jump_shape": False}
+
+
 def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.ndarray, s_a: float,
               period: int, w_b: float, s_b: float, tol: float = 1e-3):
     """Locate a jump from the fold where the pre-jump branch ends (issue #15).
@@ -291,6 +297,13 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
             kind = cont._crossing(J, J_new)
             if kind == "fold":
                 fold = cont.locate("fold", u, tau, ds_try, J, J_new)
+                w_old = u[2] * cont.ws
+                if fold is not None and not passed_b and sign * (fold.w - w_b) > 0.0:
+                    # the step passed w_b on its way to the fold: the same flank test as below
+                    s_old = s_a if w_old == w_a else cont.orbit(u, J).fd_std
+                    s_at_b = s_old + (fold.fd_std - s_old) * (w_b - w_old) / (fold.w - w_old)
+                    if abs(s_at_b - s_b) < 0.25 * abs(s_b - s_a):
+                        return _flank(w_a, s_a, w_b, s_b)
                 break
             if kind is not None or float(np.dot(tau_new, tau)) < 0.0:
                 return None  # another bifurcation first: not a fold jump
@@ -304,9 +317,7 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
                 s_new = cont.orbit(u_new, J_new).fd_std
                 s_at_b = s_old + (s_new - s_old) * (w_b - w_old) / (w_new - w_old)
                 if abs(s_at_b - s_b) < 0.25 * abs(s_b - s_a):
-                    return {"ok": True, "w_lo": float(w_a), "w_hi": float(w_b), "s_lo": float(s_a),
-                            "s_hi": float(s_b), "d0": abs(s_b - s_a), "d_final": 0.0,
-                            "persistence": 0.0, "is_jump_shape": False}
+                    return _flank(w_a, s_a, w_b, s_b)
             u, J, tau = u_new, J_new, tau_new
             if sign * (u[2] * cont.ws - limit) > 0.0:
                 return None

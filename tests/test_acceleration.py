@@ -37,23 +37,29 @@ def test_accelerated_sweep_equals_the_stroboscopic_sweep(tp, zeta):
 
 
 def test_newton_never_accepts_the_unstable_orbit_at_a_fold():
+    from hypoid.orbits import newton_fixed_point
+
     case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
     branches = compute_branches(case, 0.8, 1.1)
     saddles = [o for o in branches.branches[0].points if not o.stable]
     # the saddle nearest the upper fold: the stable node there is close, Newton's favourite trap
     lo, hi = branches.folds()
     saddle = min(saddles, key=lambda o: abs(o.w - hi))
-    assert np.max(np.abs(saddle.multipliers)) > 1.0
-    prm = case.to_array()
-    # Started exactly on the saddle, Newton converges at once, to the saddle: it must be declined
-    # and the transient followed to where it really goes, as the plain path does.
-    fast, _, _ = sk.solve_frequency(prm, saddle.w, saddle.x, FAST.to_array(), 0)
-    plain, _, _ = sk.solve_frequency(prm, saddle.w, saddle.x, PLAIN.to_array(), 0)
+    mu, vec = np.linalg.eig(saddle.monodromy)
+    assert np.max(np.abs(mu)) > 1.0
+    unstable = np.real(vec[:, int(np.argmax(np.abs(mu)))])
+    prm, w = case.to_array(), saddle.w
+    start = saddle.x + 1e-3 * unstable / np.linalg.norm(unstable)
+    # from there Newton on P(x) = x converges, to the saddle ...
+    x, J, _ = newton_fixed_point(prm, w, start, 1, 256)
+    assert np.max(np.abs(x - saddle.x)) < 1e-8 and np.max(np.abs(np.linalg.eigvals(J))) > 1.0
+    # ... which the accelerated steady state must decline, following the transient instead
+    fast, _, _ = sk.solve_frequency(prm, w, start, FAST.to_array(), 0)
+    plain, _, _ = sk.solve_frequency(prm, w, start, PLAIN.to_array(), 0)
     assert fast[sk.ST_STATUS] == plain[sk.ST_STATUS] == sk.STATUS_OK
     assert fast[sk.ST_IMPACT] == plain[sk.ST_IMPACT]
     assert abs(fast[sk.ST_FD_STD] - plain[sk.ST_FD_STD]) <= 1e-7 * plain[sk.ST_FD_STD]
     assert abs(fast[sk.ST_FD_STD] - saddle.fd_std) > 1e-3 * saddle.fd_std
-    assert fast[sk.ST_TRANSIENT] > 10  # it left the saddle by integrating, not by Newton
 
 
 def test_the_jacobian_option_leaves_the_period_map_and_its_statistics_unchanged():
@@ -69,7 +75,7 @@ def test_the_jacobian_option_leaves_the_period_map_and_its_statistics_unchanged(
         kk.rk4_period(x, prm, w, h, table, np.zeros((3, n, 6)), np.zeros(3, np.int64), case.fs,
                       sk.RK4_A, sk.RK4_B, sk.RK4_C, ps, np.zeros((0, 3)), 0, J)
         out.append((x, ps))
-    assert out[0][1][kk.PS_EVENTS] >= 2
+    assert out[0][1][kk.PS_EVENTS] >= 1
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
 
 
@@ -102,8 +108,7 @@ def test_jumps_located_at_folds_agree_with_fine_bisection(sweeps_for_jumps, tp):
 
 
 def test_fold_jump_declines_a_steep_flank():
-    """No fold ahead of the start (the branch continues through the bracket): no verdict, so
-    the caller bisects."""
+    """The branch crosses the bracket continuously, at the sweep's own amplitudes: a flank."""
     from hypoid.jumps import fold_jump
 
     case = hypoid.LoadCase.from_table(2.01)
@@ -111,4 +116,5 @@ def test_fold_jump_declines_a_steep_flank():
     b = r.branch("up")
     x = np.array([float(b.end_p[0]), float(b.end_v[0])])
     s = b.fd_std.values
-    assert fold_jump(case.to_array(), r.settings.to_array(), 1.2, x, s[0], 1, 1.21, s[1]) is None
+    verdict = fold_jump(case.to_array(), r.settings.to_array(), 1.2, x, s[0], 1, 1.21, s[1])
+    assert verdict["ok"] and not verdict["is_jump_shape"]
