@@ -118,3 +118,16 @@ def test_fold_jump_declines_a_steep_flank():
     s = b.fd_std.values
     verdict = fold_jump(case.to_array(), r.settings.to_array(), 1.2, x, s[0], 1, 1.21, s[1])
     assert verdict["ok"] and not verdict["is_jump_shape"]
+
+
+# -- Dormand-Prince housekeeping ---------------------------------------------------------------
+def test_dormand_prince_controller_comes_from_the_tableau():
+    from hypoid.tableau import DOPRI5, RK4
+
+    c = kk.controller(DOPRI5.error_order)  # error estimate of order 4: exponents over 5
+    assert c[kk.CTRL_ALPHA] == 0.7 / 5 and c[kk.CTRL_BETA] == 0.4 / 5 and c[kk.CTRL_REJECT] == -1 / 5
+    assert np.array_equal(c, sk.DP_CTRL)
+    assert kk.controller(2)[kk.CTRL_ALPHA] == 0.7 / 3
+    with pytest.raises(ValueError):
+        kk.controller(RK4.error_order)  # no embedded estimate: nothing to control
+    assert DOPRI5.fsal and not RK4.fsal
