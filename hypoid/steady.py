@@ -10,6 +10,15 @@ Shortcut for always-in-contact points: there the period map is affine, ``x -> Ph
 its fixed point is the periodic orbit.  It is taken only when provably equivalent to iterating:
 the orbit through the fixed point stays in contact with a margin larger than a bound on the
 transient's excursion from it (``max_j |Phi^j e| * max_n |row 0 of the partial maps|``).
+
+Newton acceleration (``S_ACCELERATE``, RK4 only): after ``NEWTON_TRIES`` transient periods the
+shooting equation ``P^m(x) = x`` (m = 1, 2) is solved by Newton with the exact Jacobian of the
+period map (:func:`~hypoid.kernels.rk4_period`'s Jacobian option) from the current state.  The
+orbit replaces iterating only when it is stable, the current state lies where the map is linear
+about it to within the contraction margin, the transient is approaching it, the linearized
+transient would pass the stroboscopic test well within ``max_periods``, and the real transient,
+shadowed through its widest predicted swing, keeps the orbit's contact structure.  Otherwise
+the stroboscopic loop simply carries on; with ``S_ACCELERATE`` off it is the only path.
 """
 from __future__ import annotations
 
