@@ -9,10 +9,10 @@ import xarray as xr
 from scipy.integrate import quad, solve_ivp
 
 import hypoid
+from hypoid.cli import main
 from hypoid.numerics import kernels as kk
 from hypoid.numerics import steady as sk
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
-from hypoid.cli import main
 from hypoid.analysis.continuation import Continuation, compute_branches, crossing_functions
 from hypoid.numerics.equation import coefficients, static_state
 from hypoid.numerics.floquet import iterate_map
@@ -50,7 +50,7 @@ def test_period_map_is_the_engine_map_bit_for_bit_on_an_impacting_orbit():
     h = 2 * np.pi / w / n
     xr_ = x0.copy()
     kk.rk4_period(xr_, prm, w, h, kk.tabulate(w, prm, n), np.zeros((3, n, 6)), np.zeros(3, np.int64), 0.0,
-                  RK4_A, RK4_B, RK4_C, np.empty(kk.NPS), np.zeros((0, 3)), 0)
+                  RK4_A, RK4_B, RK4_C, np.empty(kk.NPS), np.zeros((0, 3)), 0, kk.NO_JACOBIAN)
     assert switches == 4
     assert np.array_equal(x, xr_)
 

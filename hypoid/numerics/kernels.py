@@ -22,6 +22,7 @@ from hypoid.numerics.equation import (
     NSTATE,
     acceleration,
     coefficient_row,
+    coefficients,
     derivatives,
     mesh_force,
     mesh_force_rate,
@@ -33,14 +34,45 @@ from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP
 PS_IFD, PS_IFD2, PS_ILFD, PS_FDMIN, PS_FDMAX, PS_PMIN, PS_PMAX, PS_MASK, PS_EVENTS = range(9)
 NPS = 9
 
+#: Empty record / Jacobian arguments of :func:`rk4_period` for Python callers (0 rows switch
+#: them off; jitted callers make their own: numba freezes globals read-only).
+NO_RECORD = np.zeros((0, 3))
+NO_JACOBIAN = np.zeros((0, 2))
+
 #: Switches allowed inside one step before the step is accepted as is (grazing chatter guard).
 MAX_SWITCHES_PER_STEP = 8
-#: Dormand-Prince controller constants (Hairer, Norsett & Wanner; Gustafsson's PI control).
+#: Step-size controller constants (Hairer, Norsett & Wanner; Gustafsson's PI control).  The
+#: exponents depend on the embedded error estimate's order q: see :func:`controller`.
 SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
-PI_ALPHA = 0.7 / 5.0
-PI_BETA = 0.4 / 5.0
+(CTRL_SAFETY, CTRL_MIN, CTRL_MAX, CTRL_ALPHA, CTRL_BETA, CTRL_REJECT) = range(6)
+
+
+def controller(error_order: int) -> np.ndarray:
+    """PI controller constants for an embedded pair whose error estimate is of order ``q``:
+    ``(safety, min factor, max factor, alpha, beta, rejection exponent)`` with the classical
+    ``alpha = 0.7 / (q + 1)``, ``beta = 0.4 / (q + 1)`` and ``-1 / (q + 1)`` after a rejection
+    (the local error of the estimate scales like ``h^(q + 1)``)."""
+    if error_order < 1:
+        raise ValueError("a step-size controller needs an embedded error estimate (error_order >= 1)")
+    q1 = float(error_order + 1)
+    return np.array([SAFETY, MIN_FACTOR, MAX_FACTOR, 0.7 / q1, 0.4 / q1, -1.0 / q1])
+
+
+@njit(cache=True, nogil=True)
+def accepted_factor(ctrl, err, err_prev):
+    """Step-size factor after an accepted step (PI control on this and the previous error)."""
+    if err <= 0.0:
+        return ctrl[CTRL_MAX]
+    factor = ctrl[CTRL_SAFETY] * err ** (-ctrl[CTRL_ALPHA]) * err_prev ** ctrl[CTRL_BETA]
+    return min(ctrl[CTRL_MAX], max(ctrl[CTRL_MIN], factor))
+
+
+@njit(cache=True, nogil=True)
+def rejected_factor(ctrl, err):
+    """Step-size factor after a rejected step (``err > 1``; no PI memory there)."""
+    return max(ctrl[CTRL_MIN], ctrl[CTRL_SAFETY] * err ** ctrl[CTRL_REJECT])
 
 
 @njit(cache=True, nogil=True)
@@ -85,8 +117,14 @@ def rk_stages(y, h, r, prm, shift, A, stage_cf, K, ytmp):
     ``stage_cf[i]`` holds the coefficient row at the stage time (from a table or evaluated
     directly); the regime ``r`` is fixed over the step.
     """
+    rk_stages_from(y, h, r, prm, shift, A, stage_cf, K, ytmp, 0)
+
+
+@njit(cache=True, nogil=True)
+def rk_stages_from(y, h, r, prm, shift, A, stage_cf, K, ytmp, first):
+    """:func:`rk_stages` from stage ``first`` on, ``K[:first]`` given (FSAL: ``first = 1``)."""
     s = A.shape[0]
-    for i in range(s):
+    for i in range(first, s):
         for j in range(NSTATE):
             ytmp[j] = y[j]
         for m in range(i):
@@ -113,6 +151,54 @@ def direct_step(t, y, h, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, out):
         coefficient_row(t + C[i] * h, w, prm, stage_cf[i])
     rk_stages(y, h, r, prm, shift, A, stage_cf, K, ytmp)
     rk_combine(y, h, B, K, out)
+
+
+#: Imaginary step of the complex-step derivative; any tiny value works (no subtraction occurs).
+CSTEP = 1e-30
+
+
+@njit(cache=True, nogil=True)
+def rk_step_complex(t0, s, p, v, r, w, prm, A, B, C):
+    """One explicit RK step of length ``s`` from time ``t0`` on the state ``(p, v)`` in regime ``r``.
+
+    Generic in the number type: called with complex arguments it yields complex-step
+    derivatives.  Same tableau and stage order as the engine's ``direct_step``.
+    """
+    ns = C.shape[0]
+    kp = np.zeros(ns, dtype=np.complex128)
+    kv = np.zeros(ns, dtype=np.complex128)
+    for i in range(ns):
+        yp = p + 0j
+        yv = v + 0j
+        for m in range(i):
+            a = A[i, m]
+            if a != 0.0:
+                yp += s * a * kp[m]
+                yv += s * a * kv[m]
+        c, F, k, dk, L, dL = coefficients(t0 + C[i] * s + 0j, w, prm)
+        kp[i] = yv
+        kv[i] = acceleration(yp, yv, r, c, F, prm)
+    ap = 0j
+    av = 0j
+    for i in range(ns):
+        ap += B[i] * kp[i]
+        av += B[i] * kv[i]
+    return p + s * ap, v + s * av
+
+
+@njit(cache=True, nogil=True)
+def step_derivatives(t0, s, p, v, r, w, prm, A, B, C, out):
+    """Derivatives of one RK step's end state: ``out[:, 0:2]`` d/d(p, v), ``out[:, 2]`` d/dt0,
+    ``out[:, 3]`` d/ds (rows: p, v), by complex steps of size :data:`CSTEP`."""
+    e = CSTEP * 1j
+    for q in range(4):
+        tq = t0 + (e if q == 2 else 0j)
+        sq = s + (e if q == 3 else 0j)
+        pq = p + (e if q == 0 else 0j)
+        vq = v + (e if q == 1 else 0j)
+        p1, v1 = rk_step_complex(tq, sq, pq, vq, r, w, prm, A, B, C)
+        out[0, q] = p1.imag / CSTEP
+        out[1, q] = v1.imag / CSTEP
 
 
 # ----------------------------------------------------------------------------------------
@@ -319,16 +405,28 @@ def locate_switch(t0, pa, va, pb, vb, rem, b, r, w, prm, shift, A, B, C, stage_c
 
 
 @njit(cache=True, nogil=True)
-def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_off):
+def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_off, J):
     """Integrate one mesh period with RK4 on the tabulated grid; returns the end regime.
 
     Steps that stay in one regime use the affine maps; a step that crosses p = +-1 is split at
     the located switch (Hermite estimate, then Newton on the direct partial step) and finished
     in the new regime with directly evaluated coefficients, so the discontinuous damping never
     sits inside a step and the grid stays aligned with the table.
+
+    With a 2x2 ``J`` (pass a ``(0, 2)`` array for none) the same loop also carries the exact
+    Jacobian of the *discrete* period map, ``J <- (d x_end / d x_start) J``.  It is one loop on
+    purpose: the Newton-accelerated steady state and the Floquet analysis then differentiate
+    exactly the map the sweeps iterate, with no second copy of the step logic to keep in step.
+
+    * a step inside one regime contributes ``M_n`` (exact: the step is affine);
+    * a split step is ``x -> Psi(t_e, t_{n+1} - t_e, (b, Phi_v(t_a, s, x)))`` with the partial
+      step length ``s`` fixed implicitly by ``Phi_p(t_a, s, x) = b``; its Jacobian needs
+      ``ds/dx = -(dPhi_p/dx) / (dPhi_p/ds)``, the discrete counterpart of the saltation matrix.
+      The partial steps' derivatives are complex-step ones (:func:`step_derivatives`).
     """
     n_steps = maps.shape[1]
     record = rec.shape[0] > 0
+    jac = J.shape[0] > 0
     reset_period_stats(ps)
     s = C.shape[0]
     stage_cf = np.empty((s, NCOEF))
@@ -337,6 +435,9 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     y = np.zeros(NSTATE)
     yout = np.zeros(NSTATE)
     cfe = np.empty(NCOEF)
+    D = np.empty((2, 4))
+    Ja = np.empty((2, 2))
+    g = np.zeros(2)  # d(switch time within the step) / d(start state of the step)
     p = x[0]
     v = x[1]
     r = regime_of(p)
@@ -357,6 +458,12 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
         if not leaves(r, p1):
             fd1, dfd1, l1, dl1 = point_values(p1, v1, r, cf1, prm)
             quad_add(ps, h, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
+            if jac:
+                j00 = m[0] * J[0, 0] + m[1] * J[1, 0]
+                j01 = m[0] * J[0, 1] + m[1] * J[1, 1]
+                j10 = m[2] * J[0, 0] + m[3] * J[1, 0]
+                j11 = m[2] * J[0, 1] + m[3] * J[1, 1]
+                J[0, 0], J[0, 1], J[1, 0], J[1, 1] = j00, j01, j10, j11
         else:
             t_n = n * h
             tau = 0.0
@@ -367,11 +474,34 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
             pb = p1
             vb = v1
             n_switch = 0
+            if jac:
+                for i in range(2):
+                    g[i] = 0.0
+                    for j in range(2):
+                        Ja[i, j] = J[i, j]
             while True:
                 rem = h - tau
                 if n_switch >= MAX_SWITCHES_PER_STEP or not leaves(ra, pb) or rem <= 1e-13 * h:
                     fd1, dfd1, l1, dl1 = point_values(pb, vb, ra, cf1, prm)
                     quad_add(ps, rem, fda, dfda, la, dla, fd1, dfd1, l1, dl1, shift)
+                    if jac:
+                        if n_switch == 0:
+                            # the full affine step was accepted as is
+                            for j in range(2):
+                                J[0, j] = m[0] * Ja[0, j] + m[1] * Ja[1, j]
+                                J[1, j] = m[2] * Ja[0, j] + m[3] * Ja[1, j]
+                        elif rem > 1e-13 * h:
+                            # last sub-step, switch -> grid point t_{n+1}: its start time moves
+                            # with the switch time, its end time does not
+                            step_derivatives(t_n + tau, rem, pa, va, ra, w, prm, A, B, C, D)
+                            for i in range(2):
+                                dt = D[i, 2] - D[i, 3]
+                                for j in range(2):
+                                    J[i, j] = D[i, 0] * Ja[0, j] + D[i, 1] * Ja[1, j] + dt * g[j]
+                        else:
+                            for i in range(2):
+                                for j in range(2):
+                                    J[i, j] = Ja[i, j]
                     p1 = pb
                     v1 = vb
                     r = ra
@@ -380,6 +510,22 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                 theta = locate_switch(t_n + tau, pa, va, pb, vb, rem, b, ra, w, prm, shift, A, B, C,
                                       stage_cf, K, ytmp, y, yout)
                 ve = yout[1]
+                if jac:
+                    # switch correction: the partial step length sl is fixed by p(sl) = b
+                    sl = theta * rem
+                    step_derivatives(t_n + tau, sl, pa, va, ra, w, prm, A, B, C, D)
+                    tot00 = D[0, 0] * Ja[0, 0] + D[0, 1] * Ja[1, 0] + D[0, 2] * g[0]
+                    tot01 = D[0, 0] * Ja[0, 1] + D[0, 1] * Ja[1, 1] + D[0, 2] * g[1]
+                    tot10 = D[1, 0] * Ja[0, 0] + D[1, 1] * Ja[1, 0] + D[1, 2] * g[0]
+                    tot11 = D[1, 0] * Ja[0, 1] + D[1, 1] * Ja[1, 1] + D[1, 2] * g[1]
+                    ds0 = -tot00 / D[0, 3]
+                    ds1 = -tot01 / D[0, 3]
+                    Ja[0, 0] = 0.0  # p = b exactly at the switch
+                    Ja[0, 1] = 0.0
+                    Ja[1, 0] = tot10 + D[1, 3] * ds0
+                    Ja[1, 1] = tot11 + D[1, 3] * ds1
+                    g[0] += ds0
+                    g[1] += ds1
                 t_e = t_n + tau + theta * rem
                 coefficient_row(t_e, w, prm, cfe)
                 fde, dfde, le, dle = point_values(b, ve, ra, cfe, prm)
@@ -431,14 +577,19 @@ def dense_eval(y, h, K, P, theta, out):
 
 
 @njit(cache=True, nogil=True)
-def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ps, rec, rec_off, n_rec):
+def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, rec, rec_off, n_rec):
     """Integrate one mesh period with adaptive Dormand-Prince 5(4); returns the end regime.
 
     PI step-size control on (p, v); the mesh-force integrals ride along as extra states, so the
     averages are 5th-order accurate. After each accepted step the dense output is scanned for a
     contact switch, which is located by bisection on the continuous extension; integration
     restarts there in the new regime. ``hs = (h, previous error)`` carries the controller state
-    between periods.
+    between periods; ``ctrl`` holds the controller's constants (:func:`controller`, from the
+    tableau's error order), which only :func:`accepted_factor` and :func:`rejected_factor` read.
+
+    FSAL: the last stage of an accepted step is ``f`` at its end point, so it is the next step's
+    first stage (Dormand-Prince's B row equals its last A row); it is re-evaluated only where
+    the state is reset (start of the period, located contact switch: the regime changes).
     """
     period = 2.0 * np.pi / w
     record = rec.shape[0] > 0
@@ -466,12 +617,18 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ps, rec, r
         rec[rec_off, 2] = mesh_force(y[0], y[1], r, cf[COEF_K], prm)
         next_out = 1
     t_end_tol = 1e-12 * period
+    fsal = False  # K[0] holds f(t, y) (from the last accepted step, or a rejected attempt)
     while t < period - t_end_tol:
         h = min(h, hmax)
         last = t + h >= period - t_end_tol
         if last:
             h = period - t
-        direct_step(t, y, h, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, ynew)
+        first = 1 if fsal else 0
+        for i in range(first, s):
+            coefficient_row(t + C[i] * h, w, prm, stage_cf[i])
+        rk_stages_from(y, h, r, prm, shift, A, stage_cf, K, ytmp, first)
+        rk_combine(y, h, B, K, ynew)
+        fsal = True  # whatever happens to this attempt, K[0] = f(t, y) stays valid
         err = 0.0
         for j in range(2):
             e = 0.0
@@ -481,14 +638,14 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ps, rec, r
             err += (h * e / sc) ** 2
         err = np.sqrt(0.5 * err)
         if not np.isfinite(err):
-            h *= MIN_FACTOR
+            h *= ctrl[CTRL_MIN]
             if h < 1e-14 * period:
                 x[0] = np.nan
                 x[1] = np.nan
                 return r
             continue
         if err > 1.0:
-            h *= max(MIN_FACTOR, SAFETY * err ** (-1.0 / 5.0))
+            h *= rejected_factor(ctrl, err)
             continue
         # accepted: look for a contact switch at four points of the continuous extension
         theta_hit = -1.0
@@ -542,15 +699,16 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ps, rec, r
             for j in range(NSTATE):
                 y[j] = yd[j]
             t = t_stop
+            fsal = False  # new state and regime: the first stage must be evaluated
             # restart: keep the step size that was just accepted, at most
             continue
         for j in range(NSTATE):
             y[j] = ynew[j]
+            K[0, j] = K[s - 1, j]  # FSAL
         t = period if last else t + h
         coefficient_row(t, w, prm, cf)
         observe(ps, y[0], mesh_force(y[0], y[1], r, cf[COEF_K], prm), r)
-        factor = SAFETY * err ** (-PI_ALPHA) * err_prev**PI_BETA if err > 0.0 else MAX_FACTOR
-        factor = min(MAX_FACTOR, max(MIN_FACTOR, factor))
+        factor = accepted_factor(ctrl, err, err_prev)
         err_prev = max(err, 1e-4)
         if not last:
             h *= factor

@@ -17,7 +17,7 @@ from bokeh.transform import factor_cmap, factor_mark
 from hypoid import ImpactType
 from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 
-from . import plots
+from hypoid.reporting import plots
 
 TYPE_NAMES = [t.name for t in ImpactType]
 _MARKERS = ["circle", "triangle"]
