@@ -38,9 +38,11 @@ WORKER = r'''
 import json, sys, time
 import numpy as np
 import hypoid
-from hypoid.jumps import find_jumps
-from hypoid.boundary import boundary_cell
-from hypoid.solver import SolverSettings
+try:  # the layered package (0.2 on)
+    from hypoid.analysis.boundary_map import boundary_cell
+except ImportError:  # 0.1: one flat package
+    from hypoid.boundary import boundary_cell
+find_jumps, SolverSettings = hypoid.find_jumps, hypoid.SolverSettings
 
 out_npz, tasks = sys.argv[1], sys.argv[2].split(",")
 g = hypoid.frequency_grid()

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 import hypoid
-from hypoid import kernels as kk
-from hypoid import steady as sk
-from hypoid.continuation import compute_branches
-from hypoid.errors import ValidationError
-from hypoid.solver import SolverSettings
+from hypoid.analysis.continuation import compute_branches
+from hypoid.model.errors import ValidationError
+from hypoid.numerics import kernels as kk
+from hypoid.numerics import steady as sk
+from hypoid.numerics.tableau import DOPRI5, RK4, RK4_A, RK4_B, RK4_C
+from hypoid.solve.settings import SolverSettings
 
 PLAIN = SolverSettings(accelerate=False)
 FAST = SolverSettings(accelerate=True)
@@ -37,7 +38,7 @@ def test_accelerated_sweep_equals_the_stroboscopic_sweep(tp, zeta):
 
 
 def test_newton_never_accepts_the_unstable_orbit_at_a_fold():
-    from hypoid.orbits import newton_fixed_point
+    from hypoid.analysis.orbits import newton_fixed_point
 
     case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
     branches = compute_branches(case, 0.8, 1.1)
@@ -73,7 +74,7 @@ def test_the_jacobian_option_leaves_the_period_map_and_its_statistics_unchanged(
     for J in (kk.NO_JACOBIAN, np.eye(2)):
         x, ps = start.copy(), np.empty(kk.NPS)
         kk.rk4_period(x, prm, w, h, table, np.zeros((3, n, 6)), np.zeros(3, np.int64), case.fs,
-                      sk.RK4_A, sk.RK4_B, sk.RK4_C, ps, np.zeros((0, 3)), 0, J)
+                      RK4_A, RK4_B, RK4_C, ps, np.zeros((0, 3)), 0, J)
         out.append((x, ps))
     assert out[0][1][kk.PS_EVENTS] >= 1
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
@@ -94,7 +95,7 @@ def sweeps_for_jumps():
 
 @pytest.mark.parametrize("tp", [1.37, 2.01])
 def test_jumps_located_at_folds_agree_with_fine_bisection(sweeps_for_jumps, tp):
-    from hypoid.jumps import find_jumps
+    from hypoid.analysis.jumps import find_jumps
 
     result = sweeps_for_jumps[tp]
     fold = find_jumps(result, refine=True, locate="fold")
@@ -109,7 +110,7 @@ def test_jumps_located_at_folds_agree_with_fine_bisection(sweeps_for_jumps, tp):
 
 def test_fold_jump_declines_a_steep_flank():
     """The branch crosses the bracket continuously, at the sweep's own amplitudes: a flank."""
-    from hypoid.jumps import fold_jump
+    from hypoid.analysis.jumps import fold_jump
 
     case = hypoid.LoadCase.from_table(2.01)
     r = hypoid.sweep(case, hypoid.frequency_grid(1.2, 1.4, 0.01), direction="up")
@@ -122,7 +123,6 @@ def test_fold_jump_declines_a_steep_flank():
 
 # -- Dormand-Prince housekeeping ---------------------------------------------------------------
 def test_dormand_prince_controller_comes_from_the_tableau():
-    from hypoid.tableau import DOPRI5, RK4
 
     c = kk.controller(DOPRI5.error_order)  # error estimate of order 4: exponents over 5
     assert c[kk.CTRL_ALPHA] == 0.7 / 5 and c[kk.CTRL_BETA] == 0.4 / 5 and c[kk.CTRL_REJECT] == -1 / 5
