@@ -1,0 +1,1270 @@
+"""The exact boundary between linear response, impacts and jumps (issue #16).
+
+The paper asks where the response stops being linear and where it starts to jump.  Both answers
+are curves of the periodic-orbit problem of the sweeps' RK4 period map, computed here exactly
+(to the map's rounding, not to a sweep's grid):
+
+* **Grazing** (linear -> impacting).  While the teeth stay in contact (p >= 1 all period) the
+  equation is linear and the response is the linear orbit of :func:`hypoid.extrema.contact_orbit`.
+  Its boundary is ``p_min(w, lambda) = 1`` (in-step Hermite extremum).  The curve is followed in
+  (w, lambda) by pseudo-arclength; its envelope over w -- the largest lambda on it -- is the
+  grazing value lambda_g: above it the response is linear at every frequency of the range.
+* **Folds** (impacting -> jumping).  The saddle-node points of the branch, continued in a second
+  parameter on the shooting system ``P(x; w, lambda) - x = 0`` with the fold condition
+  ``det(J - I) = 0`` (J the exact monodromy of :mod:`hypoid.floquet`): 3 equations in
+  ``(p0, v0, w, lambda)``, a curve followed by pseudo-arclength.  The two folds of one hysteresis
+  loop are the two halves of one smooth curve; where it turns in lambda they meet, the cusp, and
+  the jump disappears: its lambda is the exact critical value (Tp* for lambda = Tp).
+  Period-doubling curves are the same with ``det(J + I) = 0``.
+
+``lambda`` is ``tp`` (by default with the table's load-dependent mesh for a case that comes from
+a mesh table, or the case's own mesh held fixed), ``zeta``, ``eta`` or ``coast_ratio``.
+
+Entry points: :func:`boundary_curves` (all curves of one case over a frequency range),
+:func:`critical_load` / :func:`critical_loads` (Tp* and the grazing load against zeta, by
+continuing the cusp itself in zeta) and :func:`critical_damping` (zeta* at a fixed load).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import equation as eq
+from .errors import ValidationError
+from .extrema import contact_orbit, contact_pmin_scan, map_points
+from .model import LoadCase
+from .orbits import ShootingError
+from .solver import resolve_settings
+from .steady import RK4_A, RK4_B, RK4_C, steps_per_period
+
+PARAMETERS = ("tp", "zeta", "eta", "coast_ratio")
+#: Largest value a fixed-mesh parameter may take (a curve reaching it stops and says so).
+PARAMETER_CAPS = {"tp": (1e-3, 50.0), "zeta": (1e-4, 1.0), "eta": (1e-3, 100.0), "coast_ratio": (1e-3, 10.0)}
+#: Relative steps of the central differences in w and lambda, and the absolute one in x.
+FD_REL = 1e-6
+FD_X = 1e-6
+#: Newton tolerance of the curve correctors (max |residual|, scaled).
+CURVE_TOL = 1e-10
+MAX_CORRECTOR = 10
+#: Grazing: |p_min - 1| below this counts as on the curve.
+GRAZE_TOL = 1e-10
+
+
+# ---------------------------------------------------------------------------------------------
+# the parameter
+# ---------------------------------------------------------------------------------------------
+def _mesh_matches_table(case: LoadCase, table) -> bool:
+    """True if ``case``'s mesh is the table's mesh at ``case.tp`` (a case from the table)."""
+    try:
+        ref = LoadCase.from_table(case.tp, zeta=case.zeta, table=table, extrapolate=False)
+    except ValidationError:
+        return False
+    a, b = case.to_array(), ref.to_array()
+    return a.shape == b.shape and bool(np.allclose(a[eq.ETA:], b[eq.ETA:], rtol=0, atol=1e-12)
+                                       ) and a[eq.COAST_RATIO] == 1.0 and a[eq.DAMPING_MODEL] == 0.0
+
+
+class ParameterPath:
+    """The kernels' parameter array as a function of one case parameter ``lambda``.
+
+    ``tp`` with ``fixed_mesh=False`` follows the mesh table (PCHIP in load, as
+    :meth:`LoadCase.from_table`): eta and every harmonic move with Tp, and lambda is confined to
+    the table's load range unless ``extrapolate``.  Otherwise only the one entry changes.
+    ``fixed_mesh=None`` picks the table reading for a case whose mesh is the table's at its Tp.
+    """
+
+    def __init__(self, case: LoadCase, parameter: str = "tp", *, fixed_mesh: bool | None = None,
+                 table=None, extrapolate: bool = False):
+        from .tables import default_table
+
+        if not isinstance(case, LoadCase):
+            raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
+        if parameter not in PARAMETERS:
+            raise ValidationError("parameter", f"unknown parameter {parameter!r}; expected one of {list(PARAMETERS)}")
+        self.case = case
+        self.parameter = parameter
+        self.table = default_table() if table is None else table
+        self.extrapolate = bool(extrapolate)
+        self.base = case.to_array()
+        self.index = {"tp": eq.TP, "zeta": eq.ZETA, "eta": eq.ETA, "coast_ratio": eq.COAST_RATIO}[parameter]
+        if fixed_mesh is None:
+            fixed_mesh = not (parameter == "tp" and _mesh_matches_table(case, self.table))
+        if parameter == "tp" and not fixed_mesh and not _mesh_matches_table(case, self.table):
+            raise ValidationError("fixed_mesh", "the case's mesh is not the table's at its load: "
+                                                "vary Tp with fixed_mesh=True (or use LoadCase.from_table)")
+        self.table_mesh = parameter == "tp" and not fixed_mesh
+        lo, hi = PARAMETER_CAPS[parameter]
+        if self.table_mesh and not self.extrapolate:
+            lo, hi = self.table.tp_range
+        self.bounds = (float(lo), float(hi))
+        self.value0 = float(self.base[self.index])
+        if self.table_mesh:
+            nh = int(self.base[eq.NHARM])
+            # the prm entries the table fills: (index, column, is_amplitude)
+            self._cols = [(eq.ETA, "eta", False)]
+            for qi, q in enumerate(eq.QUANTITIES):
+                for n in range(1, nh + 1):
+                    i = eq.harmonic_offset(qi, n, nh)
+                    self._cols.append((i, f"{q}_a{n}", True))
+                    self._cols.append((i + 1, f"{q}_phase{n}_pi", False))
+
+    @property
+    def mode(self) -> str:
+        """``table`` (load-dependent mesh) or ``fixed`` (the case's mesh held fixed)."""
+        return "table" if self.table_mesh else "fixed"
+
+    def inside(self, value: float) -> bool:
+        lo, hi = self.bounds
+        return lo - 1e-12 <= value <= hi + 1e-12
+
+    def prm(self, value: float) -> np.ndarray:
+        """The parameter array at ``lambda = value`` (no range check: see :meth:`inside`)."""
+        out = self.base.copy()
+        out[self.index] = value
+        if self.table_mesh:
+            # the same PCHIP values as MeshTable.mesh_at (amplitudes clipped at 0), without
+            # building param objects: this runs a few times per Newton iteration
+            for i, col, amp in self._cols:
+                x = self.table.value(col, value)
+                out[i] = max(0.0, x) if amp else x
+        return out
+
+    def case_at(self, value: float) -> LoadCase:
+        if self.table_mesh:
+            return LoadCase.from_table(value, zeta=self.case.zeta, table=self.table, extrapolate=True)
+        return self.case.copy(**{self.parameter: float(value)})
+
+    def describe(self) -> str:
+        if self.parameter == "tp":
+            return ("Tp with the table's load-dependent mesh" if self.table_mesh
+                    else "Tp with the case's mesh held fixed")
+        return self.parameter
+
+
+# ---------------------------------------------------------------------------------------------
+# systems: shooting + fold / period-doubling condition, and grazing
+# ---------------------------------------------------------------------------------------------
+def _test_value(J: np.ndarray, kind: str) -> float:
+    d = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+    t = J[0, 0] + J[1, 1]
+    return d - t + 1.0 if kind == "fold" else d + t + 1.0
+
+
+class OrbitCurveSystem:
+    """``F(u) = (P(x; w, lambda) - x, test(J))`` with ``u = (p0, v0, w, lambda)``.
+
+    ``test`` is det(J - I) (fold) or det(J + I) (period doubling).  The Jacobian: ``J - I``
+    exact (complex-step monodromy), dG/dw and dG/dlambda and the test function's gradient by
+    central differences at the grid ``N = steps_per_period(w)`` of the base point (so the grid
+    does not change inside a difference).
+    """
+
+    def __init__(self, path: ParameterPath, kind: str, n_min: int):
+        self.path = path
+        self.kind = kind
+        self.n_min = int(n_min)
+        self.evaluations = 0
+
+    def _maps(self, X, prm, w, n):
+        X = np.ascontiguousarray(X, dtype=float)
+        self.evaluations += X.shape[0]
+        out_x = np.empty((X.shape[0], 2))
+        out_J = np.empty((X.shape[0], 2, 2))
+        map_points(X, prm, w, n, out_x, out_J)
+        return out_x, out_J
+
+    def residual(self, u):
+        """``F(u)`` alone (one period map): the chord iterations of the corrector."""
+        w, lam = float(u[2]), float(u[3])
+        n = steps_per_period(w, self.n_min)
+        xe, J = self._maps(np.asarray(u[:2], float)[None, :], self.path.prm(lam), w, n)
+        if not (np.all(np.isfinite(xe)) and np.all(np.isfinite(J))):
+            return None
+        return np.array([xe[0, 0] - u[0], xe[0, 1] - u[1], _test_value(J[0], self.kind)])
+
+    def monodromy(self, u):
+        w, lam = float(u[2]), float(u[3])
+        n = steps_per_period(w, self.n_min)
+        return self._maps(np.asarray(u[:2], float)[None, :], self.path.prm(lam), w, n)[1][0]
+
+    def evaluate(self, u):
+        """``(F, A, J)``: residual, 3x4 Jacobian and monodromy at ``u``."""
+        x = np.asarray(u[:2], float)
+        w, lam = float(u[2]), float(u[3])
+        n = steps_per_period(w, self.n_min)
+        prm = self.path.prm(lam)
+        hx = FD_X * (1.0 + np.abs(x))
+        X = np.array([x, x + [hx[0], 0.0], x - [hx[0], 0.0], x + [0.0, hx[1]], x - [0.0, hx[1]]])
+        xs, Js = self._maps(X, prm, w, n)
+        if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(Js))):
+            return None
+        xe, J = xs[0], Js[0]
+        tv = [_test_value(Jk, self.kind) for Jk in Js]
+        A = np.zeros((3, 4))
+        A[:2, :2] = J - np.eye(2)
+        A[2, 0] = (tv[1] - tv[2]) / (2.0 * hx[0])
+        A[2, 1] = (tv[3] - tv[4]) / (2.0 * hx[1])
+        dw = FD_REL * w
+        (xp,), (Jp,) = self._maps(x[None, :], prm, w + dw, n)
+        (xm,), (Jm,) = self._maps(x[None, :], prm, w - dw, n)
+        A[:2, 2] = (xp - xm) / (2.0 * dw)
+        A[2, 2] = (_test_value(Jp, self.kind) - _test_value(Jm, self.kind)) / (2.0 * dw)
+        dl = FD_REL * max(abs(lam), 1e-2)
+        (xp,), (Jp,) = self._maps(x[None, :], self.path.prm(lam + dl), w, n)
+        (xm,), (Jm,) = self._maps(x[None, :], self.path.prm(lam - dl), w, n)
+        A[:2, 3] = (xp - xm) / (2.0 * dl)
+        A[2, 3] = (_test_value(Jp, self.kind) - _test_value(Jm, self.kind)) / (2.0 * dl)
+        F = np.array([xe[0] - x[0], xe[1] - x[1], tv[0]])
+        return F, A, J
+
+
+class GrazingSystem:
+    """``g(w, lambda) = p_min - 1`` of the drive-contact orbit, ``u = (w, lambda)``."""
+
+    def __init__(self, path: ParameterPath, n_min: int):
+        self.path = path
+        self.n_min = int(n_min)
+        self.buf = np.empty(7)
+        self.evaluations = 0
+
+    def orbit(self, w, lam):
+        self.evaluations += 1
+        contact_orbit(self.path.prm(lam), float(w), self.n_min, self.buf)
+        return self.buf.copy()
+
+    def g(self, w, lam) -> float:
+        return float(self.orbit(w, lam)[0] - 1.0)
+
+    def evaluate(self, u):
+        w, lam = float(u[0]), float(u[1])
+        g0 = self.g(w, lam)
+        dw = FD_REL * w
+        dl = FD_REL * max(abs(lam), 1e-2)
+        A = np.array([[(self.g(w + dw, lam) - self.g(w - dw, lam)) / (2 * dw),
+                       (self.g(w, lam + dl) - self.g(w, lam - dl)) / (2 * dl)]])
+        return np.array([g0]), A, None
+
+    def residual(self, u):
+        return np.array([self.g(u[0], u[1])])
+
+
+# ---------------------------------------------------------------------------------------------
+# pseudo-arclength continuation of k equations in k + 1 unknowns
+# ---------------------------------------------------------------------------------------------
+def _tangent(A, previous):
+    """Unit null vector of the k x (k+1) ``A``, oriented like ``previous``."""
+    _, _, vt = np.linalg.svd(A)
+    t = vt[-1]
+    if previous is not None and np.dot(t, previous) < 0.0:
+        t = -t
+    return t / np.linalg.norm(t)
+
+
+class Arclength:
+    """Keller's pseudo-arclength on ``system.evaluate(u) -> (F, A, extra)`` in scaled unknowns
+    ``z = u / scale``: predict along the tangent, correct by Newton on ``F = 0`` plus
+    ``tau . (z - z_pred) = 0``.  Turning points of the curve in any coordinate are passed."""
+
+    def __init__(self, system, scale, *, ds=0.02, ds_min=1e-4, ds_max=0.2, min_cos=0.97):
+        self.system = system
+        self.scale = np.asarray(scale, float)
+        self.ds, self.ds_min, self.ds_max, self.min_cos = ds, ds_min, ds_max, min_cos
+        #: indices (in the last run's points) reached by a hop over a corner
+        self.hops = []
+
+    def _eval(self, z):
+        r = self.system.evaluate(z * self.scale)
+        if r is None:
+            return None
+        F, A, extra = r
+        return F, A * self.scale[None, :], extra
+
+    def correct(self, z_pred, tau, constraint=None):
+        """Newton from ``z_pred`` on the hyperplane ``tau . (z - z_pred) = 0`` (or on
+        ``constraint = (n, z_ref)``); returns ``(z, A, extra, iterations)`` or None.
+
+        Chord iterations: the Jacobian of the first iterate is reused while the residual falls
+        fast (a full Jacobian costs 9 period maps, a residual one), then refreshed; the
+        converged point gets a full evaluation for its tangent."""
+        n, zr = (tau, z_pred) if constraint is None else constraint
+        z = z_pred.copy()
+        r = self._eval(z)
+        if r is None:
+            return None
+        F, A, extra = r
+        fresh = True
+        last = np.inf
+        for it in range(1, MAX_CORRECTOR + 1):
+            if not np.all(np.isfinite(F)):
+                return None
+            M = np.vstack([A, n])
+            rhs = -np.concatenate([F, [np.dot(n, z - zr)]])
+            try:
+                dz = np.linalg.solve(M, rhs)
+            except np.linalg.LinAlgError:
+                return None
+            size = float(np.max(np.abs(dz)))
+            if not np.isfinite(size) or size > 1.0:
+                return None
+            z = z + dz
+            if size < 1e-9:
+                r = self._eval(z) if not fresh else r
+                if r is None:
+                    return None
+                return z, r[1], r[2], it
+            if size > 0.3 * last and not fresh:
+                # the chord stalls: refresh the Jacobian here
+                r = self._eval(z)
+                if r is None:
+                    return None
+                F, A, extra = r
+                fresh = True
+            else:
+                F = self.system.residual(z * self.scale)
+                if F is None:
+                    return None
+                fresh = False
+            last = size
+        return None
+
+    def run(self, z0, tau0, stop, max_points=200):
+        """Follow the curve from the point ``z0`` (on it) along ``tau0``.  ``stop(z, points)``
+        returns a reason string to end the curve (the point that triggered it is kept).
+        Returns ``(zs, taus, extras, reason)``."""
+        r = self.correct(z0, tau0, (np.eye(z0.size)[int(np.argmax(np.abs(tau0)))], z0))
+        if r is None:
+            raise ShootingError("the start point of the curve did not converge")
+        z, A, extra, _ = r
+        tau = _tangent(A, tau0)
+        zs, taus, extras = [z], [tau], [extra]
+        ds = self.ds
+        reason = "max_points"
+        while len(zs) < max_points:
+            step = self.correct(z + ds * tau, tau)
+            ok = step is not None
+            if ok:
+                z_new, A_new, extra_new, it = step
+                tau_new = _tangent(A_new, tau)
+                ok = float(np.dot(tau_new, tau)) >= self.min_cos and np.linalg.norm(z_new - z) < 3 * ds
+            if not ok:
+                ds *= 0.5
+                if ds >= self.ds_min:
+                    continue
+                # a corner of the curve: the orbit grazes a contact boundary there, where the
+                # monodromy jumps (saltation), so the curve is only piecewise smooth.  Hop over
+                # it with larger steps along the last tangent onto the next smooth piece.
+                hop = None
+                for dh in (0.01, 0.03, 0.1):
+                    step = self.correct(z + dh * tau, tau)
+                    if step is not None:
+                        t_h = _tangent(step[1], tau)
+                        if float(np.dot(t_h, tau)) > 0.5:
+                            hop = step, t_h
+                            break
+                if hop is None:
+                    reason = "step_too_small"
+                    break
+                (z_new, A_new, extra_new, it), tau_new = hop
+                self.hops.append(len(zs))
+                ds = self.ds
+            z, tau, extra = z_new, tau_new, extra_new
+            zs.append(z)
+            taus.append(tau)
+            extras.append(extra)
+            if it <= 3:
+                ds = min(self.ds_max, 1.5 * ds)
+            why = stop(z * self.scale, zs)
+            if why:
+                reason = why
+                break
+        return zs, taus, extras, reason
+
+    def locate(self, z0, tau0, ds, value, max_iter=30, tol=1e-12):
+        """Zero of ``value(z, tau)`` between ``z0`` (s = 0) and the next point (s = ds) by an
+        Illinois secant on s, points corrected on the planes ``tau0 . (z - z0 - s tau0) = 0``."""
+        fa = value(z0, tau0)
+        r = self.correct(z0 + ds * tau0, tau0)
+        if r is None:
+            return None
+        tb = _tangent(r[1], tau0)
+        fb = value(r[0], tb)
+        a, b = 0.0, ds
+        best = (r[0], tb, r[2])
+        side = 0
+        for _ in range(max_iter):
+            if fa * fb > 0.0:
+                return None
+            s = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+            if not a < s < b:
+                s = 0.5 * (a + b)
+            r = self.correct(z0 + s * tau0, tau0)
+            if r is None:
+                return best
+            t = _tangent(r[1], tau0)
+            f = value(r[0], t)
+            best = (r[0], t, r[2])
+            if abs(f) < tol or b - a < 1e-11:
+                break
+            if f * fa > 0.0:
+                a, fa = s, f
+                if side == -1:
+                    fb *= 0.5
+                side = -1
+            else:
+                b, fb = s, f
+                if side == 1:
+                    fa *= 0.5
+                side = 1
+        return best
+
+
+# ---------------------------------------------------------------------------------------------
+# results
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class BoundaryCurve:
+    """One curve in (w, lambda): ``kind`` is ``grazing``, ``fold`` or ``period_doubling``.
+
+    Per point: ``w``, ``value`` (lambda), the orbit's phase-0 state ``p0``, ``v0`` (folds/PD) or
+    the touching time ``t_touch`` (grazing), and ``label``: for a fold, ``jump`` when the other
+    multiplier is inside the unit circle (the fold joins a stable orbit and a saddle: a jump the
+    sweeps see) or ``unstable`` (between unstable orbits: no jump); for a period doubling,
+    ``stable`` / ``unstable`` likewise; for grazing ``drive`` (p_min = 1 of the contact orbit).
+    ``stop_reason`` says why each end of the curve ends.
+    """
+
+    kind: str
+    parameter: str
+    w: np.ndarray
+    value: np.ndarray
+    label: list
+    p0: np.ndarray = None
+    v0: np.ndarray = None
+    other_multiplier: np.ndarray = None
+    stop_reason: str = ""
+
+    def to_dict(self) -> dict:
+        d = {"kind": self.kind, "parameter": self.parameter, "w": [float(x) for x in self.w],
+             "value": [float(x) for x in self.value], "label": list(self.label),
+             "stop_reason": self.stop_reason}
+        if self.p0 is not None:
+            d["p0"] = [float(x) for x in self.p0]
+            d["v0"] = [float(x) for x in self.v0]
+        if self.other_multiplier is not None:
+            d["other_multiplier"] = [float(x) for x in self.other_multiplier]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BoundaryCurve":
+        arr = (lambda k: None if k not in d else np.asarray(d[k], float))
+        return cls(kind=d["kind"], parameter=d["parameter"], w=arr("w"), value=arr("value"),
+                   label=list(d["label"]), p0=arr("p0"), v0=arr("v0"),
+                   other_multiplier=arr("other_multiplier"), stop_reason=d.get("stop_reason", ""))
+
+
+@dataclass
+class Cusp:
+    """Where the two folds of a hysteresis loop meet: the jump ends at ``value``."""
+
+    w: float
+    value: float
+    p0: float
+    v0: float
+    observable: bool
+
+    def to_dict(self) -> dict:
+        return {"w": float(self.w), "value": float(self.value), "p0": float(self.p0),
+                "v0": float(self.v0), "observable": bool(self.observable)}
+
+
+@dataclass
+class BoundaryCurves:
+    """The exact boundary curves of one case over ``[w_min, w_max]`` in ``parameter``.
+
+    ``critical`` is the largest lambda of an observable cusp (above it no jump: Tp* for
+    ``tp``, zeta* for ``zeta``); ``grazing_value`` the grazing envelope lambda_g (above it the
+    response is linear at every frequency of the range) with its frequency ``grazing_w``.
+    """
+
+    parameter: str
+    mode: str
+    case: LoadCase
+    w_min: float
+    w_max: float
+    curves: list = field(default_factory=list)
+    cusps: list = field(default_factory=list)
+    grazing_value: float = math.nan
+    grazing_w: float = math.nan
+    notes: list = field(default_factory=list)
+
+    @property
+    def critical(self) -> float:
+        vals = [c.value for c in self.cusps if c.observable]
+        return max(vals) if vals else math.nan
+
+    @property
+    def critical_w(self) -> float:
+        obs = [c for c in self.cusps if c.observable]
+        return max(obs, key=lambda c: c.value).w if obs else math.nan
+
+    def of_kind(self, kind: str) -> list:
+        return [c for c in self.curves if c.kind == kind]
+
+    @property
+    def grazing(self) -> list:
+        return self.of_kind("grazing")
+
+    @property
+    def folds(self) -> list:
+        return self.of_kind("fold")
+
+    @property
+    def period_doublings(self) -> list:
+        return self.of_kind("period_doubling")
+
+    def to_dict(self) -> dict:
+        return {"parameter": self.parameter, "mode": self.mode, "case": self.case.to_dict(),
+                "w_min": float(self.w_min), "w_max": float(self.w_max),
+                "critical": _num(self.critical), "critical_w": _num(self.critical_w),
+                "grazing_value": _num(self.grazing_value), "grazing_w": _num(self.grazing_w),
+                "cusps": [c.to_dict() for c in self.cusps],
+                "curves": [c.to_dict() for c in self.curves], "notes": list(self.notes)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BoundaryCurves":
+        return cls(parameter=d["parameter"], mode=d["mode"], case=LoadCase.from_dict(d["case"]),
+                   w_min=d["w_min"], w_max=d["w_max"], curves=[BoundaryCurve.from_dict(c) for c in d["curves"]],
+                   cusps=[Cusp(**c) for c in d["cusps"]], grazing_value=_den(d["grazing_value"]),
+                   grazing_w=_den(d["grazing_w"]), notes=list(d.get("notes", [])))
+
+    def to_dataset(self):
+        """xarray Dataset: the points of all curves along ``point`` (``curve`` index, kind and
+        label per point) and the cusps along ``cusp``; the scalars as attributes."""
+        import xarray as xr
+
+        rows = {"curve": [], "kind": [], "w": [], "value": [], "label": [], "p0": [], "v0": []}
+        for i, c in enumerate(self.curves):
+            n = len(c.w)
+            rows["curve"] += [i] * n
+            rows["kind"] += [c.kind] * n
+            rows["w"] += list(map(float, c.w))
+            rows["value"] += list(map(float, c.value))
+            rows["label"] += list(c.label)
+            rows["p0"] += list(map(float, c.p0)) if c.p0 is not None else [math.nan] * n
+            rows["v0"] += list(map(float, c.v0)) if c.v0 is not None else [math.nan] * n
+        ds = xr.Dataset(
+            {"curve": ("point", np.array(rows["curve"], "int32")),
+             "kind": ("point", np.array(rows["kind"], dtype=str)),
+             "w": ("point", np.array(rows["w"]), {"long_name": "Mesh frequency w"}),
+             "value": ("point", np.array(rows["value"]), {"long_name": f"Parameter {self.parameter}"}),
+             "label": ("point", np.array(rows["label"], dtype=str)),
+             "p0": ("point", np.array(rows["p0"])), "v0": ("point", np.array(rows["v0"])),
+             "cusp_w": ("cusp", np.array([c.w for c in self.cusps], float)),
+             "cusp_value": ("cusp", np.array([c.value for c in self.cusps], float)),
+             "cusp_observable": ("cusp", np.array([c.observable for c in self.cusps], "int8")),
+             "curve_stop_reason": ("curve_index", np.array([c.stop_reason for c in self.curves], dtype=str))})
+        ds.attrs.update({"title": "hypoid exact boundary curves", "parameter": self.parameter,
+                         "mode": self.mode, "w_min": float(self.w_min), "w_max": float(self.w_max),
+                         "critical": float(self.critical), "critical_w": float(self.critical_w),
+                         "grazing_value": float(self.grazing_value), "grazing_w": float(self.grazing_w),
+                         "case_json": json.dumps(self.case.to_dict()), "notes": "; ".join(self.notes)})
+        return ds
+
+    def save(self, path) -> None:
+        """Write ``.json`` (:meth:`to_dict`) or ``.nc`` (:meth:`to_dataset`)."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix == ".json":
+            path.write_text(json.dumps(self.to_dict()) + "\n")
+        elif suffix == ".nc":
+            self.to_dataset().to_netcdf(path)
+        else:
+            raise ValidationError("path", f"unknown file type {path.suffix!r}; use .json or .nc")
+
+    @classmethod
+    def load(cls, path) -> "BoundaryCurves":
+        """Read a file written by :meth:`save`."""
+        path = Path(path)
+        if path.suffix.lower() == ".json":
+            return cls.from_dict(json.loads(path.read_text()))
+        if path.suffix.lower() == ".nc":
+            import xarray as xr
+
+            with xr.open_dataset(path) as ds:
+                ds = ds.load()
+            curves = []
+            for i in range(ds.sizes.get("curve_index", 0)):
+                sel = ds["curve"].values == i
+                kind = str(ds["kind"].values[sel][0]) if sel.any() else ""
+                p0 = ds["p0"].values[sel]
+                has = kind != "grazing"
+                curves.append(BoundaryCurve(kind=kind, parameter=ds.attrs["parameter"], w=ds["w"].values[sel],
+                                            value=ds["value"].values[sel], label=[str(x) for x in ds["label"].values[sel]],
+                                            p0=p0 if has else None, v0=ds["v0"].values[sel] if has else None,
+                                            stop_reason=str(ds["curve_stop_reason"].values[i])))
+            cusps = [Cusp(w=float(a), value=float(b), p0=math.nan, v0=math.nan, observable=bool(c))
+                     for a, b, c in zip(ds["cusp_w"].values, ds["cusp_value"].values, ds["cusp_observable"].values)]
+            notes = [n for n in ds.attrs.get("notes", "").split("; ") if n]
+            return cls(parameter=ds.attrs["parameter"], mode=ds.attrs["mode"],
+                       case=LoadCase.from_dict(json.loads(ds.attrs["case_json"])), w_min=ds.attrs["w_min"],
+                       w_max=ds.attrs["w_max"], curves=curves, cusps=cusps,
+                       grazing_value=float(ds.attrs["grazing_value"]), grazing_w=float(ds.attrs["grazing_w"]),
+                       notes=notes)
+        raise ValidationError("path", f"unknown file type {path.suffix!r}; use .json or .nc")
+
+    def summary(self) -> str:
+        """A few lines: the critical value, the grazing value and each curve."""
+        name = self.parameter
+        lines = [f"exact boundary in {name} ({self.mode} mesh) over w = {self.w_min:g}..{self.w_max:g}"]
+        if math.isfinite(self.critical):
+            lines.append(f"  jumps end at {name}* = {self.critical:.6g} (cusp at w = {self.critical_w:.6g})")
+        else:
+            lines.append(f"  no cusp located: {name}* not determined in range")
+        if math.isfinite(self.grazing_value):
+            lines.append(f"  linear at every frequency above {name}_g = {self.grazing_value:.6g} "
+                         f"(grazing at w = {self.grazing_w:.6g})")
+        for c in self.curves:
+            lines.append(f"  {c.kind:16s} {len(c.w):4d} points, w {np.min(c.w):.4f}..{np.max(c.w):.4f}, "
+                         f"{name} {np.min(c.value):.4f}..{np.max(c.value):.4f} ({c.stop_reason})")
+        lines += [f"  note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _num(x):
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _den(x):
+    return math.nan if x is None else float(x)
+
+
+# ---------------------------------------------------------------------------------------------
+# fold / PD curves
+# ---------------------------------------------------------------------------------------------
+def _scale_for(u):
+    # unknowns of comparable size: states in half-backlash units, w ~ 1, lambda by its value
+    return np.array([max(1.0, abs(u[0])), max(1.0, abs(u[1])), 0.1, max(0.1 * abs(u[3]), 0.05)])
+
+
+def _orbit_labels(kind, J):
+    mu = np.linalg.eigvals(J)
+    if kind == "fold":
+        other = mu[np.argmax(np.abs(mu - 1.0))]
+    else:
+        other = mu[np.argmax(np.abs(mu + 1.0))]
+    other = float(np.real(other))
+    if kind == "fold":
+        return ("jump" if abs(other) < 1.0 else "unstable"), other
+    return ("stable" if abs(other) < 1.0 else "unstable"), other
+
+
+class _Stop:
+    """Stop rule of an orbit curve: frequency range, parameter range, amplitude, closed loop."""
+
+    def __init__(self, path, w_min, w_max, start, scale, lam_range=None):
+        self.path = path
+        self.w_min, self.w_max = w_min, w_max
+        self.start = start / scale
+        self.lam_range = lam_range
+
+    def __call__(self, u, zs):
+        if not self.path.inside(u[3]):
+            return ("left_table_range" if self.path.table_mesh else "parameter_bound")
+        if self.lam_range is not None and not self.lam_range[0] <= u[3] <= self.lam_range[1]:
+            return "left_parameter_interval"
+        if not self.w_min <= u[2] <= self.w_max:
+            return "left_frequency_interval"
+        if np.max(np.abs(u[:2])) > 50.0:
+            return "amplitude_bound"
+        if len(zs) > 8 and np.linalg.norm(zs[-1] - self.start) < 0.5 * np.linalg.norm(zs[-1] - zs[-2]) + 1e-9:
+            return "closed_loop"
+        return ""
+
+
+def continue_orbit_curve(path: ParameterPath, kind: str, u0, *, n_min: int = 256, w_min=0.05, w_max=3.0,
+                         lam_range=None, max_points=200, ds=0.05):
+    """Follow the fold (or period-doubling) curve through ``u0 = (p0, v0, w, lambda)`` both ways.
+
+    Returns ``(curve, cusps, system)``: a :class:`BoundaryCurve` ordered along the curve and the
+    located turning points in lambda (cusps, for folds).
+    """
+    system = OrbitCurveSystem(path, kind, n_min)
+    u0 = np.asarray(u0, float)
+    scale = _scale_for(u0)
+    cont = Arclength(system, scale, ds=ds, ds_max=0.25)
+    r = system.evaluate(u0)
+    if r is None:
+        raise ShootingError("the start of the curve is not a finite orbit")
+    tau0 = _tangent(r[1] * scale[None, :], None)
+    halves = []
+    for sgn in (+1.0, -1.0):
+        stop = _Stop(path, w_min, w_max, u0, scale, lam_range)
+        zs, taus, extras, reason = cont.run(u0 / scale, sgn * tau0, stop, max_points=max_points)
+        halves.append((zs, taus, extras, reason))
+    (za, ta, ea, ra), (zb, tb, eb, rb) = halves
+    zs = zb[:0:-1] + za
+    taus = [-t for t in tb[:0:-1]] + ta
+    Js = eb[:0:-1] + ea
+    us = [z * scale for z in zs]
+    labels, others = [], []
+    for J in Js:
+        lab, oth = _orbit_labels(kind, J)
+        labels.append(lab)
+        others.append(oth)
+    cusps = []
+    if kind == "fold":
+        for i in range(len(zs) - 1):
+            if taus[i][3] * taus[i + 1][3] < 0.0 and taus[i][3] != 0.0:
+                # a turning point of the fold curve in lambda: the cusp
+                ds_i = float(np.dot(taus[i], zs[i + 1] - zs[i]))
+                best = cont.locate(zs[i], taus[i], ds_i, lambda z, t: t[3])
+                if best is None:
+                    continue
+                uc = best[0] * scale
+                # the cusp ends a jump if the folds on either side are observable ones
+                obs = labels[i] == "jump" or labels[i + 1] == "jump"
+                cusps.append(Cusp(w=float(uc[2]), value=float(uc[3]), p0=float(uc[0]), v0=float(uc[1]),
+                                  observable=bool(obs)))
+    U = np.array(us)
+    curve = BoundaryCurve(kind=kind, parameter=path.parameter, w=U[:, 2], value=U[:, 3], label=labels,
+                          p0=U[:, 0], v0=U[:, 1], other_multiplier=np.array(others),
+                          stop_reason=f"one end: {rb}; other end: {ra}")
+    return curve, cusps, system
+
+
+def _on_curve(curve: BoundaryCurve, w: float, lam: float, x) -> bool:
+    """True if ``curve`` passes through the orbit ``x`` at (w, lam) (up to local spacing)."""
+    P = np.column_stack([curve.p0, curve.v0, curve.w, curve.value])
+    q = np.array([x[0], x[1], w, lam])
+    sc = np.array([1.0, 1.0, 0.05, 0.05 * max(abs(lam), 0.1)])
+    d = np.linalg.norm((P - q) / sc, axis=1)
+    return bool(d.min() < 0.5)
+
+
+# ---------------------------------------------------------------------------------------------
+# grazing
+# ---------------------------------------------------------------------------------------------
+def _scan_grid(w_min, w_max, step=0.01):
+    n = max(int(math.ceil((w_max - w_min) / step)), 2)
+    return np.linspace(w_min, w_max, n + 1)
+
+
+def _local_min(gs: GrazingSystem, lam, a, b, tol=1e-9):
+    """Minimise p_min over w in [a, b] (golden section + parabolic, scipy's bounded Brent)."""
+    from scipy.optimize import minimize_scalar
+
+    prm = gs.path.prm(lam)
+    buf = np.empty(7)
+
+    def f(w):
+        gs.evaluations += 1
+        contact_orbit(prm, float(w), gs.n_min, buf)
+        return buf[0]
+
+    r = minimize_scalar(f, bounds=(a, b), method="bounded", options={"xatol": tol})
+    return float(r.x), float(r.fun)
+
+
+class GrazingEnvelope:
+    """m(lambda) = min over w in [w_min, w_max] of the contact orbit's p_min.
+
+    A full scan (step 0.01) finds the local minima over w; each is refined by bounded Brent.
+    Later evaluations refine the known candidates only (the minima move continuously with
+    lambda); :meth:`verify` rescans at the final value to catch a new one.
+    """
+
+    def __init__(self, gs: GrazingSystem, w_min, w_max):
+        self.gs = gs
+        self.w_min, self.w_max = w_min, w_max
+        self.grid = _scan_grid(w_min, w_max)
+        self.candidates = None
+
+    def scan(self, lam):
+        prm = self.gs.path.prm(lam)
+        out = np.empty((self.grid.size, 2))
+        contact_pmin_scan(prm, self.grid, self.gs.n_min, out)
+        self.gs.evaluations += self.grid.size
+        p = out[:, 0]
+        idx = [i for i in range(p.size) if (i == 0 or p[i] <= p[i - 1]) and (i == p.size - 1 or p[i] <= p[i + 1])]
+        # keep the deepest few: shallow ripples cannot become the global minimum nearby
+        idx = sorted(idx, key=lambda i: p[i])[:6]
+        self.candidates = [float(self.grid[i]) for i in idx]
+        return p
+
+    def __call__(self, lam):
+        if self.candidates is None:
+            self.scan(lam)
+        step = self.grid[1] - self.grid[0]
+        best = (math.nan, math.inf)
+        new = []
+        for wc in self.candidates:
+            a, b = max(self.w_min, wc - 1.5 * step), min(self.w_max, wc + 1.5 * step)
+            w, v = _local_min(self.gs, lam, a, b)
+            new.append(w)
+            if v < best[1]:
+                best = (w, v)
+        self.candidates = new
+        return best
+
+    def verify(self, lam, value):
+        p = self.scan(lam)
+        return bool(p.min() >= value - 1e-6)
+
+
+def grazing_value(path: ParameterPath, w_min: float, w_max: float, *, n_min=256, envelope=None, tol=1e-9):
+    """The grazing envelope lambda_g: the lambda at which min over w of p_min equals 1.
+
+    Returns ``(lambda_g, w_g, reason)``; NaN with a reason when the range does not bracket it
+    (``below_range``: linear everywhere already at the lower end; ``above_range``: still impacting
+    at the upper end).  Assumes p_min grows with lambda (more load or damping, less excursion),
+    as it does for Tp and zeta.
+    """
+    from scipy.optimize import brentq
+
+    gs = envelope.gs if envelope is not None else GrazingSystem(path, n_min)
+    env = envelope if envelope is not None else GrazingEnvelope(gs, w_min, w_max)
+    lo, hi = path.bounds
+
+    def m(lam):
+        return env(lam)[1] - 1.0
+
+    # bracket around the current value first (cheap), then the whole range
+    v0 = min(max(path.value0, lo), hi)
+    a, b = max(lo, 0.9 * v0), min(hi, 1.1 * v0)
+    fa, fb = m(a), m(b)
+    if fa > 0.0 and a > lo:
+        a, fa = lo, m(lo)
+    if fb < 0.0 and b < hi:
+        b, fb = hi, m(hi)
+    if fa > 0.0:
+        return math.nan, math.nan, "below_range"
+    if fb < 0.0:
+        return math.nan, math.nan, "above_range"
+    lam = brentq(m, a, b, xtol=tol, rtol=1e-12)
+    w, v = env(lam)
+    if not env.verify(lam, v):
+        # another frequency dips deeper at lambda_g: redo with the new candidates
+        lam = brentq(m, a, b, xtol=tol, rtol=1e-12)
+        w, v = env(lam)
+    return float(lam), float(w), ""
+
+
+def grazing_curve(path: ParameterPath, w_min: float, w_max: float, *, n_min=256, max_points=400):
+    """The grazing curve ``p_min(w, lambda) = 1`` over ``[w_min, w_max]`` by pseudo-arclength.
+
+    Starts at the first frequency where the parameter range brackets the root; a piece that
+    leaves the range stops there and the next piece starts where it re-enters.
+    """
+    from scipy.optimize import brentq
+
+    gs = GrazingSystem(path, n_min)
+    lo, hi = path.bounds
+    curves = []
+    w = w_min
+    grid = _scan_grid(w_min, w_max, 0.02)
+
+    def root_at(wx):
+        glo, ghi = gs.g(wx, lo), gs.g(wx, hi)
+        if glo * ghi > 0.0:
+            return None
+        return brentq(lambda l: gs.g(wx, l), lo, hi, xtol=1e-12)
+
+    i = 0
+    while i < grid.size:
+        w = grid[i]
+        lam = root_at(w)
+        if lam is None:
+            i += 1
+            continue
+        u0 = np.array([w, lam])
+        scale = np.array([0.1, max(0.1 * abs(lam), 0.05)])
+        cont = Arclength(gs, scale, ds=0.05, ds_max=0.3, min_cos=0.98)
+
+        def stop(u, zs):
+            if not path.inside(u[1]):
+                return "left_table_range" if path.table_mesh else "parameter_bound"
+            if u[0] > w_max:
+                return "reached_w_max"
+            if u[0] < w_min:
+                return "reached_w_min"
+            return ""
+
+        zs, _, _, reason = cont.run(u0 / scale, np.array([1.0, 0.0]), stop, max_points=max_points)
+        U = np.array([z * scale for z in zs])
+        # clip the last point back into the intervals (it triggered the stop)
+        keep = (U[:, 0] >= w_min - 1e-12) & (U[:, 0] <= w_max + 1e-12) & np.array([path.inside(x) for x in U[:, 1]])
+        U = U[keep]
+        t_touch = [gs.orbit(a, b)[1] for a, b in U]
+        curves.append(BoundaryCurve(kind="grazing", parameter=path.parameter, w=U[:, 0], value=U[:, 1],
+                                    label=["drive"] * len(U), stop_reason=f"start: w = {w:.4g}; end: {reason}",
+                                    other_multiplier=np.array(t_touch)))
+        if reason in ("reached_w_max", "max_points", "step_too_small") or U.size == 0:
+            break
+        # continue the scan beyond the end of this piece
+        i = int(np.searchsorted(grid, U[:, 0].max() + 0.02))
+    return curves, gs
+
+
+# ---------------------------------------------------------------------------------------------
+# seeds: folds and period doublings of the case's own branches
+# ---------------------------------------------------------------------------------------------
+def seed_bifurcations(case: LoadCase, w_min: float, w_max: float, settings=None, branches=None):
+    """Located folds and period doublings (period-1 orbits) of the case's branches:
+    ``[(kind, u = (p0, v0, w, lambda-independent))]`` from :func:`compute_branches`."""
+    from .continuation import compute_branches
+
+    bs = branches if branches is not None else compute_branches(case, w_min, w_max, settings=settings)
+    out = []
+    for b in bs.bifurcations:
+        if b.type in ("fold", "period_doubling") and b.orbit.n_periods == 1:
+            out.append((b.type, b.orbit))
+    return out, bs
+
+
+# ---------------------------------------------------------------------------------------------
+# the entry points
+# ---------------------------------------------------------------------------------------------
+def boundary_curves(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5, parameter: str = "tp", *,
+                    fixed_mesh: bool | None = None, table=None, extrapolate: bool = False, settings=None,
+                    value_range=None, max_points: int = 200, grazing: bool = True,
+                    period_doubling: bool = True, branches=None) -> BoundaryCurves:
+    """Grazing, fold and period-doubling curves of ``case`` in (w, ``parameter``), with cusps.
+
+    The folds and period doublings of the case's own periodic-orbit branches over
+    ``[w_min, w_max]`` (:func:`hypoid.continuation.compute_branches`, or ``branches``) are
+    each continued in ``parameter`` both ways until the curve leaves the frequency interval,
+    the parameter's range (the table's load range for ``tp`` with the load-dependent mesh,
+    unless ``extrapolate``) or ``value_range``, or closes.  A fold curve that passes a
+    turning point in the parameter has a cusp there: the hysteresis loop of its two folds ends.
+    The grazing curve of the contact orbit and its envelope complete the picture.
+    """
+    w_min, w_max = _check_interval(w_min, w_max)
+    path = ParameterPath(case, parameter, fixed_mesh=fixed_mesh, table=table, extrapolate=extrapolate)
+    if not path.inside(path.value0):
+        raise ValidationError(parameter, f"{path.value0} is outside the range {path.bounds}")
+    n_min = _n_min(settings)
+    if value_range is not None:
+        value_range = (float(value_range[0]), float(value_range[1]))
+    out = BoundaryCurves(parameter=parameter, mode=path.mode, case=case, w_min=w_min, w_max=w_max)
+    seeds, _ = seed_bifurcations(case, w_min, w_max, settings, branches)
+    for kind, orbit in seeds:
+        if kind == "period_doubling" and not period_doubling:
+            continue
+        if any(c.kind == kind and _on_curve(c, orbit.w, path.value0, orbit.x) for c in out.curves):
+            continue  # already on a continued curve (e.g. the other fold of the same loop)
+        u0 = np.array([orbit.x[0], orbit.x[1], orbit.w, path.value0])
+        try:
+            curve, cusps, _ = continue_orbit_curve(path, kind, u0, n_min=n_min, w_min=w_min, w_max=w_max,
+                                                   lam_range=value_range, max_points=max_points)
+        except ShootingError as err:
+            out.notes.append(f"{kind} at w = {orbit.w:.5g}: not continued ({err})")
+            continue
+        out.curves.append(curve)
+        out.cusps += cusps
+        for why in curve.stop_reason.split("; "):
+            if "left_table_range" in why:
+                out.notes.append(f"a {kind} curve leaves the table's load range {path.bounds} and stops there "
+                                 "(pass extrapolate=True to follow it further)")
+    if grazing:
+        g_curves, gs = grazing_curve(path, w_min, w_max, n_min=n_min)
+        out.curves = g_curves + out.curves
+        lam, w, reason = grazing_value(path, w_min, w_max, n_min=n_min)
+        out.grazing_value, out.grazing_w = lam, w
+        if reason:
+            out.notes.append(f"grazing value not bracketed by the range {path.bounds}: {reason}")
+    return out
+
+
+@dataclass
+class CriticalLoad:
+    """Tp* (jumps end, at the cusp frequency ``w_cusp``) and the grazing load Tp_g (linear at
+    every frequency above it, touching at ``w_grazing``) at one damping ratio.  For
+    :func:`critical_damping` the same with zeta in place of Tp (``value_star`` / ``value_grazing``).
+    """
+
+    zeta: float
+    tp: float
+    parameter: str
+    value_star: float
+    w_cusp: float
+    value_grazing: float
+    w_grazing: float
+    mode: str
+    reason: str = ""
+
+    @property
+    def tp_star(self) -> float:
+        return self.value_star if self.parameter == "tp" else math.nan
+
+    @property
+    def tp_grazing(self) -> float:
+        return self.value_grazing if self.parameter == "tp" else math.nan
+
+    def to_dict(self) -> dict:
+        d = {"zeta": _num(self.zeta), "tp": _num(self.tp), "parameter": self.parameter,
+             "w_cusp": _num(self.w_cusp), "w_grazing": _num(self.w_grazing), "mode": self.mode,
+             "reason": self.reason}
+        if self.parameter == "tp":
+            d.update(tp_star=_num(self.value_star), tp_grazing=_num(self.value_grazing))
+        else:
+            d.update(zeta_star=_num(self.value_star), zeta_grazing=_num(self.value_grazing))
+        return d
+
+
+def _check_interval(w_min, w_max):
+    try:
+        w_min, w_max = float(w_min), float(w_max)
+    except (TypeError, ValueError):
+        raise ValidationError("w_min", "expected numbers") from None
+    if not (math.isfinite(w_min) and w_min > 0):
+        raise ValidationError("w_min", f"must be finite and > 0, got {w_min}")
+    if not (math.isfinite(w_max) and w_max > w_min):
+        raise ValidationError("w_max", f"must be finite and > w_min = {w_min}, got {w_max}")
+    return w_min, w_max
+
+
+def _n_min(settings):
+    from .orbits import _steps
+
+    return _steps(resolve_settings(settings))
+
+
+def _hysteresis_window(case, w_min, w_max, settings):
+    """Frequency windows around the case's hysteresis loops (up and down sweeps differ)."""
+    from .jumps import hysteresis_intervals
+    from .sweep import frequency_grid, sweep
+
+    res = sweep(case, frequency_grid(w_min, w_max, 0.01), direction="both", settings=settings, parallel=False)
+    return [(max(w_min, a - 0.03), min(w_max, b + 0.03)) for a, b in hysteresis_intervals(res)]
+
+
+def _cusps_of(path, kind_case, w_min, w_max, settings, n_min, lam_range=None):
+    """Cusps of the fold curves through the folds of ``kind_case``'s hysteresis loops."""
+    from .continuation import compute_branches
+
+    cusps = []
+    curves = []
+    for a, b in _hysteresis_window(kind_case, w_min, w_max, settings):
+        bs = compute_branches(kind_case, a, b, settings=settings, max_period=1)
+        for bif in bs.bifurcations:
+            if bif.type != "fold":
+                continue
+            if any(_on_curve(c, bif.w, path.value0, bif.orbit.x) for c in curves):
+                continue
+            u0 = np.array([bif.orbit.x[0], bif.orbit.x[1], bif.w, path.value0])
+            try:
+                curve, cs, _ = continue_orbit_curve(path, "fold", u0, n_min=n_min, w_min=w_min, w_max=w_max,
+                                                    lam_range=lam_range, max_points=120)
+            except ShootingError:
+                continue
+            curves.append(curve)
+            cusps += [c for c in cs if c.observable]
+    return cusps, curves
+
+
+class _CuspTracker:
+    """Continue one cusp in a second parameter mu (zeta for Tp*, Tp for zeta*).
+
+    At the new mu the fold curve is found on the plane through the predicted cusp normal to the
+    previous cusp's tangent (the fold curve crosses it transversally near its new cusp), then the
+    turning point in lambda is located along the curve by a secant on the tangent's lambda part.
+    """
+
+    def __init__(self, make_path, n_min):
+        self.make_path = make_path
+        self.n_min = n_min
+        self.history = []  # (mu, u, tau_scaled, scale)
+
+    def start(self, mu, cusp: Cusp):
+        path = self.make_path(mu)
+        system = OrbitCurveSystem(path, "fold", self.n_min)
+        u = np.array([cusp.p0, cusp.v0, cusp.w, cusp.value])
+        scale = _scale_for(u)
+        r = system.evaluate(u)
+        tau = _tangent(r[1] * scale[None, :], None)
+        self.history = [(mu, u, tau, scale)]
+        return system
+
+    def step(self, mu):
+        path = self.make_path(mu)
+        system = OrbitCurveSystem(path, "fold", self.n_min)
+        mu0, u0, tau0, scale = self.history[-1]
+        if len(self.history) >= 2:
+            mu1, u1, _, _ = self.history[-2]
+            pred = u0 + (u0 - u1) * (mu - mu0) / (mu0 - mu1)
+        else:
+            pred = u0.copy()
+        cont = Arclength(system, scale)
+        z_pred = pred / scale
+        r = cont.correct(z_pred, tau0, (tau0, z_pred))
+        if r is None:
+            return None
+        z, A, _, _ = r
+        tau = _tangent(A, tau0)
+        # move towards the maximum of lambda: tau[3] ~ -2 c (s - s*) near the cusp
+        d = tau if tau[3] >= 0.0 else -tau
+        ds = 0.02
+        found = None
+        for _ in range(16):
+            rr = cont.correct(z + ds * d, d)
+            if rr is None:
+                ds *= 0.5
+                if ds < 1e-6:
+                    break
+                continue
+            t2 = _tangent(rr[1], d)
+            if t2[3] <= 0.0:
+                found = cont.locate(z, d, ds, lambda zz, tt: tt[3])
+                break
+            z, d = rr[0], t2
+            ds *= 1.5
+        if found is None:
+            return None
+        zc, tc = found[0], found[1]
+        if np.dot(tc, tau0) < 0:
+            tc = -tc
+        uc = zc * scale
+        if not path.inside(uc[3]):
+            return "left_range"
+        self.history.append((mu, uc, tc, scale))
+        obs = _orbit_labels("fold", system.monodromy(uc))[0]
+        return Cusp(w=float(uc[2]), value=float(uc[3]), p0=float(uc[0]), v0=float(uc[1]),
+                    observable=True), obs, system.evaluations
+
+
+def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01, fixed_mesh: bool = False,
+                   table=None, extrapolate: bool = False, w_min: float = 0.1, w_max: float = 2.5,
+                   settings=None, grazing: bool = True) -> list:
+    """Tp*(zeta) and Tp_g(zeta) over the damping ratios ``zetas``.
+
+    The cusp is located once (folds of the hysteresis loops at ``tp_seed`` and the zeta of the
+    list closest to the case's, continued in Tp to their cusp) and then continued in zeta
+    (:class:`_CuspTracker`), so each further zeta costs a few Newton solves, not a sweep.  With
+    ``fixed_mesh`` the mesh of ``case`` (default: the table's at ``tp_seed``) stays fixed while
+    Tp varies; otherwise the table's load-dependent mesh is used.
+    """
+    zetas = np.asarray(zetas, float).ravel()
+    if zetas.size == 0 or not np.all(np.isfinite(zetas)) or np.any(zetas <= 0) or np.any(zetas > 1):
+        raise ValidationError("zeta", "expected damping ratios in (0, 1]")
+    w_min, w_max = _check_interval(w_min, w_max)
+    settings = resolve_settings(settings)
+    n_min = _n_min(settings)
+    if case is None:
+        case = LoadCase.from_table(tp_seed, zeta=float(zetas[0]), table=table, extrapolate=extrapolate)
+    elif not isinstance(case, LoadCase):
+        raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
+
+    def make_path(z):
+        return ParameterPath(case.copy(zeta=float(z)), "tp", fixed_mesh=fixed_mesh, table=table,
+                             extrapolate=extrapolate)
+
+    order = np.argsort(np.abs(zetas - case.zeta), kind="stable")
+    z0 = float(zetas[order[0]])
+    results = {}
+    # -- the cusp at z0 ---------------------------------------------------------------------
+    path0 = make_path(z0)
+    cusps, _ = _cusps_of(path0, path0.case, w_min, w_max, settings, n_min)
+    if cusps:
+        top = max(cusps, key=lambda c: c.value)
+        tracker = _CuspTracker(make_path, n_min)
+        tracker.start(z0, top)
+        results[z0] = (top.value, top.w, "")
+        # continue the cusp up and down in zeta from z0 through the requested values
+        for side in (np.sort(zetas[zetas > z0]), np.sort(zetas[zetas < z0])[::-1]):
+            tracker.history = tracker.history[:1]
+            for k, z in enumerate(side):
+                res = _track_to(tracker, float(z))
+                if res is None or isinstance(res, str):
+                    why = ("left_table_range: the cusp leaves the table's load range" if res == "left_range"
+                           else "cusp continuation failed")
+                    for zz in side[k:]:
+                        results[float(zz)] = (math.nan, math.nan, why)
+                    break
+                results[float(z)] = (res.value, res.w, "")
+    else:
+        for z in zetas:
+            results[float(z)] = (math.nan, math.nan, f"no hysteresis at Tp = {case.tp:g}, zeta = {z0:g} to start from")
+    out = []
+    env = None
+    for z in zetas:
+        star, wc, why = results[float(z)]
+        lam_g, w_g, reason = (math.nan, math.nan, "")
+        if grazing:
+            path = make_path(z)
+            gs = GrazingSystem(path, n_min)
+            if env is None:
+                env = GrazingEnvelope(gs, w_min, w_max)
+            else:
+                env.gs = gs
+            lam_g, w_g, reason = grazing_value(path, w_min, w_max, n_min=n_min, envelope=env)
+        msg = "; ".join(x for x in (why, f"grazing {reason}" if reason else "") if x)
+        out.append(CriticalLoad(zeta=float(z), tp=math.nan, parameter="tp", value_star=star, w_cusp=wc,
+                                value_grazing=lam_g, w_grazing=w_g, mode="fixed" if fixed_mesh else "table",
+                                reason=msg))
+    return out
+
+
+def _track_to(tracker: _CuspTracker, mu: float, min_step: float = 1e-4):
+    """Advance the tracker to ``mu``, halving the step while the corrector fails."""
+    mu0 = tracker.history[-1][0]
+    target = mu
+    step = mu - mu0
+    res = None
+    while abs(tracker.history[-1][0] - target) > 1e-14:
+        cur = tracker.history[-1][0]
+        nxt = cur + step if abs(target - cur) > abs(step) else target
+        r = tracker.step(nxt)
+        if r is None:
+            step *= 0.5
+            if abs(step) < min_step:
+                return None
+            continue
+        if isinstance(r, str):
+            return r
+        res = r[0]
+    return res
+
+
+def critical_load(zeta: float = 0.04, **options) -> CriticalLoad:
+    """Tp* (the exact end of the jumps: the cusp of the fold curves) with its cusp frequency,
+    and the grazing load Tp_g, at one damping ratio.  ``options`` as :func:`critical_loads`.
+
+    >>> r = critical_load(zeta=0.04)      # doctest: +SKIP
+    >>> r.tp_star, r.w_cusp, r.tp_grazing
+    """
+    return critical_loads([zeta], **options)[0]
+
+
+def critical_damping(tp: float = 2.01, *, case: LoadCase | None = None, zeta_seed: float = 0.04,
+                     fixed_mesh: bool = False, table=None, extrapolate: bool = False, w_min: float = 0.1,
+                     w_max: float = 2.5, settings=None) -> CriticalLoad:
+    """zeta* at load ``tp``: the damping above which this load stops jumping (the cusp of the
+    fold curves in (w, zeta)), and zeta_g, above which its response is linear at every frequency.
+    The folds are seeded at ``zeta_seed`` (or the case's zeta)."""
+    settings = resolve_settings(settings)
+    n_min = _n_min(settings)
+    w_min, w_max = _check_interval(w_min, w_max)
+    if case is None:
+        case = LoadCase.from_table(tp, zeta=zeta_seed, table=table, extrapolate=extrapolate)
+    if fixed_mesh:
+        case = case.copy(tp=float(tp))
+    path = ParameterPath(case, "zeta", fixed_mesh=True)
+    cusps, _ = _cusps_of(path, case, w_min, w_max, settings, n_min)
+    if cusps:
+        top = max(cusps, key=lambda c: c.value)
+        star, wc, why = top.value, top.w, ""
+    else:
+        star, wc, why = math.nan, math.nan, f"no hysteresis at zeta = {case.zeta:g} to start from"
+    lam_g, w_g, reason = grazing_value(path, w_min, w_max, n_min=n_min)
+    msg = "; ".join(x for x in (why, f"grazing {reason}" if reason else "") if x)
+    return CriticalLoad(zeta=math.nan, tp=float(case.tp), parameter="zeta", value_star=star, w_cusp=wc,
+                        value_grazing=lam_g, w_grazing=w_g, mode="fixed" if fixed_mesh else "table", reason=msg)
+
+
+__all__ = ["BoundaryCurve", "BoundaryCurves", "CriticalLoad", "Cusp", "ParameterPath", "boundary_curves",
+           "continue_orbit_curve", "critical_damping", "critical_load", "critical_loads", "grazing_curve",
+           "grazing_value"]
