@@ -111,6 +111,20 @@ class ParameterPath:
                     i = eq.harmonic_offset(qi, n, nh)
                     self._cols.append((i, f"{q}_a{n}", True))
                     self._cols.append((i + 1, f"{q}_phase{n}_pi", False))
+            self._idx = np.array([c[0] for c in self._cols])
+            self._amp = np.array([c[2] for c in self._cols])
+            # all the table's PCHIP pieces in one piecewise polynomial (same breakpoints, the
+            # coefficients stacked): one evaluation per call instead of one per column
+            from scipy.interpolate import PPoly
+
+            self._const = np.array([self.table.value(c[1], self.value0) for c in self._cols])
+            interp = getattr(self.table, "_interp", {})
+            self._var = np.array([interp.get(c[1]) is not None for c in self._cols])
+            self._ppoly = None
+            if self._var.any():
+                polys = [interp[c[1]] for c in self._cols if interp.get(c[1]) is not None]
+                coef = np.stack([p.c for p in polys], axis=-1)
+                self._ppoly = PPoly(coef, polys[0].x, extrapolate=True)
 
     @property
     def mode(self) -> str:
@@ -128,9 +142,10 @@ class ParameterPath:
         if self.table_mesh:
             # the same PCHIP values as MeshTable.mesh_at (amplitudes clipped at 0), without
             # building param objects: this runs a few times per Newton iteration
-            for i, col, amp in self._cols:
-                x = self.table.value(col, value)
-                out[i] = max(0.0, x) if amp else x
+            vals = self._const.copy()
+            if self._ppoly is not None:
+                vals[self._var] = self._ppoly(value)
+            out[self._idx] = np.where(self._amp, np.maximum(vals, 0.0), vals)
         return out
 
     def case_at(self, value: float) -> LoadCase:
@@ -383,7 +398,7 @@ class Arclength:
                 break
         return zs, taus, extras, reason
 
-    def locate(self, z0, tau0, ds, value, max_iter=30, tol=1e-12):
+    def locate(self, z0, tau0, ds, value, max_iter=30, tol=1e-12, s_tol=1e-11):
         """Zero of ``value(z, tau)`` between ``z0`` (s = 0) and the next point (s = ds) by an
         Illinois secant on s, points corrected on the planes ``tau0 . (z - z0 - s tau0) = 0``."""
         fa = value(z0, tau0)
@@ -407,7 +422,7 @@ class Arclength:
             t = _tangent(r[1], tau0)
             f = value(r[0], t)
             best = (r[0], t, r[2])
-            if abs(f) < tol or b - a < 1e-11:
+            if abs(f) < tol or b - a < s_tol:
                 break
             if f * fa > 0.0:
                 a, fa = s, f
@@ -686,11 +701,12 @@ class _Stop:
 
 
 def continue_orbit_curve(path: ParameterPath, kind: str, u0, *, n_min: int = 256, w_min=0.05, w_max=3.0,
-                         lam_range=None, max_points=200, ds=0.05):
+                         lam_range=None, max_points=200, ds=0.05, until_cusp=False):
     """Follow the fold (or period-doubling) curve through ``u0 = (p0, v0, w, lambda)`` both ways.
 
     Returns ``(curve, cusps, system)``: a :class:`BoundaryCurve` ordered along the curve and the
-    located turning points in lambda (cusps, for folds).
+    located turning points in lambda (cusps, for folds).  ``until_cusp``: one way only, towards
+    increasing lambda, ending just past the first turning point (what a critical value needs).
     """
     system = OrbitCurveSystem(path, kind, n_min)
     u0 = np.asarray(u0, float)
@@ -701,10 +717,23 @@ def continue_orbit_curve(path: ParameterPath, kind: str, u0, *, n_min: int = 256
         raise ShootingError("the start of the curve is not a finite orbit")
     tau0 = _tangent(r[1] * scale[None, :], None)
     halves = []
-    for sgn in (+1.0, -1.0):
-        stop = _Stop(path, w_min, w_max, u0, scale, lam_range)
+    signs = (+1.0, -1.0)
+    if until_cusp:
+        # only towards increasing lambda, and only up to the first turning point in lambda
+        signs = (1.0 if tau0[3] >= 0 else -1.0,)
+    for sgn in signs:
+        base = _Stop(path, w_min, w_max, u0, scale, lam_range)
+
+        def stop(u, zs, base=base):
+            why = base(u, zs)
+            if why or not until_cusp or len(zs) < 2:
+                return why
+            return "turned" if (zs[-1][3] - zs[-2][3]) < 0.0 else ""
+
         zs, taus, extras, reason = cont.run(u0 / scale, sgn * tau0, stop, max_points=max_points)
         halves.append((zs, taus, extras, reason))
+    if until_cusp:
+        halves.append(([halves[0][0][0]], [halves[0][1][0]], [halves[0][2][0]], "start"))
     (za, ta, ea, ra), (zb, tb, eb, rb) = halves
     zs = zb[:0:-1] + za
     taus = [-t for t in tb[:0:-1]] + ta
@@ -721,7 +750,7 @@ def continue_orbit_curve(path: ParameterPath, kind: str, u0, *, n_min: int = 256
             if taus[i][3] * taus[i + 1][3] < 0.0 and taus[i][3] != 0.0:
                 # a turning point of the fold curve in lambda: the cusp
                 ds_i = float(np.dot(taus[i], zs[i + 1] - zs[i]))
-                best = cont.locate(zs[i], taus[i], ds_i, lambda z, t: t[3])
+                best = cont.locate(zs[i], taus[i], ds_i, lambda z, t: t[3], s_tol=1e-4 * ds_i)
                 if best is None:
                     continue
                 uc = best[0] * scale
@@ -753,104 +782,131 @@ def _scan_grid(w_min, w_max, step=0.01):
     return np.linspace(w_min, w_max, n + 1)
 
 
-def _local_min(gs: GrazingSystem, lam, a, b, tol=1e-9):
-    """Minimise p_min over w in [a, b] (golden section + parabolic, scipy's bounded Brent)."""
-    from scipy.optimize import minimize_scalar
-
-    prm = gs.path.prm(lam)
-    buf = np.empty(7)
-
-    def f(w):
-        gs.evaluations += 1
-        contact_orbit(prm, float(w), gs.n_min, buf)
-        return buf[0]
-
-    r = minimize_scalar(f, bounds=(a, b), method="bounded", options={"xatol": tol})
-    return float(r.x), float(r.fun)
-
-
 class GrazingEnvelope:
-    """m(lambda) = min over w in [w_min, w_max] of the contact orbit's p_min.
+    """The grazing envelope: the largest lambda on the grazing curve over ``[w_min, w_max]``.
 
-    A full scan (step 0.01) finds the local minima over w; each is refined by bounded Brent.
-    Later evaluations refine the known candidates only (the minima move continuously with
-    lambda); :meth:`verify` rescans at the final value to catch a new one.
+    At that point (w_g, lambda_g) the contact orbit's p_min is 1 and stationary in w:
+    ``F = (p_min - 1, dp_min/dw) = 0``, solved by Newton (derivatives by central differences
+    of the Hermite p_min, which is smooth there).  Candidates come from one scan over w (step
+    0.01) at the first lambda: the deepest local minima of p_min.  For a series of cases
+    (e.g. zeta after zeta) the candidates are carried over, each Newton starting from the last
+    solution, so only the first case pays for the scan.
     """
+
+    H_W = 1e-4
 
     def __init__(self, gs: GrazingSystem, w_min, w_max):
         self.gs = gs
         self.w_min, self.w_max = w_min, w_max
         self.grid = _scan_grid(w_min, w_max)
-        self.candidates = None
+        self.candidates = None  # list of (w, lam)
 
     def scan(self, lam):
+        """p_min over the scan grid at ``lam`` (one jitted call)."""
         prm = self.gs.path.prm(lam)
         out = np.empty((self.grid.size, 2))
         contact_pmin_scan(prm, self.grid, self.gs.n_min, out)
         self.gs.evaluations += self.grid.size
-        p = out[:, 0]
+        return out[:, 0]
+
+    def _p(self, w, lam):
+        return float(self.gs.orbit(w, lam)[0])
+
+    def newton(self, w, lam, max_iter=12):
+        """(w_g, lam_g) from a start near it, or None."""
+        h = self.H_W
+        lo, hi = self.gs.path.bounds
+        for _ in range(max_iter):
+            k = FD_REL * 100 * max(abs(lam), 1e-2)
+            P = np.array([[self._p(w + i * h, lam + j * k) for j in (-1, 0, 1)] for i in (-1, 0, 1)])
+            F1 = P[1, 1] - 1.0
+            F2 = (P[2, 1] - P[0, 1]) / (2 * h)
+            a11 = F2
+            a12 = (P[1, 2] - P[1, 0]) / (2 * k)
+            a21 = (P[2, 1] - 2 * P[1, 1] + P[0, 1]) / (h * h)
+            a22 = ((P[2, 2] - P[0, 2]) - (P[2, 0] - P[0, 0])) / (4 * h * k)
+            det = a11 * a22 - a12 * a21
+            if det == 0.0 or not np.isfinite(det):
+                return None
+            dw = -(a22 * F1 - a12 * F2) / det
+            dl = -(-a21 * F1 + a11 * F2) / det
+            # keep the step modest: far from the solution the quadratic model is poor
+            dw = float(np.clip(dw, -0.02, 0.02))
+            dl = float(np.clip(dl, -0.2 * max(abs(lam), 0.05), 0.2 * max(abs(lam), 0.05)))
+            w, lam = w + dw, lam + dl
+            if lam > hi + 0.05 * max(abs(hi), 1.0):
+                return "above"
+            if not (self.w_min <= w <= self.w_max) or lam < lo - 0.5 * max(abs(lo), 0.05):
+                return None
+            if abs(dw) < 1e-9 and abs(dl) < 1e-10 * max(1.0, abs(lam)):
+                return w, lam
+        return (w, lam) if abs(F1) < 1e-9 else None
+
+    def _start(self, lam0):
+        from scipy.optimize import brentq
+
+        p = self.scan(lam0)
         idx = [i for i in range(p.size) if (i == 0 or p[i] <= p[i - 1]) and (i == p.size - 1 or p[i] <= p[i + 1])]
-        # keep the deepest few: shallow ripples cannot become the global minimum nearby
-        idx = sorted(idx, key=lambda i: p[i])[:6]
-        self.candidates = [float(self.grid[i]) for i in idx]
-        return p
+        idx = sorted(idx, key=lambda i: p[i])[:3]
+        lo, hi = self.gs.path.bounds
+        cands = []
+        for i in idx:
+            wc = float(self.grid[i])
+            glo, ghi = self.gs.g(wc, lo), self.gs.g(wc, hi)
+            if glo * ghi > 0.0:
+                cands.append((wc, lo if glo > 0 else hi, "below_range" if glo > 0 else "above_range"))
+                continue
+            cands.append((wc, brentq(lambda l: self.gs.g(wc, l), lo, hi, xtol=1e-10), ""))
+        return cands
 
-    def __call__(self, lam):
+    def solve(self, lam0):
+        """``(lambda_g, w_g, reason)`` for the current system (``lam0``: where to scan first)."""
+        lo, hi = self.gs.path.bounds
         if self.candidates is None:
-            self.scan(lam)
-        step = self.grid[1] - self.grid[0]
-        best = (math.nan, math.inf)
-        new = []
-        for wc in self.candidates:
-            a, b = max(self.w_min, wc - 1.5 * step), min(self.w_max, wc + 1.5 * step)
-            w, v = _local_min(self.gs, lam, a, b)
-            new.append(w)
-            if v < best[1]:
-                best = (w, v)
-        self.candidates = new
-        return best
+            starts = self._start(lam0)
+            if starts and all(r == "above_range" for _, _, r in starts):
+                return math.nan, math.nan, "above_range"
+            if starts and all(r == "below_range" for _, _, r in starts):
+                return math.nan, math.nan, "below_range"
+            starts = [(w, l) for w, l, r in starts if not r]
+        else:
+            starts = self.candidates
+        sols = []
+        above = False
+        for w, lam in starts:
+            r = self.newton(w, lam)
+            if r == "above":
+                above = True
+                sols.append((w, lam))  # keep tracking it from its last in-range solution
+            elif r is not None:
+                sols.append(r)
+            elif self.candidates is not None:
+                # lost a carried-over candidate: start afresh from a scan
+                self.candidates = None
+                return self.solve(lam0)
+        self.candidates = sols or None
+        if above:
+            return math.nan, math.nan, "above_range"
+        if not sols:
+            return math.nan, math.nan, "grazing envelope not converged"
+        w, lam = max(sols, key=lambda t: t[1])
+        if lam > hi + 1e-12:
+            return math.nan, math.nan, "above_range"
+        if lam < lo - 1e-12:
+            return math.nan, math.nan, "below_range"
+        return float(lam), float(w), ""
 
-    def verify(self, lam, value):
-        p = self.scan(lam)
-        return bool(p.min() >= value - 1e-6)
 
+def grazing_value(path: ParameterPath, w_min: float, w_max: float, *, n_min=256, envelope=None):
+    """The grazing envelope lambda_g: above it the contact orbit keeps p >= 1 at every w.
 
-def grazing_value(path: ParameterPath, w_min: float, w_max: float, *, n_min=256, envelope=None, tol=1e-9):
-    """The grazing envelope lambda_g: the lambda at which min over w of p_min equals 1.
-
-    Returns ``(lambda_g, w_g, reason)``; NaN with a reason when the range does not bracket it
-    (``below_range``: linear everywhere already at the lower end; ``above_range``: still impacting
-    at the upper end).  Assumes p_min grows with lambda (more load or damping, less excursion),
-    as it does for Tp and zeta.
+    Returns ``(lambda_g, w_g, reason)``; NaN with a reason when the parameter range does not
+    hold it (``below_range``: linear everywhere already at the lower end; ``above_range``: still
+    impacting at the upper end).  ``envelope``: a :class:`GrazingEnvelope` carried over from a
+    neighbouring case (its candidates seed the Newton solves).
     """
-    from scipy.optimize import brentq
-
-    gs = envelope.gs if envelope is not None else GrazingSystem(path, n_min)
-    env = envelope if envelope is not None else GrazingEnvelope(gs, w_min, w_max)
-    lo, hi = path.bounds
-
-    def m(lam):
-        return env(lam)[1] - 1.0
-
-    # bracket around the current value first (cheap), then the whole range
-    v0 = min(max(path.value0, lo), hi)
-    a, b = max(lo, 0.9 * v0), min(hi, 1.1 * v0)
-    fa, fb = m(a), m(b)
-    if fa > 0.0 and a > lo:
-        a, fa = lo, m(lo)
-    if fb < 0.0 and b < hi:
-        b, fb = hi, m(hi)
-    if fa > 0.0:
-        return math.nan, math.nan, "below_range"
-    if fb < 0.0:
-        return math.nan, math.nan, "above_range"
-    lam = brentq(m, a, b, xtol=tol, rtol=1e-12)
-    w, v = env(lam)
-    if not env.verify(lam, v):
-        # another frequency dips deeper at lambda_g: redo with the new candidates
-        lam = brentq(m, a, b, xtol=tol, rtol=1e-12)
-        w, v = env(lam)
-    return float(lam), float(w), ""
+    env = envelope if envelope is not None else GrazingEnvelope(GrazingSystem(path, n_min), w_min, w_max)
+    return env.solve(min(max(path.value0, path.bounds[0]), path.bounds[1]))
 
 
 def grazing_curve(path: ParameterPath, w_min: float, w_max: float, *, n_min=256, max_points=400):
@@ -1050,7 +1106,9 @@ def _cusps_of(path, kind_case, w_min, w_max, settings, n_min, lam_range=None):
     curves = []
     for a, b in _hysteresis_window(kind_case, w_min, w_max, settings):
         bs = compute_branches(kind_case, a, b, settings=settings, max_period=1)
-        for bif in bs.bifurcations:
+        # both folds of a loop lie on one fold curve through its cusp: follow the upper one and
+        # fall back on the next only if that curve ends without a cusp
+        for bif in sorted(bs.bifurcations, key=lambda x: -x.w):
             if bif.type != "fold":
                 continue
             if any(_on_curve(c, bif.w, path.value0, bif.orbit.x) for c in curves):
@@ -1058,11 +1116,14 @@ def _cusps_of(path, kind_case, w_min, w_max, settings, n_min, lam_range=None):
             u0 = np.array([bif.orbit.x[0], bif.orbit.x[1], bif.w, path.value0])
             try:
                 curve, cs, _ = continue_orbit_curve(path, "fold", u0, n_min=n_min, w_min=w_min, w_max=w_max,
-                                                    lam_range=lam_range, max_points=120)
+                                                    lam_range=lam_range, max_points=150, until_cusp=True)
             except ShootingError:
                 continue
             curves.append(curve)
-            cusps += [c for c in cs if c.observable]
+            found = [c for c in cs if c.observable]
+            cusps += found
+            if found:
+                break
     return cusps, curves
 
 
@@ -1105,26 +1166,25 @@ class _CuspTracker:
             return None
         z, A, _, _ = r
         tau = _tangent(A, tau0)
-        # move towards the maximum of lambda: tau[3] ~ -2 c (s - s*) near the cusp
-        d = tau if tau[3] >= 0.0 else -tau
-        ds = 0.02
-        found = None
-        for _ in range(16):
-            rr = cont.correct(z + ds * d, d)
+        # the cusp is the zero of the tangent's lambda part, which is linear in the arclength
+        # s there (lambda ~ lambda* - c s^2): secant steps along the curve, each corrected on
+        # the plane normal to the tangent at the first point
+        d = tau
+        s0, f0 = 0.0, d[3]
+        s1 = 0.01 if f0 > 0 else -0.01
+        zc, tc = z, d
+        for _ in range(6):
+            rr = cont.correct(z + s1 * d, d)
             if rr is None:
-                ds *= 0.5
-                if ds < 1e-6:
-                    break
-                continue
-            t2 = _tangent(rr[1], d)
-            if t2[3] <= 0.0:
-                found = cont.locate(z, d, ds, lambda zz, tt: tt[3])
+                return None
+            t1 = _tangent(rr[1], d)
+            f1 = t1[3]
+            zc, tc = rr[0], t1
+            if abs(f1) < 1e-7 or f1 == f0:
                 break
-            z, d = rr[0], t2
-            ds *= 1.5
-        if found is None:
+            s0, f0, s1 = s1, f1, s1 - f1 * (s1 - s0) / (f1 - f0)
+        if abs(tc[3]) > 1e-4:
             return None
-        zc, tc = found[0], found[1]
         if np.dot(tc, tau0) < 0:
             tc = -tc
         uc = zc * scale
@@ -1188,19 +1248,28 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
     else:
         for z in zetas:
             results[float(z)] = (math.nan, math.nan, f"no hysteresis at Tp = {case.tp:g}, zeta = {z0:g} to start from")
+    grazes = {}
+    if grazing:
+        # the same outward order as the cusp: each Newton solve starts from its neighbour's
+        start_env = None
+        for side in (np.array([z0]), np.sort(zetas[zetas > z0]), np.sort(zetas[zetas < z0])[::-1]):
+            env = None
+            for z in side:
+                path = make_path(z)
+                gs = GrazingSystem(path, n_min)
+                if env is None:
+                    env = GrazingEnvelope(gs, w_min, w_max)
+                    if start_env is not None and start_env.candidates:
+                        env.candidates = list(start_env.candidates)
+                else:
+                    env.gs = gs
+                grazes[float(z)] = grazing_value(path, w_min, w_max, n_min=n_min, envelope=env)
+                if start_env is None:
+                    start_env = env
     out = []
-    env = None
     for z in zetas:
         star, wc, why = results[float(z)]
-        lam_g, w_g, reason = (math.nan, math.nan, "")
-        if grazing:
-            path = make_path(z)
-            gs = GrazingSystem(path, n_min)
-            if env is None:
-                env = GrazingEnvelope(gs, w_min, w_max)
-            else:
-                env.gs = gs
-            lam_g, w_g, reason = grazing_value(path, w_min, w_max, n_min=n_min, envelope=env)
+        lam_g, w_g, reason = grazes.get(float(z), (math.nan, math.nan, ""))
         msg = "; ".join(x for x in (why, f"grazing {reason}" if reason else "") if x)
         out.append(CriticalLoad(zeta=float(z), tp=math.nan, parameter="tp", value_star=star, w_cusp=wc,
                                 value_grazing=lam_g, w_grazing=w_g, mode="fixed" if fixed_mesh else "table",
