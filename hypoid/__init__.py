@@ -24,9 +24,11 @@ __all__ = [
     "frequency_grid", "simulate", "sweep", "sweep_many", "table_loads",
 ]
 
-_LAZY_MODULES = {"report", "jumps", "boundary", "orbits", "continuation", "study", "units", "display", "paper"}
+_LAZY_MODULES = {"report", "jumps", "boundary", "orbits", "continuation", "study", "units", "display", "paper", "exact_boundary"}
 _LAZY_NAMES = {"find_jumps": "jumps", "case_report": "report", "shoot": "orbits",
-               "compute_branches": "continuation", "PhysicalSystem": "units"}
+               "compute_branches": "continuation", "PhysicalSystem": "units",
+               "boundary_curves": "exact_boundary", "critical_load": "exact_boundary",
+               "critical_loads": "exact_boundary", "critical_damping": "exact_boundary"}
 
 
 def __getattr__(name):

@@ -15,7 +15,7 @@ import sys
 from .errors import ValidationError
 
 COMMAND_MODULES = ["hypoid.cli_run", "hypoid.cli_jumps", "hypoid.cli_branches", "hypoid.cli_serve",
-                   "hypoid.cli_convert", "hypoid.cli_report", "hypoid.cli_study"]
+                   "hypoid.cli_convert", "hypoid.cli_report", "hypoid.cli_study", "hypoid.cli_boundary"]
 _PHASE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)?\s*(pi|π)?\s*$")
 
 

@@ -1061,14 +1061,13 @@ class CriticalLoad:
         return self.value_grazing if self.parameter == "tp" else math.nan
 
     def to_dict(self) -> dict:
-        d = {"zeta": _num(self.zeta), "tp": _num(self.tp), "parameter": self.parameter,
-             "w_cusp": _num(self.w_cusp), "w_grazing": _num(self.w_grazing), "mode": self.mode,
-             "reason": self.reason}
         if self.parameter == "tp":
-            d.update(tp_star=_num(self.value_star), tp_grazing=_num(self.value_grazing))
-        else:
-            d.update(zeta_star=_num(self.value_star), zeta_grazing=_num(self.value_grazing))
-        return d
+            return {"zeta": _num(self.zeta), "tp_star": _num(self.value_star), "w_cusp": _num(self.w_cusp),
+                    "tp_grazing": _num(self.value_grazing), "w_grazing": _num(self.w_grazing),
+                    "mode": self.mode, "reason": self.reason}
+        return {"tp": _num(self.tp), "zeta_star": _num(self.value_star), "w_cusp": _num(self.w_cusp),
+                "zeta_grazing": _num(self.value_grazing), "w_grazing": _num(self.w_grazing),
+                "mode": self.mode, "reason": self.reason}
 
 
 def _check_interval(w_min, w_max):
