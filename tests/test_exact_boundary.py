@@ -1,0 +1,154 @@
+"""The exact boundary (issue #16): grazing, fold and cusp curves against independent sweeps.
+
+Every curve is checked on real runs on both sides: fine-grid up/down sweeps show hysteresis
+just below a cusp and none just above it; the contact orbit keeps / loses contact on either side
+of the grazing load.  The sweeps are an independent reference: they iterate the map forward from
+the previous frequency's state, with no knowledge of the curves.
+"""
+from __future__ import annotations
+
+import functools
+import json
+
+import numpy as np
+import pytest
+
+import hypoid
+from hypoid import exact_boundary as xb
+from hypoid.extrema import contact_orbit, hermite_extrema
+from hypoid.impact import ImpactType
+from hypoid.solver import resolve_settings
+
+#: Long transients: next to a cusp a multiplier is close to 1 and the sweeps settle slowly.
+LONG = resolve_settings(max_periods=5000)
+
+
+@functools.lru_cache(maxsize=None)
+def series():
+    """Tp*(zeta) and Tp_g(zeta) at zeta 0.04 and 0.06 (the cusp continued in zeta)."""
+    return {r.zeta: r for r in xb.critical_loads([0.04, 0.06])}
+
+
+def _hysteresis(tp, zeta, lo, hi, step=5e-5):
+    """max |STD_up - STD_down| of a fine-grid sweep over [lo, hi]."""
+    case = hypoid.LoadCase.from_table(tp, zeta=zeta)
+    ds = hypoid.sweep(case, np.arange(lo, hi, step), settings=LONG).dataset
+    assert int((ds.status != 0).sum()) == 0
+    return float(np.max(np.abs(ds.fd_std.sel(direction="up").values - ds.fd_std.sel(direction="down").values)))
+
+
+def test_parameter_path_is_the_tables_mesh():
+    path = xb.ParameterPath(hypoid.LoadCase.from_table(2.01, zeta=0.04), "tp")
+    assert path.mode == "table" and path.bounds == (0.99, 3.27)
+    for tp in (0.99, 1.6, 2.01, 2.55, 3.27):
+        assert np.array_equal(path.prm(tp), hypoid.LoadCase.from_table(tp, zeta=0.04).to_array())
+    fixed = xb.ParameterPath(hypoid.LoadCase.from_table(2.01, zeta=0.04), "tp", fixed_mesh=True)
+    assert fixed.mode == "fixed"
+    assert np.array_equal(fixed.prm(3.0)[2:], hypoid.LoadCase.from_table(2.01).copy(tp=3.0).to_array()[2:])
+    with pytest.raises(hypoid.ValidationError, match="parameter"):
+        xb.ParameterPath(hypoid.LoadCase.from_table(2.01), "mass")
+
+
+def test_hermite_extremum_inside_a_step():
+    # a parabola sampled at its ends: the interpolant's minimum is the parabola's
+    lo, th, hi, _ = hermite_extrema(1.0, -1.0, 1.0, 1.0)  # p = 1 - th + th^2 (scaled slopes)
+    assert th == pytest.approx(0.5) and lo == pytest.approx(0.75) and hi == 1.0
+
+
+def test_contact_orbit_extrema_converge_at_256_steps():
+    prm = hypoid.LoadCase.from_table(2.9, zeta=0.04).to_array()
+    out, ref = np.empty(7), np.empty(7)
+    contact_orbit(prm, 1.0, 256, out)
+    contact_orbit(prm, 1.0, 16384, ref)
+    assert abs(out[0] - ref[0]) < 1e-7 and abs(out[2] - ref[2]) < 1e-7
+    # read off the 256-step grid instead, the extremum is much further off
+    sim = hypoid.simulate(hypoid.LoadCase.from_table(2.9, zeta=0.04), 1.0)
+    assert abs(sim.p.min() - ref[0]) > 10 * abs(out[0] - ref[0])
+
+
+def test_cusp_ends_the_hysteresis_at_zeta_004():
+    r = series()[0.04]
+    assert 2.70 < r.tp_star < 2.73 and r.w_cusp == pytest.approx(0.9824, abs=1e-3)
+    w = r.w_cusp
+    # just below the cusp: two stable orbits over a narrow window (up and down differ) ...
+    assert _hysteresis(r.tp_star - 0.015, 0.04, w - 0.004, w + 0.001) > 0.05
+    # ... just above: one response, up and down agree on a 5e-5 grid
+    assert _hysteresis(r.tp_star + 0.004, 0.04, w - 0.002, w + 0.003) < 1e-4
+
+
+def test_cusp_continued_in_zeta_matches_sweeps():
+    r = series()[0.06]
+    assert 2.2 < r.tp_star < 2.3
+    w = r.w_cusp
+    assert _hysteresis(r.tp_star - 0.015, 0.06, w - 0.005, w + 0.001) > 0.05
+    assert _hysteresis(r.tp_star + 0.005, 0.06, w - 0.003, w + 0.003) < 1e-4
+
+
+@pytest.mark.parametrize("zeta", [0.04, 0.06])
+def test_grazing_load_separates_contact_kept_from_lost(zeta):
+    r = series()[zeta]
+    assert r.tp_star < r.tp_grazing < 3.27
+    above = hypoid.sweep(hypoid.LoadCase.from_table(r.tp_grazing + 0.01, zeta=zeta)).dataset
+    assert set(np.unique(above.impact.values)) == {int(ImpactType.N1)}
+    assert float(above.p_min.min()) > 1.0
+    below = hypoid.simulate(hypoid.LoadCase.from_table(r.tp_grazing - 0.01, zeta=zeta), r.w_grazing)
+    assert below.stats["impact"] == int(ImpactType.S1)
+
+
+def test_fold_curve_through_both_folds_of_tp_201():
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    bc = xb.boundary_curves(case, 0.86, 1.0, value_range=(2.0, 2.75), grazing=False, period_doubling=False,
+                            max_points=150)
+    folds = bc.folds
+    assert len(folds) == 1  # the two folds of the loop are one curve through the cusp
+    f = folds[0]
+    # where the curve crosses Tp = 2.01 (linear interpolation between neighbouring points): the
+    # folds that compute_branches locates on the Tp 2.01 branch
+    d = f.value - 2.01
+    cross = [f.w[i] if d[i] == 0 else f.w[i] - d[i] * (f.w[i + 1] - f.w[i]) / (d[i + 1] - d[i])
+             for i in range(len(d) - 1) if d[i] == 0 or d[i] * d[i + 1] < 0]
+    assert len(cross) == 2
+    assert min(cross) == pytest.approx(0.8851, abs=2e-4) and max(cross) == pytest.approx(0.9310, abs=5e-4)
+    assert bc.critical == pytest.approx(series()[0.04].tp_star, abs=1e-6)
+    assert set(f.label) == {"jump"}
+    assert "tp* = 2.716" in bc.summary().lower()
+
+
+def test_boundary_curves_save_and_load(tmp_path):
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    bc = xb.boundary_curves(case, 0.86, 1.0, value_range=(2.0, 2.2), grazing=False, period_doubling=False,
+                            max_points=30)
+    for suffix in (".json", ".nc"):
+        bc.save(tmp_path / f"b{suffix}")
+        back = xb.BoundaryCurves.load(tmp_path / f"b{suffix}")
+        assert len(back.curves) == len(bc.curves)
+        assert np.allclose(back.curves[0].w, bc.curves[0].w)
+    with pytest.raises(hypoid.ValidationError, match="path"):
+        bc.save(tmp_path / "b.csv")
+
+
+def test_cli_boundary_json(tmp_path, capsys):
+    from hypoid.cli import main
+
+    out = tmp_path / "c.json"
+    assert main(["boundary", "--zeta", "0.04", "--units", "physical", "--output", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    row = doc["critical_loads"][0]
+    assert row["tp_star"] == pytest.approx(series()[0.04].tp_star, abs=1e-8)
+    assert {"zeta", "tp_star", "w_cusp", "tp_grazing", "tp_star_nm", "w_cusp_hz", "w_cusp_rpm"} <= set(row)
+    assert [c["kind"] for c in doc["curves"]] == ["cusp", "grazing_envelope"]
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["boundary", "--zeta", "2", "--output", "x.json"], "zeta"),
+    (["boundary", "--zeta", "0.04", "--output", "x.csv"], "--output"),
+    (["boundary", "--parameter", "zeta", "--output", "x.json"], "--load"),
+    (["boundary", "--zeta", "0.04", "--w-min", "2", "--w-max", "1", "--output", "x.json"], "--w-min"),
+])
+def test_cli_boundary_bad_input_one_line(argv, field, capsys, tmp_path, monkeypatch):
+    from hypoid.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and field in err and "Traceback" not in err
