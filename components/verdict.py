@@ -23,7 +23,24 @@ def verdict(result, jumps=None) -> dict:
         out.update(ratio=jumps.max_std_over_fs, expected=bool(jumps.criterion_jump), found=len(jumps.jumps),
                    kinds=sorted(set(j.kind for j in jumps.jumps)), hysteresis=list(jumps.hysteresis),
                    contact_loss=bool(jumps.contact_loss))
+    out["exact"] = exact_margins(result)
     return out
+
+
+def exact_margins(result) -> dict | None:
+    """The exact boundary at this case's zeta (issue #16): Tp_g, Tp* and where the load sits.
+
+    Only for a case of the paper's Table 2 over the default range (the shipped series, so the
+    card stays instant); None otherwise."""
+    from hypoid.exact_boundary import exact_margins as margins
+
+    w = result.frequency
+    if not (abs(w[0] - 0.1) < 1e-9 and abs(w[-1] - 2.5) < 1e-9):
+        return None
+    try:
+        return margins(result.case)
+    except Exception:  # noqa: BLE001  (the card must render whatever the case)
+        return None
 
 
 class VerdictView(Viewer):
@@ -76,7 +93,15 @@ class VerdictView(Viewer):
                      f"{'(Hz)' if u.is_physical else 'ω/ωn'} {spans}")
         if v["found"] is not None:
             found += "; teeth lose contact" if v["contact_loss"] else "; teeth stay in contact"
-        self.text.object = f"### {head}\n{why} · {found}"
+        exact = ""
+        if v.get("exact"):
+            e = v["exact"]
+            from hypoid.exact_boundary import margin_text
+
+            freq = (lambda w: f"{u.frequency.text(w)} Hz") if u.is_physical else None
+            exact = "\n\n**Exact boundary:** " + margin_text(e["tp"], e["tp_star"], e["tp_grazing"], e["w_cusp"],
+                                                            e["w_grazing"], freq)
+        self.text.object = f"### {head}\n{why} · {found}{exact}"
 
     def __panel__(self):
         return self._layout

@@ -115,6 +115,10 @@ def render(rep: Reproduction, path=None) -> str:
     _time_domain(doc, rep, "8", "up", FIGURE8_UP, rep.up)
     _time_domain(doc, rep, "9", "down", FIGURE9_DOWN, rep.down)
 
+    from .report_boundary import add_exact_section
+
+    add_exact_section(doc, [(s.result.case, s.jumps) for s in [*rep.loads.values(), *rep.damping.values()]])
+
     doc.heading("Provenance", anchor="provenance")
     any_study = next(iter(rep.loads.values()))
     doc.table(["item", "value"], provenance_rows(rep.settings, rep.frequencies, any_study.result.directions,

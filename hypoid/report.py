@@ -320,6 +320,10 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     else:
         doc.text("No jump in this sweep.")
 
+    from .report_boundary import add_exact_section
+
+    add_exact_section(doc, [(case, jumps)])
+
     doc.heading("Impact types: time histories and phase planes", anchor="impacts")
     doc.text("Shaded: the backlash zone |p| < 1, where the teeth are apart and Fd = 0.", css="note")
     sims = add_impact_gallery(doc, result, units=display)
