@@ -1443,10 +1443,14 @@ def compare_criterion(boundary, critical=None):
             r = critical[z] if z in critical else min(critical.values(), key=lambda c: abs(c.zeta - z))
             ratio = float(boundary["max_std_over_fs"].values[i, k])
             rule = ratio > 1.0
-            exact = bool(tp < r.tp_star) if math.isfinite(r.tp_star) else None
+            # a NaN with "left_table_range" / "above_range": the curve lies above the table's loads
+            exact = bool(tp < r.tp_star) if math.isfinite(r.tp_star) else (
+                True if "left_table_range" in r.reason else None)
+            linear = bool(tp >= r.tp_grazing) if math.isfinite(r.tp_grazing) else (
+                False if "above_range" in r.reason else None)
             rows.append({"tp": float(tp), "zeta": z, "n_jumps": int(boundary["n_jumps"].values[i, k]),
                          "max_std_over_fs": ratio, "rule_jump": rule, "exact_jump": exact,
-                         "exact_linear": bool(tp >= r.tp_grazing) if math.isfinite(r.tp_grazing) else None,
+                         "exact_linear": linear,
                          "tp_star": r.tp_star, "tp_grazing": r.tp_grazing,
                          "margin_star": float(tp - r.tp_star), "margin_grazing": float(tp - r.tp_grazing),
                          "rule": ("n/a" if exact is None else "agrees" if rule == exact

@@ -18,56 +18,8 @@ import numpy as np
 from numba import njit
 
 from .floquet import period_jacobian
-from .kernels import build_affine_maps, tabulate
+from .kernels import build_affine_maps, hermite_extrema, tabulate  # noqa: F401  (re-exported)
 from .steady import RK4_A, RK4_B, RK4_C, affine_period_map, steps_per_period
-
-
-@njit(cache=True, nogil=True)
-def hermite_extrema(p0, d0, p1, d1):
-    """``(p_lo, th_lo, p_hi, th_hi)``: min and max over theta in [0, 1] of the cubic Hermite
-    interpolant with end values ``p0``, ``p1`` and end slopes ``d0``, ``d1`` (scaled by the step).
-
-    H(th) = p0 + d0 th + c2 th^2 + c3 th^3; interior extrema are the roots of H' (a quadratic).
-    """
-    c2 = 3.0 * (p1 - p0) - 2.0 * d0 - d1
-    c3 = 2.0 * (p0 - p1) + d0 + d1
-    lo, tlo, hi, thi = p0, 0.0, p0, 0.0
-    if p1 < lo:
-        lo, tlo = p1, 1.0
-    if p1 > hi:
-        hi, thi = p1, 1.0
-    # H'(th) = d0 + 2 c2 th + 3 c3 th^2
-    qa = 3.0 * c3
-    qb = 2.0 * c2
-    qc = d0
-    roots = np.empty(2)
-    nr = 0
-    if abs(qa) <= 1e-14 * (abs(qb) + abs(qc)):
-        if qb != 0.0:
-            roots[0] = -qc / qb
-            nr = 1
-    else:
-        disc = qb * qb - 4.0 * qa * qc
-        if disc >= 0.0:
-            sq = np.sqrt(disc)
-            # numerically stable pair
-            q = -0.5 * (qb + (sq if qb >= 0.0 else -sq))
-            if q != 0.0:
-                roots[0] = q / qa
-                roots[1] = qc / q
-                nr = 2
-            else:
-                roots[0] = 0.0
-                nr = 1
-    for i in range(nr):
-        th = roots[i]
-        if 0.0 < th < 1.0:
-            val = p0 + th * (d0 + th * (c2 + th * c3))
-            if val < lo:
-                lo, tlo = val, th
-            if val > hi:
-                hi, thi = val, th
-    return lo, tlo, hi, thi
 
 
 @njit(cache=True, nogil=True)

@@ -223,6 +223,75 @@ def observe(ps, p, fd, r):
 
 
 @njit(cache=True, nogil=True)
+def hermite_extrema(p0, d0, p1, d1):
+    """``(p_lo, th_lo, p_hi, th_hi)``: min and max over theta in [0, 1] of the cubic Hermite
+    interpolant with end values ``p0``, ``p1`` and end slopes ``d0``, ``d1`` (scaled by the step).
+
+    H(th) = p0 + d0 th + c2 th^2 + c3 th^3; interior extrema are the roots of H' (a quadratic).
+    The interpolant reproduces the step's solution to O(h^4), so its extremum is the in-step
+    extremum (read off the grid, p_min / p_max are off by ~A (w h)^2 / 8).
+    """
+    c2 = 3.0 * (p1 - p0) - 2.0 * d0 - d1
+    c3 = 2.0 * (p0 - p1) + d0 + d1
+    lo, tlo, hi, thi = p0, 0.0, p0, 0.0
+    if p1 < lo:
+        lo, tlo = p1, 1.0
+    if p1 > hi:
+        hi, thi = p1, 1.0
+    # H'(th) = d0 + 2 c2 th + 3 c3 th^2
+    qa = 3.0 * c3
+    qb = 2.0 * c2
+    qc = d0
+    r0 = -1.0
+    r1 = -1.0
+    if abs(qa) <= 1e-14 * (abs(qb) + abs(qc)):
+        if qb != 0.0:
+            r0 = -qc / qb
+    else:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc >= 0.0:
+            sq = np.sqrt(disc)
+            q = -0.5 * (qb + (sq if qb >= 0.0 else -sq))  # the numerically stable pair
+            if q != 0.0:
+                r0 = q / qa
+                r1 = qc / q
+            else:
+                r0 = 0.0
+    for th in (r0, r1):
+        if 0.0 < th < 1.0:
+            val = p0 + th * (d0 + th * (c2 + th * c3))
+            if val < lo:
+                lo, tlo = val, th
+            if val > hi:
+                hi, thi = val, th
+    return lo, tlo, hi, thi
+
+
+@njit(cache=True, nogil=True)
+def observe_step(ps, p0, v0, p1, v1, s, r):
+    """Fold the in-step extrema of p over a (sub-)step of length ``s`` in regime ``r`` into the
+    period record: p_min / p_max from the Hermite interpolant, and the regime bit of a grazing
+    excursion that leaves the regime and comes back inside the step (the step's ends, all the
+    kernel checks, stay in ``r``).  Observation only: the step itself is unchanged."""
+    lo, _, hi, _ = hermite_extrema(p0, v0 * s, p1, v1 * s)
+    if lo < ps[PS_PMIN]:
+        ps[PS_PMIN] = lo
+    if hi > ps[PS_PMAX]:
+        ps[PS_PMAX] = hi
+    m = int(ps[PS_MASK])
+    if r > 0 and lo < 1.0:
+        m |= BIT_GAP
+    elif r < 0 and hi > -1.0:
+        m |= BIT_GAP
+    elif r == 0:
+        if hi >= 1.0:
+            m |= BIT_DRIVE
+        if lo <= -1.0:
+            m |= BIT_BACK
+    ps[PS_MASK] = float(m)
+
+
+@njit(cache=True, nogil=True)
 def window_statistics(pstats, lo, hi, period, shift):
     """Combine per-period records ``pstats[lo:hi]`` into steady-window statistics.
 
@@ -357,6 +426,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
         if not leaves(r, p1):
             fd1, dfd1, l1, dl1 = point_values(p1, v1, r, cf1, prm)
             quad_add(ps, h, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
+            observe_step(ps, p, v, p1, v1, h, r)
         else:
             t_n = n * h
             tau = 0.0
@@ -372,6 +442,8 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                 if n_switch >= MAX_SWITCHES_PER_STEP or not leaves(ra, pb) or rem <= 1e-13 * h:
                     fd1, dfd1, l1, dl1 = point_values(pb, vb, ra, cf1, prm)
                     quad_add(ps, rem, fda, dfda, la, dla, fd1, dfd1, l1, dl1, shift)
+                    if rem > 1e-13 * h:
+                        observe_step(ps, pa, va, pb, vb, rem, ra)
                     p1 = pb
                     v1 = vb
                     r = ra
