@@ -29,9 +29,9 @@ def series():
     return {r.zeta: r for r in xb.critical_loads([0.04, 0.06])}
 
 
-def _hysteresis(tp, zeta, lo, hi, step=5e-5):
-    """max |STD_up - STD_down| of a fine-grid sweep over [lo, hi]."""
-    case = hypoid.LoadCase.from_table(tp, zeta=zeta)
+def _hysteresis(tp, zeta, lo, hi, step=5e-5, case=None):
+    """max |STD_up - STD_down| of a fine-grid sweep over [lo, hi] (``case``: its mesh at ``tp``)."""
+    case = hypoid.LoadCase.from_table(tp, zeta=zeta) if case is None else case.copy(tp=tp, zeta=zeta)
     ds = hypoid.sweep(case, np.arange(lo, hi, step), settings=LONG).dataset
     assert int((ds.status != 0).sum()) == 0
     return float(np.max(np.abs(ds.fd_std.sel(direction="up").values - ds.fd_std.sel(direction="down").values)))
@@ -152,3 +152,60 @@ def test_cli_boundary_bad_input_one_line(argv, field, capsys, tmp_path, monkeypa
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and field in err and "Traceback" not in err
+
+
+def test_fixed_mesh_reading_of_the_load():
+    base = hypoid.LoadCase.from_table(2.01, zeta=0.06)
+    r = xb.critical_load(0.06, case=base, fixed_mesh=True)
+    assert r.mode == "fixed" and 2.4 < r.tp_star < 2.8
+    # the table's reading ends the jumps at a different load: the mesh's load dependence matters
+    assert abs(r.tp_star - series()[0.06].tp_star) > 0.1
+    w = r.w_cusp
+    assert _hysteresis(r.tp_star - 0.015, 0.06, w - 0.005, w + 0.001, case=base) > 0.05
+    assert _hysteresis(r.tp_star + 0.005, 0.06, w - 0.003, w + 0.003, case=base) < 1e-4
+
+
+def test_critical_damping_is_the_inverse_of_the_critical_load():
+    r = xb.critical_damping(2.01)
+    assert 0.06 < r.value_star < 0.08
+    ship = xb.shipped_series()
+    # Tp*(zeta*(2.01)) = 2.01, through the shipped Table 2 series
+    assert xb._interp_series(ship, r.value_star, "tp_star") == pytest.approx(2.01, abs=2e-3)
+    assert r.value_grazing > r.value_star
+
+
+def test_sweeps_see_a_grazing_excursion_inside_one_step():
+    from scipy.optimize import brentq
+
+    path = xb.ParameterPath(hypoid.LoadCase.from_table(2.01, zeta=0.04), "tp")
+    out = np.empty(7)
+
+    def pmin(tp, w):
+        contact_orbit(path.prm(tp), w, 256, out)
+        return out[0]
+
+    # the contact orbit dips 1e-6 into the gap between two grid points, at w = 1.0005
+    w = 1.0005
+    tp = brentq(lambda x: pmin(x, w) - (1 - 1e-6), 2.8, 3.0, xtol=1e-13)
+    sim = hypoid.simulate(hypoid.LoadCase.from_table(tp, zeta=0.04), w)
+    assert sim.p.min() > 1.0 + 1e-5  # every grid point in contact ...
+    assert sim.stats["p_min"] == pytest.approx(1 - 1e-6, abs=1e-8)  # ... the step's interior not
+    assert sim.impact == ImpactType.S1
+
+
+def test_sweep_p_min_is_the_in_step_extremum():
+    case = hypoid.LoadCase.from_table(2.9, zeta=0.04)
+    ref = np.empty(7)
+    contact_orbit(case.to_array(), 1.0, 16384, ref)
+    sim = hypoid.simulate(case, 1.0)
+    assert abs(sim.stats["p_min"] - ref[0]) < 1e-7 and abs(sim.stats["p_max"] - ref[2]) < 1e-7
+    assert abs(sim.p.min() - ref[0]) > 1e-5  # the grid alone is off by far more
+
+
+def test_exact_margins_text():
+    m = xb.exact_margins(hypoid.LoadCase.from_table(2.01, zeta=0.04))
+    assert m["tp_star"] == pytest.approx(series()[0.04].tp_star, abs=1e-4)
+    assert m["tp_grazing"] == pytest.approx(series()[0.04].tp_grazing, abs=1e-4)
+    assert "linear at every frequency above Tp_g = 2.896" in m["text"]
+    assert "jumps end at Tp* = 2.716" in m["text"] and "26.0 % below it" in m["text"]
+    assert xb.exact_margins(hypoid.LoadCase.from_table(2.01).copy(coast_ratio=0.5)) is None
