@@ -444,8 +444,9 @@ class Arclength:
 class BoundaryCurve:
     """One curve in (w, lambda): ``kind`` is ``grazing``, ``fold`` or ``period_doubling``.
 
-    Per point: ``w``, ``value`` (lambda), the orbit's phase-0 state ``p0``, ``v0`` (folds/PD) or
-    the touching time ``t_touch`` (grazing), and ``label``: for a fold, ``jump`` when the other
+    Per point: ``w``, ``value`` (lambda), the orbit's phase-0 state ``p0``, ``v0`` (folds/PD),
+    ``other_multiplier`` (folds/PD: the multiplier that is not +-1; grazing: the touching time
+    within the period, ``t_touch`` in JSON), and ``label``: for a fold, ``jump`` when the other
     multiplier is inside the unit circle (the fold joins a stable orbit and a saddle: a jump the
     sweeps see) or ``unstable`` (between unstable orbits: no jump); for a period doubling,
     ``stable`` / ``unstable`` likewise; for grazing ``drive`` (p_min = 1 of the contact orbit).
@@ -470,7 +471,9 @@ class BoundaryCurve:
             d["p0"] = [float(x) for x in self.p0]
             d["v0"] = [float(x) for x in self.v0]
         if self.other_multiplier is not None:
-            d["other_multiplier"] = [float(x) for x in self.other_multiplier]
+            # grazing curves keep the touching time in this slot (no multiplier there)
+            key = "t_touch" if self.kind == "grazing" else "other_multiplier"
+            d[key] = [float(x) for x in self.other_multiplier]
         return d
 
     @classmethod
@@ -478,7 +481,8 @@ class BoundaryCurve:
         arr = (lambda k: None if k not in d else np.asarray(d[k], float))
         return cls(kind=d["kind"], parameter=d["parameter"], w=arr("w"), value=arr("value"),
                    label=list(d["label"]), p0=arr("p0"), v0=arr("v0"),
-                   other_multiplier=arr("other_multiplier"), stop_reason=d.get("stop_reason", ""))
+                   other_multiplier=arr("t_touch" if d["kind"] == "grazing" else "other_multiplier"),
+                   stop_reason=d.get("stop_reason", ""))
 
 
 @dataclass
