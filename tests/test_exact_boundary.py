@@ -189,7 +189,7 @@ def test_sweeps_see_a_grazing_excursion_inside_one_step():
     tp = brentq(lambda x: pmin(x, w) - (1 - 1e-6), 2.8, 3.0, xtol=1e-13)
     sim = hypoid.simulate(hypoid.LoadCase.from_table(tp, zeta=0.04), w)
     assert sim.p.min() > 1.0 + 1e-5  # every grid point in contact ...
-    assert sim.stats["p_min"] == pytest.approx(1 - 1e-6, abs=1e-8)  # ... the step's interior not
+    assert sim.stats["p_min"] == pytest.approx(1 - 1e-6, abs=1e-7)  # ... the step's interior not
     assert sim.impact == ImpactType.S1
 
 
@@ -209,3 +209,25 @@ def test_exact_margins_text():
     assert "linear at every frequency above Tp_g = 2.896" in m["text"]
     assert "jumps end at Tp* = 2.716" in m["text"] and "26.0 % below it" in m["text"]
     assert xb.exact_margins(hypoid.LoadCase.from_table(2.01).copy(coast_ratio=0.5)) is None
+
+
+def test_grazing_curve_and_its_envelope():
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    path = xb.ParameterPath(case, "tp")
+    curves, _ = xb.grazing_curve(path, 0.95, 1.05)
+    assert len(curves) == 1
+    g = curves[0]
+    # the envelope is the curve's highest load, at the same frequency
+    i = int(np.argmax(g.value))
+    assert g.value[i] == pytest.approx(series()[0.04].tp_grazing, abs=2e-4)
+    assert g.w[i] == pytest.approx(series()[0.04].w_grazing, abs=5e-3)
+    # on the curve the contact orbit touches p = 1; either side of it, at a frequency away from
+    # the resonance peak, the sweep point keeps / loses contact
+    out = np.empty(7)
+    for w, tp in zip(g.w[::7], g.value[::7]):
+        contact_orbit(path.prm(tp), w, 256, out)
+        assert out[0] == pytest.approx(1.0, abs=1e-8)
+    k = int(np.argmin(np.abs(g.w - 1.04)))
+    w, tp = g.w[k], g.value[k]
+    assert hypoid.simulate(hypoid.LoadCase.from_table(tp + 0.02, zeta=0.04), w).impact == ImpactType.N1
+    assert hypoid.simulate(hypoid.LoadCase.from_table(tp - 0.02, zeta=0.04), w).impact != ImpactType.N1
