@@ -1126,7 +1126,7 @@ def _cusps_of(path, kind_case, w_min, w_max, settings, n_min, lam_range=None):
             found = [c for c in cs if c.observable]
             cusps += found
             if found:
-                break
+                break  # this window's loop is done; the next window may hold another loop
     return cusps, curves
 
 
@@ -1217,7 +1217,10 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
     settings = resolve_settings(settings)
     n_min = _n_min(settings)
     if case is None:
-        case = LoadCase.from_table(tp_seed, zeta=float(zetas[0]), table=table, extrapolate=extrapolate)
+        # seed where Table 2's Tp 2.01 has a single hysteresis loop (zeta 0.04): at light damping
+        # several loops coexist and the one whose cusp ends the jumps may leave the table
+        case = LoadCase.from_table(tp_seed, zeta=float(zetas[np.argmin(np.abs(zetas - 0.04))]), table=table,
+                                   extrapolate=extrapolate)
     elif not isinstance(case, LoadCase):
         raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
 
@@ -1225,8 +1228,8 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
         return ParameterPath(case.copy(zeta=float(z)), "tp", fixed_mesh=fixed_mesh, table=table,
                              extrapolate=extrapolate)
 
-    order = np.argsort(np.abs(zetas - case.zeta), kind="stable")
-    z0 = float(zetas[order[0]])
+    # seed at the case's own zeta (whether or not it is in the list), then track outwards
+    z0 = float(case.zeta)
     results = {}
     # -- the cusp at z0 ---------------------------------------------------------------------
     path0 = make_path(z0)
@@ -1235,7 +1238,8 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
         top = max(cusps, key=lambda c: c.value)
         tracker = _CuspTracker(make_path, n_min)
         tracker.start(z0, top)
-        results[z0] = (top.value, top.w, "")
+        if np.any(np.isclose(zetas, z0, rtol=0, atol=1e-14)):
+            results[z0] = (top.value, top.w, "")
         # continue the cusp up and down in zeta from z0 through the requested values
         for side in (np.sort(zetas[zetas > z0]), np.sort(zetas[zetas < z0])[::-1]):
             tracker.history = tracker.history[:1]
@@ -1271,7 +1275,7 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
                     start_env = env
     out = []
     for z in zetas:
-        star, wc, why = results[float(z)]
+        star, wc, why = results.get(float(z), results.get(z0, (math.nan, math.nan, "")))
         lam_g, w_g, reason = grazes.get(float(z), (math.nan, math.nan, ""))
         msg = "; ".join(x for x in (why, f"grazing {reason}" if reason else "") if x)
         out.append(CriticalLoad(zeta=float(z), tp=math.nan, parameter="tp", value_star=star, w_cusp=wc,
@@ -1280,11 +1284,12 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
     return out
 
 
-def _track_to(tracker: _CuspTracker, mu: float, min_step: float = 1e-4):
-    """Advance the tracker to ``mu``, halving the step while the corrector fails."""
+def _track_to(tracker: _CuspTracker, mu: float, min_step: float = 1e-4, max_step: float = 0.004):
+    """Advance the tracker to ``mu`` in steps of at most ``max_step`` (so the secant predictor
+    stays on the same cusp curve), halving the step while the corrector fails."""
     mu0 = tracker.history[-1][0]
     target = mu
-    step = mu - mu0
+    step = float(np.clip(mu - mu0, -max_step, max_step))
     res = None
     while abs(tracker.history[-1][0] - target) > 1e-14:
         cur = tracker.history[-1][0]
