@@ -231,3 +231,15 @@ def test_grazing_curve_and_its_envelope():
     w, tp = g.w[k], g.value[k]
     assert hypoid.simulate(hypoid.LoadCase.from_table(tp + 0.02, zeta=0.04), w).impact == ImpactType.N1
     assert hypoid.simulate(hypoid.LoadCase.from_table(tp - 0.02, zeta=0.04), w).impact != ImpactType.N1
+
+
+def test_dashboard_verdict_gives_the_exact_margins():
+    from components.verdict import verdict
+
+    from conftest import paper_sweep
+
+    v = verdict(paper_sweep(2.01))
+    assert v["exact"]["tp_star"] == pytest.approx(2.7165, abs=1e-4)
+    assert "this load is 26.0 % below it" in v["exact"]["text"]
+    # a sweep over another range: the shipped series does not apply
+    assert verdict(hypoid.sweep(hypoid.LoadCase.from_table(2.01), [0.9, 1.0]))["exact"] is None
