@@ -868,7 +868,9 @@ class GrazingEnvelope:
         lo, hi = self.gs.path.bounds
         if self.candidates is None:
             starts = self._start(lam0)
-            if starts and all(r == "above_range" for _, _, r in starts):
+            # lambda_g is the largest grazing value over w: one frequency still impacting at the
+            # top of the range is enough (a shallower minimum elsewhere may have a root in range)
+            if any(r == "above_range" for _, _, r in starts):
                 return math.nan, math.nan, "above_range"
             if starts and all(r == "below_range" for _, _, r in starts):
                 return math.nan, math.nan, "below_range"
