@@ -1104,11 +1104,14 @@ def _hysteresis_window(case, w_min, w_max, settings):
 
 
 def _cusps_of(path, kind_case, w_min, w_max, settings, n_min, lam_range=None):
-    """Cusps of the fold curves through the folds of ``kind_case``'s hysteresis loops."""
+    """Cusps of the fold curves through the folds of ``kind_case``'s hysteresis loops, the
+    curves, and those that left the parameter range before their cusp (the jumps of that loop
+    end beyond the range)."""
     from .continuation import compute_branches
 
     cusps = []
     curves = []
+    escaped = []
     for a, b in _hysteresis_window(kind_case, w_min, w_max, settings):
         bs = compute_branches(kind_case, a, b, settings=settings, max_period=1)
         # both folds of a loop lie on one fold curve through its cusp: follow the upper one and
@@ -1129,7 +1132,11 @@ def _cusps_of(path, kind_case, w_min, w_max, settings, n_min, lam_range=None):
             cusps += found
             if found:
                 break  # this window's loop is done; the next window may hold another loop
-    return cusps, curves
+            if "left_table_range" in curve.stop_reason or "parameter_bound" in curve.stop_reason:
+                # this loop's folds reach the end of the range still apart: its cusp lies beyond
+                escaped.append(curve)
+                break
+    return cusps, curves, escaped
 
 
 class _CuspTracker:
@@ -1235,8 +1242,13 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
     results = {}
     # -- the cusp at z0 ---------------------------------------------------------------------
     path0 = make_path(z0)
-    cusps, _ = _cusps_of(path0, path0.case, w_min, w_max, settings, n_min)
-    if cusps:
+    cusps, _, escaped = _cusps_of(path0, path0.case, w_min, w_max, settings, n_min)
+    if escaped:
+        for z in zetas:
+            results[float(z)] = (math.nan, math.nan, f"left_table_range: at zeta = {z0:g} a hysteresis loop "
+                                                     "persists beyond the table's load range (seed at a larger "
+                                                     "zeta to continue the cusp)")
+    elif cusps:
         top = max(cusps, key=lambda c: c.value)
         tracker = _CuspTracker(make_path, n_min)
         tracker.start(z0, top)
@@ -1332,8 +1344,10 @@ def critical_damping(tp: float = 2.01, *, case: LoadCase | None = None, zeta_see
     if fixed_mesh:
         case = case.copy(tp=float(tp))
     path = ParameterPath(case, "zeta", fixed_mesh=True)
-    cusps, _ = _cusps_of(path, case, w_min, w_max, settings, n_min)
-    if cusps:
+    cusps, _, escaped = _cusps_of(path, case, w_min, w_max, settings, n_min)
+    if escaped:
+        star, wc, why = math.nan, math.nan, "parameter_bound: a hysteresis loop persists to the largest zeta"
+    elif cusps:
         top = max(cusps, key=lambda c: c.value)
         star, wc, why = top.value, top.w, ""
     else:
