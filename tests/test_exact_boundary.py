@@ -243,3 +243,12 @@ def test_dashboard_verdict_gives_the_exact_margins():
     assert "this load is 26.0 % below it" in v["exact"]["text"]
     # a sweep over another range: the shipped series does not apply
     assert verdict(hypoid.sweep(hypoid.LoadCase.from_table(2.01), [0.9, 1.0]))["exact"] is None
+
+
+def test_light_damping_jumps_beyond_the_table_and_says_so():
+    r = xb.critical_load(zeta=0.02)
+    assert not np.isfinite(r.tp_star) and "left_table_range" in r.reason
+    assert not np.isfinite(r.tp_grazing) and "above_range" in r.reason
+    # independent: the sweep at the table's largest load still jumps, and still impacts
+    res = hypoid.sweep(hypoid.LoadCase.from_table(3.27, zeta=0.02))
+    assert hypoid.find_jumps(res).n_jumps > 0
