@@ -1213,8 +1213,9 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
                    settings=None, grazing: bool = True) -> list:
     """Tp*(zeta) and Tp_g(zeta) over the damping ratios ``zetas``.
 
-    The cusp is located once (folds of the hysteresis loops at ``tp_seed`` and the zeta of the
-    list closest to the case's, continued in Tp to their cusp) and then continued in zeta
+    The cusp is located once (folds of the hysteresis loops at the case's load and damping --
+    default Tp ``tp_seed`` at the listed zeta closest to 0.04, where Table 2's 2.01 has a single
+    loop -- continued in Tp to their cusp) and then continued in zeta in steps of at most 0.004
     (:class:`_CuspTracker`), so each further zeta costs a few Newton solves, not a sweep.  With
     ``fixed_mesh`` the mesh of ``case`` (default: the table's at ``tp_seed``) stays fixed while
     Tp varies; otherwise the table's load-dependent mesh is used.
