@@ -37,6 +37,10 @@ _PUBLIC = {
     "find_jumps": ("hypoid.analysis.jumps", "find_jumps"),
     "shoot": ("hypoid.analysis.orbits", "shoot"),
     "compute_branches": ("hypoid.analysis.continuation", "compute_branches"),
+    "boundary_curves": ("hypoid.analysis.exact_boundary", "boundary_curves"),
+    "critical_load": ("hypoid.analysis.exact_boundary", "critical_load"),
+    "critical_loads": ("hypoid.analysis.exact_boundary", "critical_loads"),
+    "critical_damping": ("hypoid.analysis.exact_boundary", "critical_damping"),
     "case_report": ("hypoid.reporting.case_report", "case_report"),
     "report": ("hypoid.reporting.case_report", "case_report"),
 }

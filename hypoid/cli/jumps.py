@@ -15,7 +15,7 @@ from hypoid.cli.options import (UsageError, add_solver_options, add_sweep_option
 from hypoid.cli.study import add_backend_options, runner_from_args
 
 
-def _check_output(path: str, suffix: str, stdout_ok: bool) -> None:
+def check_output(path: str, suffix: str, stdout_ok: bool) -> None:
     if path == "-" and stdout_ok:
         return
     if Path(path).suffix.lower() != suffix:
@@ -56,7 +56,7 @@ def _json_default(o):
 def cmd_jumps(args) -> int:
     from hypoid.analysis.jumps import find_jumps
 
-    _check_output(args.output, ".json", stdout_ok=True)
+    check_output(args.output, ".json", stdout_ok=True)
     if not (math.isfinite(args.tol) and args.tol > 0):
         raise UsageError(f"--tol: must be > 0, got {args.tol}")
     case, settings, result = sweep_from_args(args)
@@ -78,7 +78,7 @@ def cmd_map(args) -> int:
     from hypoid.analysis.boundary_map import add_refined_critical_load, boundary_map, regime_map
     from hypoid.solve.sweep import frequency_grid
 
-    _check_output(args.output, ".nc", stdout_ok=False)
+    check_output(args.output, ".nc", stdout_ok=False)
     if not (math.isfinite(args.tol) and args.tol > 0):
         raise UsageError(f"--tol: must be > 0, got {args.tol}")
     if args.tp_star_tol is not None and not (math.isfinite(args.tp_star_tol) and args.tp_star_tol > 0):

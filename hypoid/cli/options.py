@@ -11,8 +11,6 @@ import re
 import sys
 
 
-COMMAND_MODULES = ["hypoid.cli.run", "hypoid.cli.jumps", "hypoid.cli.branches", "hypoid.components.serve",
-                   "hypoid.cli.convert", "hypoid.cli.report", "hypoid.cli.study"]
 _PHASE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)?\s*(pi|π)?\s*$")
 
 

@@ -11,7 +11,7 @@ from hypoid.cli.options import (UsageError, add_sweep_options, add_units_options
                   solver_from_args, table_from_args, units_from_args)
 
 
-def _check_output(path: str) -> None:
+def check_output(path: str) -> None:
     if Path(path).suffix.lower() not in (".html", ".htm"):
         raise UsageError(f"--output: expected an .html file, got {path!r}")
     parent = Path(path).resolve().parent
@@ -20,7 +20,7 @@ def _check_output(path: str) -> None:
 
 
 def cmd_report(args) -> int:
-    _check_output(args.output)
+    check_output(args.output)
     t0 = time.perf_counter()
     settings = solver_from_args(args)
     w = frequencies_from_args(args)

@@ -10,7 +10,7 @@ from hypoid.cli.options import (UsageError, add_case_options, add_solver_options
 OUTPUT_TYPES = (".csv", ".nc", ".json")
 
 
-def _check_output(path: str, allowed=OUTPUT_TYPES, stdout_ok=True) -> None:
+def check_output(path: str, allowed=OUTPUT_TYPES, stdout_ok=True) -> None:
     if path == "-" and stdout_ok:
         return
     suffix = Path(path).suffix.lower()
@@ -23,7 +23,7 @@ def _check_output(path: str, allowed=OUTPUT_TYPES, stdout_ok=True) -> None:
 
 
 def cmd_sweep(args) -> int:
-    _check_output(args.output)
+    check_output(args.output)
     case, _, result = sweep_from_args(args)
     units = units_from_args(args, case)
     if args.output == "-":
@@ -44,7 +44,7 @@ def cmd_sweep(args) -> int:
 def cmd_simulate(args) -> int:
     from hypoid.solve.sweep import simulate
 
-    _check_output(args.output, allowed=(".csv",), stdout_ok=True)
+    check_output(args.output, allowed=(".csv",), stdout_ok=True)
     case = case_from_args(args)
     units = units_from_args(args, case)
     settings = solver_from_args(args)

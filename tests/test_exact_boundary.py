@@ -1,0 +1,254 @@
+"""The exact boundary (issue #16): grazing, fold and cusp curves against independent sweeps.
+
+Every curve is checked on real runs on both sides: fine-grid up/down sweeps show hysteresis
+just below a cusp and none just above it; the contact orbit keeps / loses contact on either side
+of the grazing load.  The sweeps are an independent reference: they iterate the map forward from
+the previous frequency's state, with no knowledge of the curves.
+"""
+from __future__ import annotations
+
+import functools
+import json
+
+import numpy as np
+import pytest
+
+import hypoid
+from hypoid.analysis import exact_boundary as xb
+from hypoid.numerics.extrema import contact_orbit, hermite_extrema
+from hypoid.numerics.impact import ImpactType
+from hypoid.solve.settings import resolve_settings
+
+#: Long transients: next to a cusp a multiplier is close to 1 and the sweeps settle slowly.
+LONG = resolve_settings(max_periods=5000)
+
+
+@functools.lru_cache(maxsize=None)
+def series():
+    """Tp*(zeta) and Tp_g(zeta) at zeta 0.04 and 0.06 (the cusp continued in zeta)."""
+    return {r.zeta: r for r in xb.critical_loads([0.04, 0.06])}
+
+
+def _hysteresis(tp, zeta, lo, hi, step=5e-5, case=None):
+    """max |STD_up - STD_down| of a fine-grid sweep over [lo, hi] (``case``: its mesh at ``tp``)."""
+    case = hypoid.LoadCase.from_table(tp, zeta=zeta) if case is None else case.copy(tp=tp, zeta=zeta)
+    ds = hypoid.sweep(case, np.arange(lo, hi, step), settings=LONG).dataset
+    assert int((ds.status != 0).sum()) == 0
+    return float(np.max(np.abs(ds.fd_std.sel(direction="up").values - ds.fd_std.sel(direction="down").values)))
+
+
+def test_parameter_path_is_the_tables_mesh():
+    path = xb.ParameterPath(hypoid.LoadCase.from_table(2.01, zeta=0.04), "tp")
+    assert path.mode == "table" and path.bounds == (0.99, 3.27)
+    for tp in (0.99, 1.6, 2.01, 2.55, 3.27):
+        assert np.array_equal(path.prm(tp), hypoid.LoadCase.from_table(tp, zeta=0.04).to_array())
+    fixed = xb.ParameterPath(hypoid.LoadCase.from_table(2.01, zeta=0.04), "tp", fixed_mesh=True)
+    assert fixed.mode == "fixed"
+    assert np.array_equal(fixed.prm(3.0)[2:], hypoid.LoadCase.from_table(2.01).copy(tp=3.0).to_array()[2:])
+    with pytest.raises(hypoid.ValidationError, match="parameter"):
+        xb.ParameterPath(hypoid.LoadCase.from_table(2.01), "mass")
+
+
+def test_hermite_extremum_inside_a_step():
+    # a parabola sampled at its ends: the interpolant's minimum is the parabola's
+    lo, th, hi, _ = hermite_extrema(1.0, -1.0, 1.0, 1.0)  # p = 1 - th + th^2 (scaled slopes)
+    assert th == pytest.approx(0.5) and lo == pytest.approx(0.75) and hi == 1.0
+
+
+def test_contact_orbit_extrema_converge_at_256_steps():
+    prm = hypoid.LoadCase.from_table(2.9, zeta=0.04).to_array()
+    out, ref = np.empty(7), np.empty(7)
+    contact_orbit(prm, 1.0, 256, out)
+    contact_orbit(prm, 1.0, 16384, ref)
+    assert abs(out[0] - ref[0]) < 1e-7 and abs(out[2] - ref[2]) < 1e-7
+    # read off the 256-step grid instead, the extremum is much further off
+    sim = hypoid.simulate(hypoid.LoadCase.from_table(2.9, zeta=0.04), 1.0)
+    assert abs(sim.p.min() - ref[0]) > 10 * abs(out[0] - ref[0])
+
+
+def test_cusp_ends_the_hysteresis_at_zeta_004():
+    r = series()[0.04]
+    assert 2.70 < r.tp_star < 2.73 and r.w_cusp == pytest.approx(0.9824, abs=1e-3)
+    w = r.w_cusp
+    # just below the cusp: two stable orbits over a narrow window (up and down differ) ...
+    assert _hysteresis(r.tp_star - 0.015, 0.04, w - 0.004, w + 0.001) > 0.05
+    # ... just above: one response, up and down agree on a 5e-5 grid
+    assert _hysteresis(r.tp_star + 0.004, 0.04, w - 0.002, w + 0.003) < 1e-4
+
+
+def test_cusp_continued_in_zeta_matches_sweeps():
+    r = series()[0.06]
+    assert 2.2 < r.tp_star < 2.3
+    w = r.w_cusp
+    assert _hysteresis(r.tp_star - 0.015, 0.06, w - 0.005, w + 0.001) > 0.05
+    assert _hysteresis(r.tp_star + 0.005, 0.06, w - 0.003, w + 0.003) < 1e-4
+
+
+@pytest.mark.parametrize("zeta", [0.04, 0.06])
+def test_grazing_load_separates_contact_kept_from_lost(zeta):
+    r = series()[zeta]
+    assert r.tp_star < r.tp_grazing < 3.27
+    above = hypoid.sweep(hypoid.LoadCase.from_table(r.tp_grazing + 0.01, zeta=zeta)).dataset
+    assert set(np.unique(above.impact.values)) == {int(ImpactType.N1)}
+    assert float(above.p_min.min()) > 1.0
+    below = hypoid.simulate(hypoid.LoadCase.from_table(r.tp_grazing - 0.01, zeta=zeta), r.w_grazing)
+    assert below.stats["impact"] == int(ImpactType.S1)
+
+
+def test_fold_curve_through_both_folds_of_tp_201():
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    bc = xb.boundary_curves(case, 0.86, 1.0, value_range=(2.0, 2.75), grazing=False, period_doubling=False,
+                            max_points=150)
+    folds = bc.folds
+    assert len(folds) == 1  # the two folds of the loop are one curve through the cusp
+    f = folds[0]
+    # where the curve crosses Tp = 2.01 (linear interpolation between neighbouring points): the
+    # folds that compute_branches locates on the Tp 2.01 branch
+    d = f.value - 2.01
+    cross = [f.w[i] if d[i] == 0 else f.w[i] - d[i] * (f.w[i + 1] - f.w[i]) / (d[i + 1] - d[i])
+             for i in range(len(d) - 1) if d[i] == 0 or d[i] * d[i + 1] < 0]
+    assert len(cross) == 2
+    assert min(cross) == pytest.approx(0.8851, abs=2e-4) and max(cross) == pytest.approx(0.9310, abs=5e-4)
+    assert bc.critical == pytest.approx(series()[0.04].tp_star, abs=1e-6)
+    assert set(f.label) == {"jump"}
+    assert "tp* = 2.716" in bc.summary().lower()
+
+
+def test_boundary_curves_save_and_load(tmp_path):
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    bc = xb.boundary_curves(case, 0.86, 1.0, value_range=(2.0, 2.2), grazing=False, period_doubling=False,
+                            max_points=30)
+    for suffix in (".json", ".nc"):
+        bc.save(tmp_path / f"b{suffix}")
+        back = xb.BoundaryCurves.load(tmp_path / f"b{suffix}")
+        assert len(back.curves) == len(bc.curves)
+        assert np.allclose(back.curves[0].w, bc.curves[0].w)
+    with pytest.raises(hypoid.ValidationError, match="path"):
+        bc.save(tmp_path / "b.csv")
+
+
+def test_cli_boundary_json(tmp_path, capsys):
+    from hypoid.cli import main
+
+    out = tmp_path / "c.json"
+    assert main(["boundary", "--zeta", "0.04", "--units", "physical", "--output", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    row = doc["critical_loads"][0]
+    assert row["tp_star"] == pytest.approx(series()[0.04].tp_star, abs=1e-8)
+    assert {"zeta", "tp_star", "w_cusp", "tp_grazing", "tp_star_nm", "w_cusp_hz", "w_cusp_rpm"} <= set(row)
+    assert [c["kind"] for c in doc["curves"]] == ["cusp", "grazing_envelope"]
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["boundary", "--zeta", "2", "--output", "x.json"], "zeta"),
+    (["boundary", "--zeta", "0.04", "--output", "x.csv"], "--output"),
+    (["boundary", "--parameter", "zeta", "--output", "x.json"], "--load"),
+    (["boundary", "--zeta", "0.04", "--w-min", "2", "--w-max", "1", "--output", "x.json"], "--w-min"),
+])
+def test_cli_boundary_bad_input_one_line(argv, field, capsys, tmp_path, monkeypatch):
+    from hypoid.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and field in err and "Traceback" not in err
+
+
+def test_fixed_mesh_reading_of_the_load():
+    base = hypoid.LoadCase.from_table(2.01, zeta=0.06)
+    r = xb.critical_load(0.06, case=base, fixed_mesh=True)
+    assert r.mode == "fixed" and 2.4 < r.tp_star < 2.8
+    # the table's reading ends the jumps at a different load: the mesh's load dependence matters
+    assert abs(r.tp_star - series()[0.06].tp_star) > 0.1
+    w = r.w_cusp
+    assert _hysteresis(r.tp_star - 0.015, 0.06, w - 0.005, w + 0.001, case=base) > 0.05
+    assert _hysteresis(r.tp_star + 0.005, 0.06, w - 0.003, w + 0.003, case=base) < 1e-4
+
+
+def test_critical_damping_is_the_inverse_of_the_critical_load():
+    r = xb.critical_damping(2.01)
+    assert 0.06 < r.value_star < 0.08
+    ship = xb.shipped_series()
+    # Tp*(zeta*(2.01)) = 2.01, through the shipped Table 2 series
+    assert xb._interp_series(ship, r.value_star, "tp_star") == pytest.approx(2.01, abs=2e-3)
+    assert r.value_grazing > r.value_star
+
+
+def test_sweeps_see_a_grazing_excursion_inside_one_step():
+    from scipy.optimize import brentq
+
+    path = xb.ParameterPath(hypoid.LoadCase.from_table(2.01, zeta=0.04), "tp")
+    out = np.empty(7)
+
+    def pmin(tp, w):
+        contact_orbit(path.prm(tp), w, 256, out)
+        return out[0]
+
+    # the contact orbit dips 1e-6 into the gap between two grid points, at w = 1.0005
+    w = 1.0005
+    tp = brentq(lambda x: pmin(x, w) - (1 - 1e-6), 2.8, 3.0, xtol=1e-13)
+    sim = hypoid.simulate(hypoid.LoadCase.from_table(tp, zeta=0.04), w)
+    assert sim.p.min() > 1.0 + 1e-5  # every grid point in contact ...
+    assert sim.stats["p_min"] == pytest.approx(1 - 1e-6, abs=1e-7)  # ... the step's interior not
+    assert sim.impact == ImpactType.S1
+
+
+def test_sweep_p_min_is_the_in_step_extremum():
+    case = hypoid.LoadCase.from_table(2.9, zeta=0.04)
+    ref = np.empty(7)
+    contact_orbit(case.to_array(), 1.0, 16384, ref)
+    sim = hypoid.simulate(case, 1.0)
+    assert abs(sim.stats["p_min"] - ref[0]) < 1e-7 and abs(sim.stats["p_max"] - ref[2]) < 1e-7
+    assert abs(sim.p.min() - ref[0]) > 1e-5  # the grid alone is off by far more
+
+
+def test_exact_margins_text():
+    m = xb.exact_margins(hypoid.LoadCase.from_table(2.01, zeta=0.04))
+    assert m["tp_star"] == pytest.approx(series()[0.04].tp_star, abs=1e-4)
+    assert m["tp_grazing"] == pytest.approx(series()[0.04].tp_grazing, abs=1e-4)
+    assert "linear at every frequency above Tp_g = 2.896" in m["text"]
+    assert "jumps end at Tp* = 2.716" in m["text"] and "26.0 % below it" in m["text"]
+    assert xb.exact_margins(hypoid.LoadCase.from_table(2.01).copy(coast_ratio=0.5)) is None
+
+
+def test_grazing_curve_and_its_envelope():
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    path = xb.ParameterPath(case, "tp")
+    curves, _ = xb.grazing_curve(path, 0.95, 1.05)
+    assert len(curves) == 1
+    g = curves[0]
+    # the envelope is the curve's highest load, at the same frequency
+    i = int(np.argmax(g.value))
+    assert g.value[i] == pytest.approx(series()[0.04].tp_grazing, abs=2e-4)
+    assert g.w[i] == pytest.approx(series()[0.04].w_grazing, abs=5e-3)
+    # on the curve the contact orbit touches p = 1; either side of it, at a frequency away from
+    # the resonance peak, the sweep point keeps / loses contact
+    out = np.empty(7)
+    for w, tp in zip(g.w[::7], g.value[::7]):
+        contact_orbit(path.prm(tp), w, 256, out)
+        assert out[0] == pytest.approx(1.0, abs=1e-8)
+    k = int(np.argmin(np.abs(g.w - 1.04)))
+    w, tp = g.w[k], g.value[k]
+    assert hypoid.simulate(hypoid.LoadCase.from_table(tp + 0.02, zeta=0.04), w).impact == ImpactType.N1
+    assert hypoid.simulate(hypoid.LoadCase.from_table(tp - 0.02, zeta=0.04), w).impact != ImpactType.N1
+
+
+def test_dashboard_verdict_gives_the_exact_margins():
+    from hypoid.components.verdict import verdict
+
+    from conftest import paper_sweep
+
+    v = verdict(paper_sweep(2.01))
+    assert v["exact"]["tp_star"] == pytest.approx(2.7165, abs=1e-4)
+    assert "this load is 26.0 % below it" in v["exact"]["text"]
+    # a sweep over another range: the shipped series does not apply
+    assert verdict(hypoid.sweep(hypoid.LoadCase.from_table(2.01), [0.9, 1.0]))["exact"] is None
+
+
+def test_light_damping_jumps_beyond_the_table_and_says_so():
+    r = xb.critical_load(zeta=0.02)
+    assert not np.isfinite(r.tp_star) and "left_table_range" in r.reason
+    assert not np.isfinite(r.tp_grazing) and "above_range" in r.reason
+    # independent: the sweep at the table's largest load still jumps, and still impacts
+    res = hypoid.sweep(hypoid.LoadCase.from_table(3.27, zeta=0.02))
+    assert hypoid.find_jumps(res).n_jumps > 0
