@@ -7,4 +7,5 @@ gallery          one representative point per impact type
 case_report      the case report (hypoid report)
 paper            the paper's figures and claims recomputed (hypoid report --paper)
 paper_page       its HTML page
+boundary         the exact-boundary section of the reports
 """
