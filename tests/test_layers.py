@@ -8,6 +8,7 @@ imports one above it, so there is no cycle between subpackages.
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -101,8 +102,12 @@ def test_the_wheel_installs_only_the_hypoid_package(tmp_path):
     root = PACKAGE.parent
     if not (root / "pyproject.toml").is_file():
         pytest.skip("not a source checkout")
+    # a copy: setuptools writes build/ and *.egg-info into the tree it builds
+    src = tmp_path / "src"
+    shutil.copytree(root, src, ignore=shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "__pycache__",
+                                                             ".pytest_cache", ".hypothesis", "benchmarks"))
     out = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "--disable-pip-version-check",
-                          "-w", str(tmp_path), str(root)], capture_output=True, text=True, timeout=600)
+                          "-w", str(tmp_path), str(src)], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     (wheel,) = tmp_path.glob("hypoid-*.whl")
     tops = {name.split("/")[0] for name in zipfile.ZipFile(wheel).namelist()}

@@ -238,7 +238,7 @@ def test_resume_refuses_a_store_of_another_study(study, tmp_path):
 
 
 def _hypoid(*args, **kw):
-    return subprocess.Popen([sys.executable, "-m", "hypoid.cli.options", *args], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "hypoid.cli", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
 
 

@@ -42,7 +42,7 @@ from hypoid.analysis.orbits import steps_of as _steps
 from hypoid.model.case import LoadCase
 from hypoid.model.errors import ValidationError
 from hypoid.model.tables import default_table
-from hypoid.numerics import equation as eq
+from hypoid.model import layout as eq
 from hypoid.numerics.extrema import contact_orbit, contact_pmin_scan, map_points
 from hypoid.numerics.steady import steps_per_period
 from hypoid.solve.settings import resolve_settings

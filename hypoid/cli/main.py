@@ -14,8 +14,8 @@ from hypoid._version import __version__
 from hypoid.cli.options import Parser, UsageError
 from hypoid.model.errors import ValidationError
 
-COMMAND_MODULES = ["hypoid.cli.options.run", "hypoid.cli.options.jumps", "hypoid.cli.options.branches", "hypoid.components.serve",
-                   "hypoid.cli.options.convert", "hypoid.cli.options.report", "hypoid.cli.options.study", "hypoid.cli.options.boundary"]
+COMMAND_MODULES = ["hypoid.cli.run", "hypoid.cli.jumps", "hypoid.cli.branches", "hypoid.components.serve",
+                   "hypoid.cli.convert", "hypoid.cli.report", "hypoid.cli.study", "hypoid.cli.boundary"]
 
 
 def build_parser() -> Parser:
