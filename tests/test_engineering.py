@@ -13,6 +13,7 @@ import hypoid
 from hypoid.model.errors import ValidationError
 from hypoid.model.tables import MeshTable, default_table
 from hypoid.model.units import PhysicalSystem
+from reference import steady_reference
 
 
 def test_hand_computed_conversion():
@@ -109,15 +110,28 @@ def test_spur_preset_resonance_near_one_with_jumps_at_light_mean_force():
     assert apart.any() and np.any(sim.fd[apart] != 0)
 
 
-def test_coast_ratio_one_reproduces_the_symmetric_results_exactly():
+def test_coast_flank_stiffness_matches_an_independent_reference_and_acts_only_where_touched():
+    """The default case is symmetric (coast_ratio 1).  A stiffer coast flank (ratio 2) must change
+    only the responses that reach the coast flank (double-sided impacts, D, in either run); where it acts, the engine's steady Fd STD and mean must
+    agree with the DOP853 reference (tests/reference.py, the equation re-typed with its own
+    coast-side stiffness), and differ from the symmetric value by far more than that agreement."""
     case = hypoid.LoadCase.from_table(0.99)
-    a = hypoid.sweep(case, hypoid.frequency_grid(0.8, 1.2, 0.02)).dataset
-    b = hypoid.sweep(case.copy(coast_ratio=1.0), hypoid.frequency_grid(0.8, 1.2, 0.02)).dataset
-    assert (a["fd_std"].values == b["fd_std"].values).all()
-    # a stiffer coast flank changes only responses that touch it (double-sided in either run;
-    # S1 points differ only where the branch itself changed to D)
-    c = hypoid.sweep(case.copy(coast_ratio=2.0), hypoid.frequency_grid(0.8, 1.2, 0.02)).dataset
-    changed = np.abs(c["fd_std"].values - a["fd_std"].values) > 1e-6 * a["fd_std"].values
-    assert changed.any()
-    touches = (a["impact"].values == hypoid.ImpactType.D) | (c["impact"].values == hypoid.ImpactType.D)
-    assert np.all(touches[changed])
+    assert case.coast_ratio == 1.0
+    w = hypoid.frequency_grid(0.8, 1.2, 0.02)
+    a = hypoid.sweep(case, w)
+    stiff = case.copy(coast_ratio=2.0)
+    c = hypoid.sweep(stiff, w)
+    fa, fc = a.dataset["fd_std"].values, c.dataset["fd_std"].values
+    changed = np.abs(fc - fa) > 1e-6 * fa
+    touches = (a.dataset["impact"].values == hypoid.ImpactType.D) | (c.dataset["impact"].values == hypoid.ImpactType.D)
+    assert changed.any() and np.all(touches[changed])
+    # one double-sided point of the stiff run, against the reference with the same coast stiffness
+    d = np.argwhere((c.dataset["impact"].values == hypoid.ImpactType.D) & changed)
+    assert d.size
+    i, j = d[len(d) // 2]
+    branch, wj = str(c.dataset["direction"].values[i]), float(w[j])
+    pt = c.point(branch, wj)
+    mean, std, _, _ = steady_reference(stiff, wj, (pt["end_p"], pt["end_v"]))
+    assert abs(pt["fd_std"] - std) / std < 1e-5 and abs(pt["fd_mean"] - mean) / mean < 1e-5
+    symmetric = a.point(branch, wj)["fd_std"]
+    assert abs(symmetric - std) / std > 1e-3  # the reference tells the two flanks apart
