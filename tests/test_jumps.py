@@ -15,7 +15,8 @@ import pytest
 import hypoid
 from hypoid.numerics import steady as sk
 from hypoid.cli import main
-from hypoid.analysis.jumps import Jump, JumpAnalysis, find_jumps, refine_jump
+from hypoid.analysis.jumps import find_jumps, refine_jump
+from reference import steady_reference
 
 PAPER_LOADS = (0.99, 1.37, 2.01, 2.81, 3.27)
 TOL = 1e-3
@@ -191,13 +192,35 @@ def test_to_dict_is_exactly_the_issue_schema_and_json(analyses):
     assert json.loads(json.dumps(d)) == d
 
 
-def test_criterion_frequencies_are_exactly_where_std_exceeds_fs(analyses, sweeps):
+def test_criterion_frequencies_and_max_std_over_fs_agree_with_the_dop853_reference(analyses, sweeps):
+    """The STD > Fs criterion of Tp 2.01 checked against the independent DOP853 reference
+    (tests/reference.py): the reference STD exceeds Fs at the first and last criterion
+    frequency (on the branch that flags it) and stays below Fs on both branches at the grid
+    neighbours just outside them; the reported max STD / Fs is the reference's ratio there."""
     a, r = analyses[2.01], sweeps[2.01]
-    assert isinstance(a, JumpAnalysis) and all(isinstance(j, Jump) for j in a.jumps)
-    assert a.max_std_over_fs == pytest.approx(a.max_std / a.fs)
-    above = (r.dataset["fd_std"] > r.fs).any("direction").values
-    assert a.criterion_frequencies == [float(w) for w in r.frequency[above]]
-    assert 0 < len(a.criterion_frequencies) < 20
+    case = r.case
+    fs = (1 + case.mesh.eta) * case.tp  # Fs from the case, not from the analysis
+    assert a.fs == pytest.approx(fs, rel=1e-12)
+
+    def ref_std(branch, w):
+        p = r.point(branch, w)
+        return steady_reference(case, w, (p["end_p"], p["end_v"]))[1]
+
+    crit = a.criterion_frequencies
+    assert 0 < len(crit) < 20
+    grid = [float(w) for w in r.frequency]
+    for w in (crit[0], crit[-1]):
+        branch = max(r.directions, key=lambda b: r.point(b, w)["fd_std"])
+        assert ref_std(branch, w) > fs, (branch, w)
+    for w in (grid[grid.index(crit[0]) - 1], grid[grid.index(crit[-1]) + 1]):
+        for branch in r.directions:
+            assert ref_std(branch, w) < fs, (branch, w)
+    # the largest response: where and on which branch, then its STD / Fs from the reference
+    i, j = np.unravel_index(int(np.nanargmax(r.dataset["fd_std"].values)), r.dataset["fd_std"].shape)
+    branch, w = str(r.dataset["direction"].values[i]), grid[j]
+    assert w in crit
+    assert a.max_std_over_fs == pytest.approx(ref_std(branch, w) / fs, rel=1e-5)
+    assert 1 < a.max_std_over_fs < 3
 
 
 def test_bad_input_is_a_validation_error(sweeps):
