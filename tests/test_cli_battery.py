@@ -1,19 +1,22 @@
 """A battery of bad invocations across every ``hypoid`` command: each exits with status 2 and
 exactly one line on stderr naming the problem, never a traceback, and writes no output file.
 
-Run in-process through :func:`hypoid.cli.main` (each call is milliseconds; the inputs are
-rejected before any sweep starts), plus a few through the installed ``hypoid`` console script.
+Run in-process through :func:`hypoid.cli.main`, plus a few through the installed ``hypoid``
+console script.  How fast each case is rejected (milliseconds: before any sweep starts) is
+measured by ``benchmarks/bench_cli_rejections.py``, not asserted here.
 """
 from __future__ import annotations
 
+import argparse
+import importlib
 import json
 import socket
 import subprocess
-import time
 
 import pytest
 
 from hypoid.cli import main
+from hypoid.cli.main import COMMAND_MODULES, build_parser
 from hypoid.model.units import PhysicalSystem
 from hypoid.studies.config import MAX_CONFIG_BYTES
 
@@ -171,8 +174,8 @@ CASES = [
 ]
 
 
-@pytest.fixture
-def scratch(tmp_path):
+def write_scratch(tmp_path):
+    """The input files the cases name ({tmp}/...), written into ``tmp_path``."""
     (tmp_path / "malformed.toml").write_text('task = "sweep"\n[case\ntp = 2.01\n')
     (tmp_path / "huge.toml").write_text("# padding\n" * (MAX_CONFIG_BYTES // 10 + 10))
     (tmp_path / "binary.json").write_bytes(b"\xff\xfe\x00garbage\x80")
@@ -196,6 +199,11 @@ def scratch(tmp_path):
     return tmp_path
 
 
+@pytest.fixture
+def scratch(tmp_path):
+    return write_scratch(tmp_path)
+
+
 def _argv(argv, tmp):
     return [a.replace("{tmp}", str(tmp)) for a in argv]
 
@@ -208,22 +216,35 @@ def _check_one_line(code, out, err, needle):
     assert needle.lower() in lines[0].lower(), lines[0]
 
 
-def test_battery_has_at_least_30_cases_covering_every_command():
-    assert len(CASES) >= 30
-    commands = {c[1][0] for c in CASES if c[1] and not c[1][0].startswith("-")}
-    assert commands >= {"sweep", "simulate", "jumps", "map", "branches", "report", "convert", "study", "serve"}
+def _subcommands(parser) -> dict:
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(sub.choices)
+
+
+def test_battery_covers_every_subcommand_that_build_parser_registers():
+    """Every subcommand of the real parser has bad invocations here, and every command module of
+    the CLI did register (build_parser skips a module that is not shipped: none may be missing)."""
+    commands = _subcommands(build_parser())
+    registered = set()
+    for name in COMMAND_MODULES:
+        fresh = argparse.ArgumentParser()
+        importlib.import_module(name).register(fresh.add_subparsers(dest="command"))
+        registered |= set(_subcommands(fresh))
+    assert set(commands) == registered and len(registered) >= len(COMMAND_MODULES)
+    covered = {c[1][0] for c in CASES if c[1] and c[1][0] in commands}
+    assert set(commands) - covered == set(), f"no bad invocation of {sorted(set(commands) - covered)}"
+    # the cases that name no command are the top-level ones, and name no real command either
+    others = [c for c in CASES if not c[1] or c[1][0] not in commands]
+    assert {c[0] for c in others} == {"no-command", "unknown-command", "unknown-option"}
 
 
 @pytest.mark.parametrize("argv,needle", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
 def test_bad_invocation_exits_2_with_one_line(argv, needle, scratch, capsys):
     before = sorted(p.name for p in scratch.iterdir())
-    t0 = time.perf_counter()
     code = main(_argv(argv, scratch))
-    elapsed = time.perf_counter() - t0
     out, err = capsys.readouterr()
     _check_one_line(code, out, err, needle)
     assert sorted(p.name for p in scratch.iterdir()) == before  # nothing written
-    assert elapsed < 10, f"rejected only after {elapsed:.1f} s"
 
 
 def test_bad_max_work_in_the_environment_is_one_line(monkeypatch, capsys):
