@@ -5,7 +5,6 @@ Without a browser (as tests/test_components.py) except the last test (Playwright
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 import panel as pn
@@ -173,14 +172,22 @@ def test_toggle_off_clears_and_tp_change_recomputes(dash, monkeypatch):
     np.testing.assert_allclose(np.sort(_orbits(dash)["bifurcations"]["w"]), first, rtol=0, atol=0)
 
 
-def test_cached_by_parameters(dash):
+def test_cached_by_parameters(dash, monkeypatch):
+    computed = []
+    real = branches_mod.compute_branches
+
+    def counting(*args, **kw):
+        computed.append(args[1:3])
+        return real(*args, **kw)
+
+    monkeypatch.setattr(branches_mod, "compute_branches", counting)
     dash.spectra.orbits.enabled = True
     bs = dash.spectra.orbits.branches
+    assert computed == [(W_MIN, W_MAX)]
     dash.spectra.orbits.enabled = False
-    t0 = time.perf_counter()
     dash.spectra.orbits.enabled = True
-    assert dash.spectra.orbits.branches is bs  # from the cache
-    assert time.perf_counter() - t0 < 0.3
+    assert dash.spectra.orbits.branches is bs and len(computed) == 1  # from the cache: not recomputed
+    # (how fast the cached overlay comes back is measured by benchmarks/bench_overlay_cache.py)
     # the integrator is not part of the key (the orbits are those of the RK4 map): kept, and said
     dash.params.method = "dopri5"
     assert dash.runner.run.key[6] == "dopri5"
@@ -213,22 +220,26 @@ def test_latest_request_wins_and_outdated_runs_are_abandoned(dash, monkeypatch):
     release = threading.Event()
     old_key = branches_mod.branch_key(dash.runner.run.key)
 
+    started = threading.Event()
+
     def slow_for_old(key, progress=None):
         if key == old_key:
-            release.wait(10)
+            started.set()
+            assert release.wait(30), "never released"
         return real(key, None)
 
     monkeypatch.setattr(branches_mod, "cached_branches", slow_for_old)
     worker = threading.Thread(target=runner.request, args=(dash.runner.run,), kwargs={"threaded": False})
     worker.start()
-    time.sleep(0.1)
+    assert started.wait(30)  # the old computation is in flight (and held there)
     assert runner.busy
     dash.params.tp = 2.05
     runner.enabled = True  # requests the new case's branches (inline); they finish first
     new_key = branches_mod.branch_key(dash.runner.run.key)
     assert runner.key == new_key and not runner.busy
     release.set()
-    worker.join(20)
+    worker.join(30)
+    assert not worker.is_alive()
     assert runner.key == new_key  # the old one, finished later, was dropped
     assert runner.branches.case.tp == pytest.approx(2.05)
     stale = branches_mod._SeedProgress(runner, ticket=runner._latest - 1)
@@ -237,15 +248,20 @@ def test_latest_request_wins_and_outdated_runs_are_abandoned(dash, monkeypatch):
     branches_mod._SeedProgress(runner, ticket=runner._latest)(3, 10)  # the current one goes on
 
 
-def test_runs_in_panel_thread_pool_when_asked(dash):
+def test_runs_in_panel_thread_pool_when_asked(dash, monkeypatch):
     pn.config.nthreads = 2
     try:
         runner = dash.spectra.orbits
+        done = threading.Event()
+        runner.param.watch(lambda e: done.set() if not e.new else None, ["busy"])
+        on_pool = []
+        real = branches_mod.cached_branches
+        monkeypatch.setattr(branches_mod, "cached_branches",
+                            lambda key, progress=None: on_pool.append(threading.current_thread()) or real(key, progress))
         runner.request(dash.runner.run, threaded=True)
-        assert runner.busy and runner.status.startswith("Computing branches")
-        end = time.monotonic() + 30
-        while runner.busy and time.monotonic() < end:
-            time.sleep(0.02)
+        assert runner.status.startswith("Computing branches")
+        assert done.wait(60), "the branch computation never finished"
+        assert on_pool and on_pool[0] is not threading.main_thread()  # it ran on Panel's pool
         assert not runner.busy and runner.key == branches_mod.branch_key(dash.runner.run.key)
         assert len(runner.branches.folds()) == 2
     finally:

@@ -174,9 +174,12 @@ def test_latest_request_wins_over_a_slow_older_one(monkeypatch):
     release = threading.Event()
     real = compute.cached_sweep
 
+    started = threading.Event()
+
     def slow_for_old(key, progress=None):
         if key[0] == 1.37:
-            release.wait(10)
+            started.set()
+            assert release.wait(30), "never released"
         return real(key, progress)
 
     monkeypatch.setattr(compute, "cached_sweep", slow_for_old)
@@ -184,10 +187,13 @@ def test_latest_request_wins_over_a_slow_older_one(monkeypatch):
     new = SweepParameters(tp=2.81).key()
     worker = threading.Thread(target=runner.request, args=(old,), kwargs={"threaded": False})
     worker.start()
-    time.sleep(0.2)
+    assert started.wait(30)  # the old run is in flight, held before it can apply
+    assert runner.busy
     runner.request(new, threaded=False)  # newer, finishes first
+    assert runner.run.key == new
     release.set()
-    worker.join(10)
+    worker.join(30)
+    assert not worker.is_alive()
     assert runner.run.key == new  # the older result did not overwrite it
     assert runner.jumps is not None and runner.jumps.fs == pytest.approx(1.74 * 2.81)
 
