@@ -23,6 +23,8 @@ from hypoid.analysis.orbits import ShootingError, period_map, shoot
 TP201 = hypoid.LoadCase.from_table(2.01, zeta=0.04)
 TP327 = hypoid.LoadCase.from_table(3.27, zeta=0.04)
 TP099 = hypoid.LoadCase.from_table(0.99, zeta=0.04)
+#: Tp 2.01, zeta 0.04 over 0.8..1.1: the two folds (as recorded in tests/test_branch_overlay.py)
+FOLDS_2_01 = (0.885141, 0.930983)
 
 
 def sweep_point(case, w, settings=None, w_from=None):
@@ -242,7 +244,17 @@ def test_branch_set_tables_for_plotting(branches_201, tmp_path):
         assert col in df.columns
     assert set(df.impact) >= {"N1", "S1", "D"}
     bf = bs.bifurcation_frame()
-    assert list(bf.type) == ["fold", "fold"] and np.allclose(bf.w, bs.folds())
+    assert list(bf.type) == ["fold", "fold"]
+    # The folds, read from the orbit table alone (not from the bifurcation list): the turning
+    # points of w along the continuation curve, where the stability flips between segments.
+    w = df.w.to_numpy()
+    turns = np.flatnonzero(np.sign(np.diff(w[:-1])) != np.sign(np.diff(w[1:]))) + 1
+    assert len(turns) == 2
+    step = np.abs(np.diff(w)).max()
+    for t, w_fold in zip(sorted(turns, key=lambda k: w[k]), sorted(bf.w)):
+        assert abs(w[t] - w_fold) < step  # the located fold lies within one continuation step
+        assert set(df.stable.iloc[t - 2:t + 3]) == {True, False}  # and stability flips there
+    assert sorted(bf.w) == pytest.approx(FOLDS_2_01, abs=2e-6)  # hypoid branches, recorded
     bs.save(tmp_path / "b.nc")
     ds = xr.load_dataset(tmp_path / "b.nc")
     assert ds.sizes["orbit"] == len(df) and np.allclose(ds.w.values, df.w.values)
