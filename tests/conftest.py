@@ -2,7 +2,6 @@
 headless Chromium per browser-test module."""
 from __future__ import annotations
 
-import functools
 import sys
 from pathlib import Path
 
@@ -10,16 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-import hypoid  # noqa: E402
-
-PAPER_LOADS = (0.99, 1.37, 2.01, 2.81, 3.27)
-
-
-@functools.lru_cache(maxsize=None)
-def paper_sweep(tp: float, zeta: float = 0.04, method: str = "rk4") -> hypoid.SweepResult:
-    """The paper's sweep (w = 0.1..2.5 step 0.01, up and down) at one load (cached)."""
-    return hypoid.sweep(hypoid.LoadCase.from_table(tp, zeta=zeta), method=method)
-
+from helpers import PAPER_LOADS, paper_sweep  # noqa: E402
 
 @pytest.fixture(scope="session")
 def sweeps():

@@ -13,8 +13,7 @@ import hypoid
 from hypoid.cli import main
 from hypoid.model.tables import MeshTable
 from hypoid.model.units import PhysicalSystem
-from test_report import embedded_json
-from test_table_upload import _tca_frame as tca_frame  # Table 2 with another k and eta
+from helpers import embedded_json, tca_frame  # Table 2 with another k and eta
 
 W = ["--w-min", "0.8", "--w-max", "1.1", "--w-step", "0.05"]
 GRID = hypoid.frequency_grid(0.8, 1.1, 0.05)

@@ -7,7 +7,7 @@ import pytest
 
 from hypoid.components.dashboard import Dashboard
 from hypoid.reporting.offline import find_references
-from test_report import embedded_json
+from helpers import embedded_json
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import pytest
 from scipy.linalg import expm
 
 import hypoid
-from conftest import paper_sweep
+from helpers import paper_sweep
 from hypoid.numerics import kernels, steady
 from hypoid.model.mesh import HarmonicSeries, MeshParameters
 from hypoid.numerics.tableau import DOPRI5, RK4

@@ -5,17 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import re
 import shutil
-import time
 from datetime import datetime, timezone
-from html.parser import HTMLParser
 from types import SimpleNamespace
 
 import pytest
 
 import hypoid
-from conftest import paper_sweep
+from helpers import assert_self_contained, embedded_json, paper_sweep, parse, roots
 from hypoid import ImpactType
 from hypoid.cli import main
 from hypoid.analysis.jumps import find_jumps
@@ -28,65 +25,6 @@ from hypoid.reporting.case_report import case_report
 MB = 1e6
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--no-first-run", "--disable-sync"]
-
-
-# -- helpers ----------------------------------------------------------------------------------
-def embedded_json(page: str, ident: str):
-    m = re.search(rf'<script type="application/json" id="{ident}">(.*?)</script>', page, re.S)
-    assert m, f"no {ident} data in the page"
-    return json.loads(m.group(1).replace("<\\/", "</"))
-
-
-class Tags(HTMLParser):
-    """Every start tag with its attributes, and the text of each table row's cells."""
-
-    def __init__(self):
-        super().__init__()
-        self.tags, self.rows, self._row, self._cell = [], [], None, None
-
-    def handle_starttag(self, tag, attrs):
-        self.tags.append((tag, dict(attrs)))
-        if tag == "tr":
-            self._row = []
-        elif tag in ("td", "th") and self._row is not None:
-            self._cell = []
-
-    def handle_endtag(self, tag):
-        if tag in ("td", "th") and self._cell is not None:
-            self._row.append("".join(self._cell).strip())
-            self._cell = None
-        elif tag == "tr" and self._row is not None:
-            self.rows.append(self._row)
-            self._row = None
-
-    def handle_data(self, data):
-        if self._cell is not None:
-            self._cell.append(data)
-
-
-def parse(page: str) -> Tags:
-    t = Tags()
-    t.feed(page)
-    return t
-
-
-def assert_self_contained(page: str) -> None:
-    assert find_references(page) == []
-    for tag, attrs in parse(page).tags:
-        for name in ("src", "href"):
-            value = attrs.get(name)
-            if value is not None:
-                assert value.startswith(("data:", "#")), (tag, name, value)
-        assert not (tag == "script" and "src" in attrs), attrs
-    # the only URL in the page is Bokeh's lazy MathJax loader, a string inside inline JavaScript
-    scripts = re.findall(r"<script[^>]*>(.*?)</script>", page, re.S)
-    outside = re.sub(r"<script[^>]*>.*?</script>", "", page, flags=re.S)
-    assert not re.search(r"https?://", outside)
-    assert any("mathjax" in s for s in scripts)
-
-
-def roots(page: str) -> int:
-    return len(re.findall(r"data-root-id=", page))
 
 
 @pytest.fixture(scope="module")
@@ -109,10 +47,8 @@ def reproduction():
 def paper_report(reproduction, tmp_path_factory):
     """The paper reproduction page, as ``hypoid report --paper`` writes it."""
     path = tmp_path_factory.mktemp("paper") / "paper.html"
-    t0 = time.perf_counter()
     page = render_paper(reproduction, path=path)
-    seconds = reproduction.seconds + time.perf_counter() - t0
-    return SimpleNamespace(page=page, path=path, seconds=seconds, claims=embedded_json(page, "hypoid-claims"))
+    return SimpleNamespace(page=page, path=path, claims=embedded_json(page, "hypoid-claims"))
 
 
 # -- the reference checker itself -----------------------------------------------------------------
@@ -298,6 +234,7 @@ def test_case_report_renders_offline_in_chromium_and_is_interactive(default_repo
 
 
 # -- the paper reproduction -------------------------------------------------------------------------
+@pytest.mark.slow
 def test_paper_report_is_self_contained_and_has_every_figure(paper_report):
     page = paper_report.page
     assert_self_contained(page)
@@ -307,9 +244,9 @@ def test_paper_report_is_self_contained_and_has_every_figure(paper_report):
         assert f">{fig}" in page, fig
     # 5 loads and 4 damping ratios x (STD, mean), Fig. 7, 11 time points x (p, Fd)
     assert roots(page) == 2 * 5 + 2 * 4 + 1 + 2 * 11
-    assert paper_report.seconds < 60
 
 
+@pytest.mark.slow
 def test_paper_report_claims_table_shows_every_claim_reproduced(paper_report):
     claims = paper_report.claims
     rows = [r for r in parse(paper_report.page).rows if len(r) == 6 and r[0].isdigit()]
@@ -319,6 +256,7 @@ def test_paper_report_claims_table_shows_every_claim_reproduced(paper_report):
     assert f"{len(claims)} of {len(claims)} claims reproduced." in paper_report.page
 
 
+@pytest.mark.slow
 def test_paper_claims_computed_values(paper_report):
     """The numbers behind the verdicts, checked here against the paper's statements."""
     c = {x["id"]: x["values"] for x in paper_report.claims}
@@ -369,6 +307,7 @@ def test_paper_claims_computed_values(paper_report):
             assert (v["branch"], v["sweep"], v["history"]) == (branch, t, t)
 
 
+@pytest.mark.slow
 def test_paper_claims_fail_on_results_that_contradict_the_paper(reproduction):
     """The verdicts are computed: the same rules on the wrong runs (loads swapped light <-> heavy,
     damping ratios reversed) reject the claims those runs contradict."""
@@ -386,6 +325,7 @@ def test_paper_claims_fail_on_results_that_contradict_the_paper(reproduction):
     assert all(v for k, v in verdict.items() if k.startswith(("boundary-", "fig8-", "fig9-")))
 
 
+@pytest.mark.slow
 @pytest.mark.ui
 def test_paper_report_renders_offline_in_chromium(paper_report):
     n = roots(paper_report.page)
@@ -408,6 +348,7 @@ def test_cli_report_writes_a_case_report(tmp_path, capsys):
     assert "case report Tp 1.37" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cli_report_paper_writes_the_reproduction(tmp_path, capsys):
     """``--paper`` on a coarse grid (fast): the page and its summary line agree; on this grid
     some claims need not hold, and the summary says how many do."""

@@ -20,16 +20,6 @@ def dash(dashboard):
     return dashboard
 
 
-def _tca_frame(eta=0.80):
-    """Table 2 with stiffer k, a second k harmonic and another eta: a plausible TCA output."""
-    f = hypoid.default_table().frame.copy()
-    f["eta"] = eta
-    f["k_a1"] *= 1.5
-    f["k_a2"] = [0.02, 0.015, 0.01, 0.008, 0.006]
-    f["k_phase2_pi"] = [0.3, 0.35, 0.4, 0.5, 0.6]
-    return f
-
-
 def _written(tmp_path, frame, name="tca.csv") -> tuple[bytes, MeshTable]:
     """The bytes of ``frame`` written by MeshTable's writer, and the table those bytes hold."""
     path = tmp_path / name
@@ -55,7 +45,7 @@ def _assert_plots(d, table, tp):
 
 @pytest.mark.parametrize("name", ["tca.csv", "tca.json"])
 def test_uploaded_table_is_what_the_dashboard_sweeps(dash, tmp_path, name):
-    data, table = _written(tmp_path, _tca_frame(), name)
+    data, table = _written(tmp_path, tca_frame(), name)
     before = dash.spectra.plotted("fd_std")["markers"]["value"].copy()
     _upload(dash, data, name)
     assert dash.controls.table.error == "" and not dash.controls.table.alert.visible
@@ -73,7 +63,7 @@ def test_uploaded_table_is_what_the_dashboard_sweeps(dash, tmp_path, name):
 
 
 def test_malformed_csv_names_row_and_column_and_keeps_table_and_result(dash, tmp_path):
-    data, table = _written(tmp_path, _tca_frame())
+    data, table = _written(tmp_path, tca_frame())
     _upload(dash, data, "tca.csv")
     run, plotted = dash.runner.run, dash.spectra.plotted("fd_std")["markers"]["value"].copy()
     lines = data.decode().splitlines()
@@ -119,8 +109,8 @@ def test_refused_uploads_change_nothing(dash, content, filename, needle):
 def test_cache_distinguishes_tables(dash, tmp_path):
     # two tables with the same harmonics at Tp 2.01, differing only in eta: without the table in
     # the key the second would reuse the first's sweep
-    data_a, a = _written(tmp_path, _tca_frame(eta=0.80), "a.csv")
-    data_b, b = _written(tmp_path, _tca_frame(eta=0.60), "b.csv")
+    data_a, a = _written(tmp_path, tca_frame(eta=0.80), "a.csv")
+    data_b, b = _written(tmp_path, tca_frame(eta=0.60), "b.csv")
     _upload(dash, data_a, "a.csv")
     key_a, res_a = dash.params.key(), dash.runner.run.result
     _upload(dash, data_b, "b.csv")
@@ -139,7 +129,7 @@ def test_cache_distinguishes_tables(dash, tmp_path):
 
 
 def test_load_range_and_presets_follow_the_table_and_use_table2_resets(dash, tmp_path):
-    f = _tca_frame()
+    f = tca_frame()
     f["tp"] = [1.2, 2.4, 3.6, 4.8, 6.0]
     data, table = _written(tmp_path, f, "wide.csv")
     _upload(dash, data, "wide.csv")
@@ -169,7 +159,7 @@ def test_browser_upload_changes_the_spectra(tmp_path):
 
     if chromium_path() is None:
         pytest.skip("needs Debian's chromium (apt-get install chromium)")
-    f = _tca_frame()
+    f = tca_frame()
     f["tp"] = [1.2, 2.4, 3.6, 4.8, 6.0]  # a range beyond Table 2's: the URL must still follow
     path = tmp_path / "tca.csv"
     MeshTable(f, source="tca.csv").write(path)

@@ -13,7 +13,7 @@ import pytest
 import xarray as xr
 
 from hypoid.model.units import PhysicalSystem
-from test_report import embedded_json
+from helpers import embedded_json
 
 
 def _netcdf(raw: bytes) -> xr.Dataset:

@@ -14,7 +14,7 @@ import hypoid
 from hypoid.cli import main
 from hypoid.model.display import DIMENSIONLESS, DisplayUnits, resolve_units, units_of_dataset
 from hypoid.model.units import PhysicalSystem
-from test_report import assert_self_contained, embedded_json, parse
+from helpers import assert_self_contained, embedded_json, parse
 
 W = hypoid.frequency_grid(0.85, 1.05, 0.05)
 #: Table 1 by hand: m_em = 1 / (0.0391² / 0.002 + 0.168175² / 0.05), omega_n = sqrt(2e8 / m_em)

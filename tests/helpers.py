@@ -1,0 +1,97 @@
+"""Helpers shared by several test modules (test modules import from here, never from each other).
+
+* :func:`paper_sweep` -- the paper's full default sweep at one load, computed once per process;
+* :func:`embedded_json`, :func:`parse`, :func:`assert_self_contained`, :func:`roots` -- reading
+  the offline HTML reports;
+* :func:`tca_frame` -- a plausible tooth-contact-analysis table (Table 2 with another k and eta).
+"""
+from __future__ import annotations
+
+import functools
+import json
+import re
+from html.parser import HTMLParser
+
+import hypoid
+from hypoid.reporting.offline import find_references
+
+PAPER_LOADS = (0.99, 1.37, 2.01, 2.81, 3.27)
+
+
+@functools.lru_cache(maxsize=None)
+def paper_sweep(tp: float, zeta: float = 0.04, method: str = "rk4") -> hypoid.SweepResult:
+    """The paper's sweep (w = 0.1..2.5 step 0.01, up and down) at one load (cached)."""
+    return hypoid.sweep(hypoid.LoadCase.from_table(tp, zeta=zeta), method=method)
+
+
+# -- offline HTML pages ---------------------------------------------------------------------------
+def embedded_json(page: str, ident: str):
+    """The JSON a page embeds as ``<script type="application/json" id="ident">``."""
+    m = re.search(rf'<script type="application/json" id="{ident}">(.*?)</script>', page, re.S)
+    assert m, f"no {ident} data in the page"
+    return json.loads(m.group(1).replace("<\\/", "</"))
+
+
+class Tags(HTMLParser):
+    """Every start tag with its attributes, and the text of each table row's cells."""
+
+    def __init__(self):
+        super().__init__()
+        self.tags, self.rows, self._row, self._cell = [], [], None, None
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append((tag, dict(attrs)))
+        if tag == "tr":
+            self._row = []
+        elif tag in ("td", "th") and self._row is not None:
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell is not None:
+            self._row.append("".join(self._cell).strip())
+            self._cell = None
+        elif tag == "tr" and self._row is not None:
+            self.rows.append(self._row)
+            self._row = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def parse(page: str) -> Tags:
+    t = Tags()
+    t.feed(page)
+    return t
+
+
+def assert_self_contained(page: str) -> None:
+    """No outside reference: every src/href inline, no script src, no URL outside inline JS."""
+    assert find_references(page) == []
+    for tag, attrs in parse(page).tags:
+        for name in ("src", "href"):
+            value = attrs.get(name)
+            if value is not None:
+                assert value.startswith(("data:", "#")), (tag, name, value)
+        assert not (tag == "script" and "src" in attrs), attrs
+    # the only URL in the page is Bokeh's lazy MathJax loader, a string inside inline JavaScript
+    scripts = re.findall(r"<script[^>]*>(.*?)</script>", page, re.S)
+    outside = re.sub(r"<script[^>]*>.*?</script>", "", page, flags=re.S)
+    assert not re.search(r"https?://", outside)
+    assert any("mathjax" in s for s in scripts)
+
+
+def roots(page: str) -> int:
+    """Bokeh roots embedded in a page."""
+    return len(re.findall(r"data-root-id=", page))
+
+
+# -- tooth-contact tables -------------------------------------------------------------------------
+def tca_frame(eta=0.80):
+    """Table 2 with stiffer k, a second k harmonic and another eta: a plausible TCA output."""
+    f = hypoid.default_table().frame.copy()
+    f["eta"] = eta
+    f["k_a1"] *= 1.5
+    f["k_a2"] = [0.02, 0.015, 0.01, 0.008, 0.006]
+    f["k_phase2_pi"] = [0.3, 0.35, 0.4, 0.5, 0.6]
+    return f
