@@ -33,6 +33,7 @@ def analyses(sweeps):
 
 
 # -- the paper's claims ---------------------------------------------------------------------------
+@pytest.mark.slow
 def test_paper_tp099_several_jumps(analyses):
     a = analyses[0.99]
     assert len(a.on_branch("up")) >= 3 and len(a.on_branch("down")) >= 3
@@ -40,6 +41,7 @@ def test_paper_tp099_several_jumps(analyses):
     assert {"softening", "hardening"} <= set(a.kinds())
 
 
+@pytest.mark.slow
 def test_paper_tp137_two_jumps_a_softening_one_below_a_hardening_one(analyses):
     a = analyses[1.37]
     for branch in ("up", "down"):
@@ -49,6 +51,7 @@ def test_paper_tp137_two_jumps_a_softening_one_below_a_hardening_one(analyses):
     assert a.n_jumps == 2
 
 
+@pytest.mark.slow
 def test_paper_tp201_only_a_softening_jump(analyses):
     a = analyses[2.01]
     (up,), (down,) = a.on_branch("up"), a.on_branch("down")
@@ -60,11 +63,13 @@ def test_paper_tp201_only_a_softening_jump(analyses):
     assert 0.87 < down.w_located < 0.90 and 0.92 < up.w_located < 0.95
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tp", [2.81, 3.27])
 def test_paper_no_jump_at_tp281_and_tp327(analyses, tp):
     assert analyses[tp].jumps == [] and analyses[tp].hysteresis == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tp,expect_jump", [(0.99, True), (1.37, True), (2.01, True), (2.81, False), (3.27, False)])
 def test_paper_criterion_std_above_fs_agrees_with_detection_on_all_five_loads(analyses, tp, expect_jump):
     a = analyses[tp]
@@ -74,6 +79,7 @@ def test_paper_criterion_std_above_fs_agrees_with_detection_on_all_five_loads(an
     assert bool(a.criterion_frequencies) is expect_jump
 
 
+@pytest.mark.slow
 def test_contact_loss_without_jump_at_tp281_and_no_contact_loss_at_tp327(analyses, sweeps):
     # Tp 2.81: single-sided impacts (Fd trough = 0) but no jump -- contact loss alone does not
     # make a jump; Tp 3.27: teeth in contact throughout.
@@ -83,6 +89,7 @@ def test_contact_loss_without_jump_at_tp281_and_no_contact_loss_at_tp327(analyse
     assert all(analyses[tp].contact_loss for tp in (0.99, 1.37, 2.01))
 
 
+@pytest.mark.slow
 def test_paper_damping_study_tp201_std_falls_jumps_do_not_grow_mean_unchanged():
     zetas = (0.01, 0.02, 0.04, 0.08)
     results = [hypoid.sweep(hypoid.LoadCase.from_table(2.01, zeta=z)) for z in zetas]
@@ -109,6 +116,7 @@ def _branch_state(result, branch, w):
     return np.array([p["end_p"], p["end_v"]]), p["fd_std"]
 
 
+@pytest.mark.slow
 def test_steep_flank_is_rejected_by_refinement_but_a_jump_persists(sweeps):
     # Tp 3.27's resonance flank changes STD by ~0.33 per 0.01 step (far above the jump floor),
     # Tp 2.01's up jump by ~2.3: refinement halves the step 5 times.
@@ -132,6 +140,7 @@ def test_steep_flank_is_rejected_by_refinement_but_a_jump_persists(sweeps):
     assert abs(jump["w_hi"] - jump["w_lo"]) <= TOL / 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tp", [1.37, 2.01])
 def test_refinement_located_frequency_stable_when_initial_step_is_halved(sweeps, tp):
     coarse = find_jumps(sweeps[tp])
@@ -142,6 +151,7 @@ def test_refinement_located_frequency_stable_when_initial_step_is_halved(sweeps,
         assert abs(a.w_located - b.w_located) <= TOL
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tp", PAPER_LOADS)
 def test_detection_is_the_same_on_a_five_times_coarser_grid(analyses, tp):
     # Step 0.05 makes every resonance flank look like a cliff; refinement still tells them apart.
@@ -151,6 +161,7 @@ def test_detection_is_the_same_on_a_five_times_coarser_grid(analyses, tp):
         assert abs(a.w_located - b.w_located) <= 3 * TOL
 
 
+@pytest.mark.slow
 def test_located_jump_agrees_with_a_brute_force_fine_continuation(sweeps):
     # Re-run the up branch of Tp 2.01 through 0.92 .. 0.95 with step 1e-4 and find the jump.
     r = sweeps[2.01]
@@ -164,6 +175,7 @@ def test_located_jump_agrees_with_a_brute_force_fine_continuation(sweeps):
     assert abs(up.w_located - 0.5 * (w[k] + w[k + 1])) <= TOL
 
 
+@pytest.mark.slow
 def test_unrefined_detection_finds_the_same_jumps_on_the_default_grid(sweeps, analyses):
     for tp in PAPER_LOADS:
         quick = find_jumps(sweeps[tp], refine=False)
@@ -180,6 +192,7 @@ def test_single_direction_sweep_has_jumps_but_no_hysteresis():
 
 
 # -- the API contract -----------------------------------------------------------------------------
+@pytest.mark.slow
 def test_to_dict_is_exactly_the_issue_schema_and_json(analyses):
     d = analyses[1.37].to_dict()
     assert set(d) == {"load", "zeta", "fs", "max_std", "criterion_jump", "contact_loss", "jumps", "hysteresis"}
@@ -192,6 +205,7 @@ def test_to_dict_is_exactly_the_issue_schema_and_json(analyses):
     assert json.loads(json.dumps(d)) == d
 
 
+@pytest.mark.slow
 def test_criterion_frequencies_and_max_std_over_fs_agree_with_the_dop853_reference(analyses, sweeps):
     """The STD > Fs criterion of Tp 2.01 checked against the independent DOP853 reference
     (tests/reference.py): the reference STD exceeds Fs at the first and last criterion
@@ -223,6 +237,7 @@ def test_criterion_frequencies_and_max_std_over_fs_agree_with_the_dop853_referen
     assert 1 < a.max_std_over_fs < 3
 
 
+@pytest.mark.slow
 def test_bad_input_is_a_validation_error(sweeps):
     with pytest.raises(hypoid.ValidationError):
         find_jumps("not a sweep")
@@ -230,6 +245,7 @@ def test_bad_input_is_a_validation_error(sweeps):
         find_jumps(sweeps[2.01], tol=0)
 
 
+@pytest.mark.slow
 def test_saved_sweep_is_analysed_like_the_original(sweeps, analyses, tmp_path):
     sweeps[2.01].save(tmp_path / "s.nc")
     back = find_jumps(hypoid.SweepResult.load(tmp_path / "s.nc"))

@@ -25,6 +25,7 @@ def bmap():
     return boundary_map(TPS, ZETAS, W)
 
 
+@pytest.mark.slow
 def test_small_boundary_map_matches_single_case_results_cell_by_cell(bmap):
     assert dict(bmap.sizes)["tp"] == 4 and dict(bmap.sizes)["zeta"] == 2
     for tp in TPS:
@@ -46,6 +47,7 @@ def test_small_boundary_map_matches_single_case_results_cell_by_cell(bmap):
             assert list(kinds[kinds >= 0]) == [0 if j.kind == "softening" else 1 for j in a.jumps]
 
 
+@pytest.mark.slow
 def test_boundary_map_reproduces_the_paper_loads(bmap):
     z = bmap.sel(zeta=0.04)
     assert list(z["n_jumps"].sel(tp=[1.37, 2.01, 2.81]).values) == [2, 1, 0]
@@ -54,6 +56,7 @@ def test_boundary_map_reproduces_the_paper_loads(bmap):
     assert np.all(bmap["max_std"].sel(zeta=0.08) < bmap["max_std"].sel(zeta=0.04))
 
 
+@pytest.mark.slow
 def test_map_between_table_rows_uses_interpolated_mesh_parameters(bmap):
     # Tp 1.7 lies between the 1.37 and 2.01 rows: its case is the interpolated one, and its
     # amplitude sits between its neighbours' (not equal to either).
@@ -66,6 +69,7 @@ def test_map_between_table_rows_uses_interpolated_mesh_parameters(bmap):
     assert ratio[0] > ratio[1] > ratio[2]
 
 
+@pytest.mark.slow
 def test_boundary_map_round_trips_through_netcdf(bmap, tmp_path):
     path = tmp_path / "b.nc"
     bmap.to_netcdf(path)
@@ -87,6 +91,7 @@ def test_critical_load_brackets_and_criterion_crossing():
     assert np.isnan(star["tp_star"].values[2]) and star["tp_star_lo"].values[2] == 3.0
 
 
+@pytest.mark.slow
 def test_critical_load_at_zeta004_lies_between_tp270_and_tp280():
     """Measured: jumps persist past the STD > Fs criterion's boundary (Tp ~ 2.4) up to Tp 2.7."""
     ds = boundary_map(np.round(np.arange(2.3, 2.95, 0.1), 2), [0.04], hypoid.frequency_grid(0.85, 1.1, 0.01))
@@ -103,6 +108,7 @@ def test_critical_load_at_zeta004_lies_between_tp270_and_tp280():
     assert 2.71 < lo and hi < 2.75
 
 
+@pytest.mark.slow
 def test_regime_map_matches_single_sweeps():
     tps = [0.99, 2.01, 3.27]
     rm = regime_map(tps, 0.04, W)
@@ -116,6 +122,7 @@ def test_regime_map_matches_single_sweeps():
     assert np.any(rm["impact"].sel(tp=0.99) == hypoid.ImpactType.D)
 
 
+@pytest.mark.slow
 def test_runner_is_pluggable_and_thread_count_does_not_change_results():
     seen = []
 
@@ -141,6 +148,7 @@ def test_map_rejects_bad_grids():
 
 
 # -- command line ---------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_cli_map_boundary_writes_netcdf(tmp_path):
     out = tmp_path / "m.nc"
     assert main(["map", "--tp", "2.01:2.81:2", "--zeta", "0.04:0.08:2", "--w-min", "0.8", "--w-max", "1.1",
@@ -153,6 +161,7 @@ def test_cli_map_boundary_writes_netcdf(tmp_path):
     assert "tp_star_refined_lo" not in ds
 
 
+@pytest.mark.slow
 def test_cli_map_tp_star_tol_narrows_the_bracket(tmp_path):
     out = tmp_path / "m.nc"
     assert main(["map", "--tp", "2.01:2.81:2", "--zeta", "0.08", "--w-min", "0.85", "--w-max", "1.05",
@@ -175,6 +184,7 @@ def test_cli_map_bad_input_exits_2_with_one_line(tmp_path, capsys):
     assert len(err) == 5 and all(line.startswith("error:") for line in err)
 
 
+@pytest.mark.slow
 def test_console_script_hypoid_map_regime(tmp_path):
     exe = shutil.which("hypoid")
     assert exe is not None

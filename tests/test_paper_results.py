@@ -5,8 +5,11 @@ import numpy as np
 import pytest
 
 import hypoid
-from conftest import PAPER_LOADS, paper_sweep
+from helpers import PAPER_LOADS, paper_sweep
 from hypoid import ImpactType
+
+#: Full sweeps of all five paper loads (and a damping study): the long numerical runs.
+pytestmark = pytest.mark.slow
 
 # Figure 3 of the paper: band of the mean mesh force per load (axis ranges of the plots).
 FIGURE3_BANDS = {0.99: (1.60, 1.80), 1.37: (2.25, 2.40), 2.01: (3.40, 3.60), 2.81: (4.80, 4.95),
