@@ -25,6 +25,7 @@ import hypoid
 from hypoid.analysis.continuation import BranchSet, compute_branches
 
 from .compute import CACHE_ITEMS, Run, SweepRunner
+from .lifecycle import session_ended
 from .parameters import KEY_HASH_FUNCS, case_from_key
 
 #: At most this many seed frequencies per direction (the seed grid is the sweep's own grid,
@@ -49,7 +50,7 @@ class _SeedProgress:
         self._last = time.perf_counter()
 
     def __call__(self, i: int, n: int) -> None:
-        if self.ticket != self.runner._latest:
+        if self.ticket != self.runner._latest or session_ended(self.runner.runner._doc):
             raise Abandoned
         now = time.perf_counter()
         if now - self._last >= self.INTERVAL:
@@ -176,8 +177,8 @@ class BranchRunner(param.Parameterized):
             error = f"The branch computation failed: {type(err).__name__}: {err}"
         seconds = time.perf_counter() - t0
         with self._apply_lock:
-            if ticket != self._latest:
-                return  # a newer request (or the toggle switched off) wins
+            if ticket != self._latest or session_ended(self.runner._doc):
+                return  # a newer request (or the toggle switched off, or the session ended) wins
             if bs is None:
                 self._requested = None  # allow retrying the same input
                 self.param.update(busy=False, error=error, status=error)

@@ -26,6 +26,7 @@ import hypoid
 from hypoid.analysis.jumps import find_jumps
 from hypoid.solve.settings import resolve_settings
 
+from .lifecycle import session_document, session_ended
 from .parameters import KEY_HASH_FUNCS, case_from_key
 
 #: Sweeps kept in memory (each is ~100 kB at the default resolution).
@@ -86,7 +87,7 @@ class _Progress:
             if now - self._last < self.INTERVAL:
                 return
             self._last, done = now, self.done
-        if self.ticket == self.runner._latest:
+        if self.ticket == self.runner._latest and not session_ended(self.runner._doc):
             self.runner.progress = done
 
 
@@ -139,6 +140,8 @@ class SweepRunner(param.Parameterized):
         self._latest = 0
         self._apply_lock = threading.Lock()
         self._requested_key = None
+        #: The server session's document the runs are shown in (None: no server session).
+        self._doc = None
 
     def request(self, key: tuple, threaded: bool | None = None) -> None:
         """Start a run for ``key`` (a :meth:`SweepParameters.key`); repeated keys are ignored."""
@@ -160,9 +163,9 @@ class SweepRunner(param.Parameterized):
             return
         self._requested_key = key
         self.param.update(busy=True, progress=0, total=max(n, 1))
+        self._doc = session_document() or self._doc
         if threaded is None:
-            doc = pn.state.curdoc
-            threaded = bool(pn.config.nthreads) and doc is not None and doc.session_context is not None
+            threaded = bool(pn.config.nthreads) and session_document() is not None
         job = lambda: self._execute(key, ticket)  # noqa: E731
         if threaded:
             pn.state.execute(job, schedule="thread")
@@ -182,6 +185,8 @@ class SweepRunner(param.Parameterized):
         with self._apply_lock:
             if ticket != self._latest:
                 return  # a newer request was made meanwhile; its result wins
+            if session_ended(self._doc):
+                return  # the session's document is gone (its hooks, close() among them, still to run)
             if run is None:
                 self.param.update(error=error, busy=False)
                 self._requested_key = None  # allow retrying the same input
@@ -192,7 +197,7 @@ class SweepRunner(param.Parameterized):
         except Exception as err:
             jumps, jerror = None, f"Jump analysis failed: {type(err).__name__}: {err}"
         with self._apply_lock:
-            if ticket == self._latest:
+            if ticket == self._latest and not session_ended(self._doc):
                 self.param.update(jumps=jumps, locating=False, error=jerror)
 
     def close(self) -> None:

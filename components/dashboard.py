@@ -19,7 +19,7 @@ from .controls import Controls
 from .downloads import DownloadsView
 from .gallery import GalleryView
 from .inspector import InspectorView
-from .lifecycle import release_links, serve_resources_locally, track
+from .lifecycle import SessionBusyIndicator, release_links, serve_resources_locally, track
 from .parameters import HARMONIC_PARAMS, PointSelection, SweepParameters
 from .spectra import SpectrumView
 from .text import literal, markdown_literal, quoted
@@ -153,11 +153,14 @@ class Dashboard(Viewer):
     def template(self) -> pn.template.BootstrapTemplate:
         """The served page: the same components in the project's template."""
         ensure_thread_pool()
-        return pn.template.BootstrapTemplate(
+        tmpl = pn.template.BootstrapTemplate(
             title=TITLE, logo=str(ASSETS / "logo.svg"), favicon=str(ASSETS / "logo.svg"),
             sidebar=[self.units_controls, self.controls],
             main=[self.main], sidebar_width=340, header_background="#1f4e79",
             raw_css=[(ASSETS / "style.css").read_text()])
+        with param.edit_constant(tmpl):  # (as a constructor argument it would read as a reference)
+            tmpl.busy_indicator = SessionBusyIndicator(width=20, height=20)  # never set on a destroyed session
+        return tmpl
 
     def servable(self, title: str | None = None, location: bool = True, area: str = "main", target=None):
         """Serve in the template (``panel serve app.py``)."""

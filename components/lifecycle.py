@@ -8,6 +8,16 @@ widgets, figures, results — 4 to 12 MB per session measured here.  Popping the
 widgets we built, when we drop them, breaks that cycle; everything else is plain garbage then.
 
 :func:`serve_resources_locally` is about a session's start: see there.
+
+A session's document is destroyed *before* its session-destroyed callbacks run (Bokeh discards
+the session, then calls the hooks; Panel's own clean-up and :meth:`SweepRunner.close` are such
+hooks).  In between, a thread-pool job may still try to show something in that session: a
+finished sweep, or the template's busy spinner, which Panel's ``state._update_busy`` sets from
+whatever thread changed the server-wide busy count (every widget event is processed on the
+pool when ``config.nthreads`` is set).  Updating a destroyed document raised in the pool
+(``'DocumentCallbackManager' object has no attribute '_change_callbacks'``, ``UnsetValueError``)
+and the server logged the traceback.  :func:`session_ended` tells such a document apart;
+:class:`SessionBusyIndicator` and the runners use it to skip the update.
 """
 from __future__ import annotations
 
@@ -15,11 +25,50 @@ import ctypes
 import gc
 import weakref
 
+from panel.widgets.indicators import LoadingSpinner
 from panel.links import Callback
 from panel.viewable import Viewable
 
 #: Every dashboard object alive in this process (``hypoid serve`` reports the count).
 _LIVE: "weakref.WeakSet" = weakref.WeakSet()
+
+
+def session_document():
+    """The current document if it belongs to a server session (else None): what a thread-pool
+    job started now must check with :func:`session_ended` before it shows anything."""
+    from panel.io.state import state
+
+    doc = state.curdoc
+    return doc if doc is not None and doc.session_context is not None else None
+
+
+def session_ended(doc) -> bool:
+    """True once the server session of ``doc`` (a :func:`session_document`) was destroyed:
+    Bokeh's and Panel's ``Document.destroy`` drop the session context first.  None (no server
+    session: a notebook, a test) never ends."""
+    return doc is not None and doc.session_context is None
+
+
+class SessionBusyIndicator(LoadingSpinner):
+    """The template's busy spinner, never updated on a destroyed document.
+
+    Panel keeps every template's busy indicator in a server-wide list and sets them all from the
+    thread that changed the busy count; a spinner whose session's document was already destroyed
+    (its hooks, which unregister it, not yet run) must not be touched."""
+
+    def _apply_update(self, events, msg, model, ref):
+        from panel.io.state import state
+
+        view = state._views.get(ref)
+        doc = model.document if view is None else view[2]
+        if model.document is None or session_ended(doc):
+            return True  # nothing left to show it on
+        try:
+            return super()._apply_update(events, msg, model, ref)
+        except AttributeError:
+            if session_ended(doc) or model.document is None:
+                return True  # destroyed while the update was being scheduled (another thread)
+            raise
 
 
 def track(obj) -> None:
