@@ -57,8 +57,8 @@ class HarmonicControls(Viewer):
         super().__init__(**kw)
         q = self.quantity
         self._rows = pn.Column(sizing_mode="stretch_width", margin=0)
-        self.add = add = pn.widgets.Button(name="+ harmonic", button_type="light", width=95, margin=(2, 4))
-        self.remove = remove = pn.widgets.Button(name="− harmonic", button_type="light", width=95, margin=(2, 4))
+        self.add = add = pn.widgets.Button(label="+ harmonic", color="light", width=95, margin=(2, 4))
+        self.remove = remove = pn.widgets.Button(label="− harmonic", color="light", width=95, margin=(2, 4))
         add.on_click(lambda _: self.params.add_harmonic(q))
         remove.on_click(lambda _: self.params.remove_harmonic(q))
         self._sliders: list[tuple[pn.widgets.EditableFloatSlider, pn.widgets.EditableFloatSlider]] = []
@@ -76,10 +76,10 @@ class HarmonicControls(Viewer):
         self._sliders, rows = [], []
         for n, (a, ph) in enumerate(zip(amps, phs)):
             amp = pn.widgets.EditableFloatSlider(
-                name=f"{SYMBOLS[q]} amplitude a{n + 1} ({UNITS[q]})", value=a, start=lo, end=max(hi, a),
+                label=f"{SYMBOLS[q]} amplitude a{n + 1} ({UNITS[q]})", value=a, start=lo, end=max(hi, a),
                 step=step, fixed_start=hard[0], fixed_end=hard[1], format="0.0000", sizing_mode="stretch_width")
             phase = pn.widgets.EditableFloatSlider(
-                name=f"{SYMBOLS[q]} phase φ{n + 1} (× π rad)", value=ph, start=min(-1.0, ph), end=max(1.0, ph),
+                label=f"{SYMBOLS[q]} phase φ{n + 1} (× π rad)", value=ph, start=min(-1.0, ph), end=max(1.0, ph),
                 step=0.01, fixed_start=-PHASE_LIMIT / math.pi, fixed_end=PHASE_LIMIT / math.pi,
                 sizing_mode="stretch_width")
             amp.param.watch(lambda e, n=n: self.params.set_harmonic(q, n, amplitude=e.new), "value_throttled")
@@ -114,7 +114,7 @@ class TableControls(Viewer):
         self.upload = self._new_upload()
         self._slot = pn.Column(self.upload, sizing_mode="stretch_width", margin=0)
         self.status = pn.pane.Markdown(self._status_text(), margin=(0, 5), css_classes=["table-status"])
-        self.default = pn.widgets.Button(name="Use Table 2", button_type="default", sizing_mode="stretch_width",
+        self.default = pn.widgets.Button(label="Use Table 2", color="default", sizing_mode="stretch_width",
                                          disabled=self.params.table == hypoid.default_table())
         self.default.on_click(lambda _: self.use_default())
         self.alert = pn.pane.Alert(literal(self.param.error), alert_type="danger",
@@ -184,23 +184,23 @@ class Controls(Viewer):
         p = self.params
         self.table = TableControls(params=p)
         self._loads = self._preset_loads()
-        self.preset = pn.widgets.RadioButtonGroup(name="Table load", options=list(self._loads),
-                                                  value=self._preset_label(), button_type="primary",
-                                                  button_style="outline", sizing_mode="stretch_width",
+        self.preset = pn.widgets.RadioButtonGroup(label="Table load", options=list(self._loads),
+                                                  value=self._preset_label(), color="primary",
+                                                  variant="outline", sizing_mode="stretch_width",
                                                   visible=bool(self._loads))
         self.preset.param.watch(self._on_preset, "value")
         self.tp = pn.widgets.FloatSlider.from_param(p.param.tp, step=load_step(p.table), throttled=True,
                                                     sizing_mode="stretch_width", css_classes=["tp-slider"])
         self.zeta = pn.widgets.FloatSlider.from_param(p.param.zeta, step=0.005, throttled=True,
                                                       sizing_mode="stretch_width")
-        self.reset = pn.widgets.Button(name="Reset mesh to the table at this load", button_type="default",
+        self.reset = pn.widgets.Button(label="Reset mesh to the table at this load", color="default",
                                        sizing_mode="stretch_width")
         self.reset.on_click(lambda _: p.reset_mesh())
         self.harmonics = {q: HarmonicControls(quantity=q, params=p) for q in QUANTITIES}
-        self.w_range = pn.widgets.RangeSlider(name="Frequency range ω/ωn (–)", start=0.05, end=4.0, step=0.05,
+        self.w_range = pn.widgets.RangeSlider(label="Frequency range ω/ωn (–)", start=0.05, end=4.0, step=0.05,
                                               value=(p.w_min, p.w_max), sizing_mode="stretch_width")
         self.w_range.param.watch(lambda e: p.param.update(w_min=e.new[0], w_max=e.new[1]), "value_throttled")
-        self.w_step = pn.widgets.Select(name="Resolution Δω/ωn (–)", options=self._resolutions(),
+        self.w_step = pn.widgets.Select(label="Resolution Δω/ωn (–)", options=self._resolutions(),
                                         value=p.w_step, sizing_mode="stretch_width")
         self.w_step.param.watch(lambda e: setattr(p, "w_step", e.new), "value")
         self.method = pn.widgets.RadioButtonGroup.from_param(p.param.method, sizing_mode="stretch_width")

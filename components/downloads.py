@@ -62,13 +62,13 @@ class DownloadsView(Viewer):
     def __init__(self, **kw):
         super().__init__(**kw)
         self.csv = pn.widgets.FileDownload(callback=self._csv, filename="hypoid_sweep.csv", label="Download CSV",
-                                           button_type="primary", button_style="outline", width=160)
+                                           color="primary", variant="outline", width=160)
         self.netcdf = pn.widgets.FileDownload(callback=self._netcdf, filename="hypoid_sweep.nc",
-                                              label="Download netCDF", button_type="primary",
-                                              button_style="outline", width=160)
+                                              label="Download netCDF", color="primary",
+                                              variant="outline", width=160)
         self.report = pn.widgets.FileDownload(callback=self._report, filename="hypoid_report.html",
-                                              label="Export report", button_type="primary",
-                                              button_style="outline", width=160)
+                                              label="Export report", color="primary",
+                                              variant="outline", width=160)
         self.runner.param.watch(self._names, ["run"])
         if self.display is not None:
             self.display.param.watch(self._names, ["units"])

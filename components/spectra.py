@@ -65,7 +65,7 @@ class SpectrumView(Viewer):
         self.panes = {var: pn.pane.Bokeh(f.figure, sizing_mode="stretch_width") for var, f in self.figures.items()}
         self._legend = pn.pane.Markdown(self._legend_text(), sizing_mode="stretch_width",
                                         css_classes=["impact-legend"])
-        self.orbits_toggle = pn.widgets.Toggle.from_param(self.orbits.param.enabled, button_type="default",
+        self.orbits_toggle = pn.widgets.Toggle.from_param(self.orbits.param.enabled, color="default",
                                                           width=330, css_classes=["orbits-toggle"])
         # the status changes text only (no visibility toggling: that re-lays out the page)
         self.orbits_status = pn.pane.Markdown(literal(self.orbits.param.status), sizing_mode="stretch_width",

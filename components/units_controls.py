@@ -85,12 +85,12 @@ class UnitsControls(Viewer):
         super().__init__(**kw)
         pair = self.display.pair
         self.switch = pn.widgets.RadioButtonGroup.from_param(self.display.param.units, sizing_mode="stretch_width",
-                                                             button_type="primary", button_style="outline",
+                                                             color="primary", variant="outline",
                                                              css_classes=["units-switch"])
         self.inputs = {}
         for f in PAIR_FIELDS:
             cls = pn.widgets.IntInput if f == "pinion_teeth" else pn.widgets.FloatInput
-            w = cls(name=pair.param[f].label, value=getattr(pair, f), sizing_mode="stretch_width",
+            w = cls(label=pair.param[f].label, value=getattr(pair, f), sizing_mode="stretch_width",
                     css_classes=[f"pair-{f}"])
             w.param.watch(lambda e, f=f: self._set(f, e), "value")
             self.inputs[f] = w

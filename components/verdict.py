@@ -53,7 +53,7 @@ class VerdictView(Viewer):
         super().__init__(**kw)
         if self.display is None:
             self.display = DisplaySettings()
-        self.ratio = pn.indicators.Number(name="max Fd STD / Fs (–)", value=0.0, format="{value:.3f}",
+        self.ratio = pn.indicators.Number(label="max Fd STD / Fs (–)", value=0.0, format="{value:.3f}",
                                           default_color="#1b5e20", colors=[(1.0, "#1b5e20"), (1e9, "#b71c1c")],
                                           font_size="28pt", title_size="10pt")
         self.text = pn.pane.Markdown("", sizing_mode="stretch_width", css_classes=["verdict-text"])
