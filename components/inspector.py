@@ -84,8 +84,12 @@ class InspectorView(Viewer):
         figs = [hv.DynamicMap(pn.bind(f, sim, units=units)) for f in
                 (plots.p_history, plots.fd_history, plots.phase_plane, plots.fd_spectrum)]
         self.dmaps = dict(zip(("p", "fd", "phase", "spectrum"), figs))
-        opts = hv.opts.Overlay(framewise=True)
-        grid = pn.GridBox(*[pn.pane.HoloViews(d.opts(opts) if i < 3 else d.opts(framewise=True),
+        # framewise on the elements, not only on the overlay: HoloViews computes an overlay's
+        # ranges from its elements' norm options, so with the Overlay option alone the curves
+        # kept the first frame's axis ranges and a units switch (data scaled by 1e3-1e4) put
+        # them outside the view.
+        opts = (hv.opts.Curve(framewise=True), hv.opts.Overlay(framewise=True))
+        grid = pn.GridBox(*[pn.pane.HoloViews(d.opts(*opts) if i < 3 else d.opts(framewise=True),
                                               sizing_mode="stretch_width", linked_axes=False)
                             for i, d in enumerate(figs)], ncols=2, sizing_mode="stretch_width")
         self._layout = pn.Column(
