@@ -106,16 +106,10 @@ class SpectrumView(Viewer):
         self._push_notebook()
 
     def _push_notebook(self) -> None:
-        """In a notebook the figure's document changes travel only when pushed over the comm
-        (what Panel itself does after updating a model; there is no public hook for a Bokeh
-        pane edited in place)."""
-        from panel.io.notebook import push
-
-        for pane in self.panes.values():
-            for ref in list(pane._models):
-                view = pn.state._views.get(ref)
-                if view is not None and view[3] is not None:  # (viewable, root, doc, comm)
-                    push(view[2], view[3])
+        """In a notebook the figures' document changes travel only when pushed over the comm
+        (Panel does it after updating a model of its own; a Bokeh pane's figure edited in place
+        needs Panel's public ``push_notebook``).  A no-op when served or not displayed."""
+        pn.io.push_notebook(*self.panes.values())
 
     def _on_run(self, *events) -> None:
         self._apply(self._draw_run)
@@ -125,15 +119,22 @@ class SpectrumView(Viewer):
         self._apply(lambda: [f.update_jumps(jumps) for f in self.figures.values()])
 
     def _each_figure(self, fn) -> None:
-        """``fn(var, figure)`` for both spectra, as one patch message (one repaint in the browser)."""
+        """``fn(var, figure)`` for both spectra, as one patch message (one repaint in the browser).
+
+        Holds the document only when nothing holds it yet.  In a notebook Panel keeps the
+        document held for good and sends the held changes over the comm when pushing
+        (``_push_notebook``); an ``unhold`` here would dispatch them locally instead and end
+        Panel's hold, so no update of the embedded dashboard reached the page.  Served, the
+        document is not held on the event loop and the changes go out together on release."""
         doc = self.figures["fd_std"].figure.document
-        if doc is not None:
+        ours = doc is not None and doc.callbacks.hold_value is None
+        if ours:
             doc.hold("combine")
         try:
             for var, f in self.figures.items():
                 fn(var, f)
         finally:
-            if doc is not None:
+            if ours:
                 doc.unhold()
 
     def _draw_orbits(self) -> None:
