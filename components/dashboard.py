@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import holoviews as hv
 import panel as pn
 import param
 from panel.viewable import Viewer
@@ -20,6 +19,7 @@ from .downloads import DownloadsView
 from .gallery import GalleryView
 from .inspector import InspectorView
 from .lifecycle import release_links, serve_resources_locally, track
+from .notebook import extension as notebook_extension
 from .parameters import HARMONIC_PARAMS, PointSelection, SweepParameters
 from .spectra import SpectrumView
 from .text import literal, markdown_literal, quoted
@@ -36,7 +36,9 @@ THREADS = 4
 URL_PARAMS = {n: n for n in ("tp", "zeta", *HARMONIC_PARAMS, "w_min", "w_max", "w_step", "method")}
 URL_SELECTION = {"branch": "branch", "w": "w"}
 
-hv.extension("bokeh", logo=False)
+# HoloViews' Bokeh backend; in a notebook also BokehJS and Panel with every script and stylesheet
+# inline (from the installed packages: the output works offline), see components/notebook.py
+notebook_extension()
 
 
 def ensure_thread_pool(n: int = THREADS) -> None:

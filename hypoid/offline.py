@@ -96,7 +96,8 @@ def ensure_holoviews() -> None:
     import holoviews as hv
 
     if hv.Store.current_backend != "bokeh" or "bokeh" not in hv.Store.renderers:
-        hv.extension("bokeh", logo=False)
+        # inline: called in a notebook, the loader it publishes must not fetch BokehJS from a CDN
+        hv.extension("bokeh", logo=False, inline=True)
 
 
 STYLE = """
