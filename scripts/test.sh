@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Install everything the test suite needs (Debian's Chromium via apt-get when missing, the
-# package with its test extras), then run the whole suite. Extra arguments go to pytest.
+# package with its test extras into .venv, created when missing: see scripts/venv.sh), then
+# run the whole suite. Extra arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! command -v chromium >/dev/null 2>&1; then
@@ -9,5 +10,6 @@ if ! command -v chromium >/dev/null 2>&1; then
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null
 fi
-python3 -m pip install -q --disable-pip-version-check -e ".[test]"
-exec python3 -m pytest "$@"
+. scripts/venv.sh
+python -m pip install -q --disable-pip-version-check -e ".[test]"
+exec python -m pytest "$@"
