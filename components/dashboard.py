@@ -68,6 +68,10 @@ class Dashboard(Viewer):
     selection = param.ClassSelector(class_=PointSelection)
     runner = param.ClassSelector(class_=SweepRunner)
     display = param.ClassSelector(class_=DisplaySettings)
+    height = param.Integer(default=None, bounds=(300, None), allow_None=True, doc="""
+        Height (px) of the embedded dashboard: the controls and the main area scroll inside it,
+        so the notebook output stays compact.  None: as tall as the content.  The served page
+        (``servable``/``template``) ignores it.""")
 
     def __init__(self, sync_url: bool = True, **kw):
         kw.setdefault("params", SweepParameters())
@@ -111,8 +115,12 @@ class Dashboard(Viewer):
         self.tabs = pn.Tabs(("Spectra & inspector", pn.Column(self.spectra, self.inspector,
                                                                sizing_mode="stretch_width")),
                             ("Impact gallery", self.gallery), dynamic=True, sizing_mode="stretch_width")
-        self.main = pn.Column(pn.Row(self.verdict, pn.Column(self.downloads, self.progress),
-                                     sizing_mode="stretch_width"),
+        # The verdict card has the full width; the buttons and the progress bar go below it and
+        # wrap when narrow.  Beside it (the earlier layout) the 700 px of buttons left the card
+        # no room in a notebook cell (~900-1,100 px with the 330 px controls column).
+        self.main = pn.Column(self.verdict,
+                              pn.FlexBox(self.downloads, self.progress, align_items="center",
+                                         sizing_mode="stretch_width"),
                               self.alert, self.flags, self.url_alert, self.tabs, sizing_mode="stretch_width")
 
     def _open_on_defaults(self, error: str) -> None:
@@ -149,8 +157,14 @@ class Dashboard(Viewer):
         self.display.sync_url(url)
 
     def __panel__(self):
-        return pn.Row(pn.Column(self.units_controls, self.controls, width=330), self.main,
-                      sizing_mode="stretch_width")
+        """The embedded layout (a notebook cell): the controls column beside the main area; with
+        ``height`` both scroll inside that height."""
+        if self.height is None:
+            return pn.Row(pn.Column(self.units_controls, self.controls, width=330), self.main,
+                          sizing_mode="stretch_width")
+        return pn.Row(pn.Column(self.units_controls, self.controls, width=340, height=self.height, scroll=True),
+                      pn.Column(self.main, height=self.height, scroll=True, sizing_mode="stretch_width"),
+                      height=self.height, sizing_mode="stretch_width")
 
     def template(self) -> pn.template.BootstrapTemplate:
         """The served page: the same components in the project's template."""

@@ -39,8 +39,14 @@ class VerdictView(Viewer):
         self.ratio = pn.indicators.Number(name="max Fd STD / Fs (–)", value=0.0, format="{value:.3f}",
                                           default_color="#1b5e20", colors=[(1.0, "#1b5e20"), (1e9, "#b71c1c")],
                                           font_size="28pt", title_size="10pt")
-        self.text = pn.pane.Markdown("", sizing_mode="stretch_width", css_classes=["verdict-text"])
-        self._layout = pn.Row(self.ratio, self.text, sizing_mode="stretch_width", css_classes=["verdict"])
+        # min_width: beside the number in a row of fixed-width neighbours (a notebook cell's
+        # width), a stretching text was squeezed to 0 px and its words stacked a screen high
+        self.text = pn.pane.Markdown("", sizing_mode="stretch_width", min_width=250, css_classes=["verdict-text"],
+                                     stylesheets=["h3 { margin: 4px 0; }"])
+        # the card's look as component styles, not the served template's CSS: the same in a notebook
+        self._layout = pn.Row(self.ratio, self.text, sizing_mode="stretch_width", css_classes=["verdict"],
+                              styles={"border-left": "6px solid #1f4e79", "padding-left": "8px",
+                                      "background": "#f5f8fb"})
         # Redrawn when the jump analysis lands (a moment after the spectra), not also when the
         # sweep does: each text change re-lays out the page in the browser, and one arriving
         # together with the new spectra delays their first paint.
