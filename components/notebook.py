@@ -11,12 +11,15 @@ libraries have an *inline* mode for this; :func:`extension` switches all of it o
   stylesheet's text from the installed package (``panel.io.notebook.patch_inline_stylesheets``)
   when it displays an object, and for components added later (``Viewable._preprocess``).
   ``hv.extension(inline=True)`` does not set it;
-* HoloViews displays its objects through Panel but calls ``_render_model`` and
-  ``render_mimebundle`` itself, skipping that patch (``Renderer._render_panel``), so each plot
-  output still linked four CDN stylesheets (loading, listpanel, theme default and native).
-  :func:`inline_stylesheets` is registered as a Panel preprocessing hook -- the mechanism Panel
+* that patch misses two cases: HoloViews displays its objects through Panel but calls
+  ``_render_model`` and ``render_mimebundle`` itself (``Renderer._render_panel``), so each plot
+  output still linked four CDN stylesheets (loading, listpanel, theme default and native); and
+  a text pane's update (verdict, inspector) re-sends its stylesheets from Panel's cache, which
+  still links the CDN (three panes, twelve failed requests per preset click).
+  :func:`inline_stylesheets`, registered as a Panel preprocessing hook -- the mechanism Panel
   and HoloViews use to post-process every rendered root (``Viewable._preprocessing_hooks``, a
-  class attribute without a public setter) -- and applies the same patch to those roots.
+  class attribute without a public setter) -- points those stylesheets at the installed
+  files' text instead.
 
 ``components.dashboard`` calls :func:`extension` on import, so a bare ``Dashboard()`` cell works
 offline.  Outside a notebook kernel only the Bokeh backend is selected: a served page takes its
@@ -24,10 +27,13 @@ resources from the server (:func:`components.lifecycle.serve_resources_locally`)
 """
 from __future__ import annotations
 
+import base64
+import functools
+
 import holoviews as hv
 import panel as pn
-from bokeh.models import UIElement
-from panel.io.notebook import patch_inline_stylesheets
+from bokeh.models import ImportedStyleSheet, UIElement
+from panel.io.resources import CDN_DIST, DIST_DIR
 from panel.viewable import Viewable
 
 
@@ -41,19 +47,47 @@ def in_kernel() -> bool:
     return ip is not None and hasattr(ip, "kernel")
 
 
-def inline_stylesheets(viewable, root, changed=None, old_models=None) -> None:
-    """Panel preprocessing hook: with ``pn.config.inline`` (notebook output), every CDN
-    stylesheet of a newly rendered root's components becomes an inline stylesheet.
+@functools.lru_cache(maxsize=None)
+def _data_url(path: str) -> str | None:
+    """A Panel dist file (``css/markdown.css``) as a ``data:`` URL; None if not installed."""
+    f = DIST_DIR / path
+    if not f.is_file():
+        return None
+    return "data:text/css;base64," + base64.b64encode(f.read_bytes()).decode("ascii")
 
-    Only for a whole root (``changed is viewable``; Panel patches later additions itself) and
-    never in a served session (its page gets the stylesheets from the server)."""
-    if not pn.config.inline or changed is not viewable:
+
+def _embed(sheet: ImportedStyleSheet) -> None:
+    """Point a stylesheet that links Panel's CDN at the installed file's text (a data: URL), in
+    place, as Panel's own ``patch_stylesheet`` rewrites it for a server's dist path."""
+    url = sheet.url
+    if url.startswith(CDN_DIST):
+        data = _data_url(url[len(CDN_DIST):].split("?")[0])
+        if data is not None:
+            sheet.url = data
+
+
+def inline_stylesheets(viewable, root, changed=None, old_models=None) -> None:
+    """Panel preprocessing hook: with ``pn.config.inline`` (notebook output), every stylesheet
+    of the rendered root that links Panel's CDN links the installed file's text instead.
+
+    In place, as ``data:`` URLs, and also in Panel's per-document stylesheet cache: Panel builds
+    a component's stylesheet list again on every update of a text pane (``Markdown._update``
+    sends all its properties) from that cache, and with its own inline patch (which swaps in
+    new ``InlineStyleSheet`` objects and leaves the cache on the CDN) each verdict or inspector
+    text change linked the CDN stylesheets again.  Never in a served session (its page gets
+    the stylesheets from the server)."""
+    if not pn.config.inline:
         return
-    doc = root.document
+    view = pn.state._views.get(root.ref["id"])  # (viewable, root, doc, comm) once displayed
+    doc = view[2] if view is not None else root.document
     if doc is not None and doc.session_context is not None:
         return
-    for model in root.select({"type": UIElement}):
-        patch_inline_stylesheets(model)
+    sheets = [s for m in root.select({"type": UIElement}) for s in m.stylesheets if isinstance(s, ImportedStyleSheet)]
+    if doc is not None:
+        # Panel's cache of the document's stylesheets by URL (panel.io.state.state._stylesheets)
+        sheets += [s for s in pn.state._stylesheets.get(doc, {}).values() if isinstance(s, ImportedStyleSheet)]
+    for sheet in sheets:
+        _embed(sheet)
 
 
 def extension(logo: bool = False) -> None:
