@@ -100,7 +100,7 @@ def test_verdict_text_keeps_a_readable_width_and_the_buttons_sit_below():
     d = Dashboard(sync_url=False)
     assert d.verdict.text.min_width >= 250
     assert d.main.objects[0] is d.verdict.__panel__()
-    assert d.downloads in d.main.objects[1].objects
+    assert d.downloads.__panel__() in d.main.objects[1].objects
 
 
 def test_height_makes_a_compact_scrolling_dashboard():
