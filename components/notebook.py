@@ -33,7 +33,7 @@ import functools
 import holoviews as hv
 import panel as pn
 from bokeh.models import ImportedStyleSheet, UIElement
-from panel.io.resources import CDN_DIST, DIST_DIR
+from panel.io.resources import CDN_DIST, DIST_DIR, LOCAL_DIST
 from panel.viewable import Viewable
 
 
@@ -82,12 +82,24 @@ def inline_stylesheets(viewable, root, changed=None, old_models=None) -> None:
     doc = view[2] if view is not None else root.document
     if doc is not None and doc.session_context is not None:
         return
-    sheets = [s for m in root.select({"type": UIElement}) for s in m.stylesheets if isinstance(s, ImportedStyleSheet)]
-    if doc is not None:
-        # Panel's cache of the document's stylesheets by URL (panel.io.state.state._stylesheets)
-        sheets += [s for s in pn.state._stylesheets.get(doc, {}).values() if isinstance(s, ImportedStyleSheet)]
-    for sheet in sheets:
-        _embed(sheet)
+    for model in root.select({"type": UIElement}):
+        for sheet in model.stylesheets:
+            if isinstance(sheet, ImportedStyleSheet):
+                _embed(sheet)
+    # Panel's cache of each document's stylesheets by URL (``state._stylesheets``; the root is
+    # not in its document yet, so every notebook document's cache is visited).  The first render
+    # runs in Panel's 'cdn' resource mode and caches the CDN URLs; an update runs in the default
+    # 'server' mode and asks for ``static/extensions/panel/css/loading.css``, which Panel then
+    # maps back to the CDN: the same embedded sheet is cached under that name too.
+    for cached_doc, cache in list(pn.state._stylesheets.items()):
+        if cached_doc.session_context is not None:
+            continue
+        for url, sheet in list(cache.items()):
+            if not isinstance(sheet, ImportedStyleSheet):
+                continue
+            _embed(sheet)
+            if url.startswith(CDN_DIST):
+                cache.setdefault(LOCAL_DIST + url[len(CDN_DIST):].split("?")[0], sheet)
 
 
 def extension(logo: bool = False) -> None:
