@@ -10,4 +10,5 @@ inspector   InspectorView: time histories, phase plane and spectrum of one point
 gallery     GalleryView: one example per impact type (the paper's Figs 8 and 9)
 verdict     VerdictView: max STD / Fs, "jumps expected" or "linear"
 downloads   DownloadsView: CSV and netCDF, generated in memory
+notebook    extension(): HoloViews/Panel notebook output with every resource embedded (offline)
 """
