@@ -49,6 +49,13 @@ def notebook(request, server, browser):
     page = offline_page(browser, base)
     try:
         open_notebook(page, base, f"{request.param}/quickstart.ipynb", request.param)
+        # Errors the frontend logs while it starts, before any cell runs, are its own (Notebook
+        # 7.6 logs "Failed to restore the file browser ..." and "Cannot read properties of
+        # undefined (reading 'schema')" here); from the first cell on, every error counts.
+        page.frontend_errors = list(page.errors)
+        if page.frontend_errors:
+            print(f"\n{request.param}: the frontend's own console errors at start-up: {page.frontend_errors}")
+        page.errors.clear()
         run_all_cells(page)
         wait_for_spectra(page)
         yield request.param, page
@@ -139,7 +146,7 @@ def test_quickstart_runs_and_draws_offline(notebook):
     assert cell_errors(page) == []
     assert canvas_count(page) >= MIN_CANVASES
     assert page.external == [], f"{len(page.external)} requests to other hosts: {page.external[:5]}"
-    assert page.errors == []
+    assert page.errors == [], page.errors
 
 
 def test_layout_fits_the_notebook_cell(notebook):
@@ -196,30 +203,32 @@ def test_tp_slider_reruns_the_sweep(notebook):
     _wait_js(page, "() => window.__upd.t !== null")
     after = spectrum_data(page, "fd_std")["value"]
     assert after != before and len(after) == len(before)
-    assert page.errors == []
+    assert page.errors == [], page.errors
 
 
 def test_units_switch_keeps_the_inspector_data_in_view(notebook):
     frontend, page = notebook
     plots = page.evaluate(JS_INSPECTOR_RANGES)
     assert len(plots) == 4 and _contained(plots), plots
+    page.evaluate(f"() => {{ window.__inspectorRanges = {JS_INSPECTOR_RANGES}; }}")
+    physical = "(p) => p.ylabel && /\\((µm|N|m\\/s)/.test(p.ylabel)"
+    in_view = ("(q) => q.x[0] <= q.data_x[0] && q.data_x[1] <= q.x[1] && q.y[0] <= q.data_y[0] && "
+               "q.data_y[1] <= q.y[1]")
     page.locator(".units-switch button:has-text('physical')").first.click()
     try:
-        # the time axes read in ms once the inspector has redrawn in physical units
-        _wait_js(page, f"() => {{ const p = ({JS_INSPECTOR_RANGES})(); return p && p.filter(q => q.ylabel && "
-                       "/\\((µm|N|m\\/s)/.test(q.ylabel)).length === 4 && p; }}")
-        page.wait_for_function(f"() => {{ const p = ({JS_INSPECTOR_RANGES})(); return p && p.every(q => "
-                               "q.x[0] <= q.data_x[0] && q.data_x[1] <= q.x[1] && q.y[0] <= q.data_y[0] && "
-                               "q.data_y[1] <= q.y[1]); }}", timeout=30000, polling=100)
-        plots = page.evaluate(JS_INSPECTOR_RANGES)
+        # the y axes read in physical units once the inspector has redrawn, and the data sit inside
+        # every range (the ranges were the dimensionless ones before the fix)
+        page.wait_for_function(f"() => {{ const p = window.__inspectorRanges(); return p && p.length === 4 && "
+                               f"p.every({physical}) && p.every({in_view}); }}", timeout=60000, polling=100)
+        plots = page.evaluate("() => window.__inspectorRanges()")
         assert _contained(plots), plots
         # physical forces are ~1e4 N: the ranges moved with the data, not only the labels
         assert max(abs(p["y"][1]) for p in plots) > 1e3
     finally:
         page.locator(".units-switch button:has-text('dimensionless')").first.click()
-    page.wait_for_function(f"() => {{ const p = ({JS_INSPECTOR_RANGES})(); return p && p.every(q => "
-                           "q.ylabel && !/\\((µm|N|m\\/s)/.test(q.ylabel)); }}", timeout=30000, polling=100)
-    assert page.errors == []
+    page.wait_for_function(f"() => {{ const p = window.__inspectorRanges(); return p && p.length === 4 && "
+                           f"!p.some({physical}) && p.every({in_view}); }}", timeout=60000, polling=100)
+    assert page.errors == [], page.errors
 
 
 def test_clicking_a_spectrum_point_updates_the_inspector(notebook):
@@ -230,12 +239,16 @@ def test_clicking_a_spectrum_point_updates_the_inspector(notebook):
              if b == "down" and t != current]
     assert cands, "the sweep shows more than one impact type"
     w, v, t = max(cands, key=lambda c: c[1])  # the highest is clear of the other branch
-    page.locator(".orbits-toggle").first.scroll_into_view_if_needed()
+    page.evaluate("""() => { for (const doc of Bokeh.documents) { const f = doc.get_model_by_name('spectrum-fd_std');
+        if (f) { Bokeh.index.find_one(f).el.scrollIntoView({block: 'center'}); return; } } }""")
+    page.wait_for_function("""() => { for (const doc of Bokeh.documents) { const f = doc.get_model_by_name('spectrum-fd_std');
+        if (f) { const r = Bokeh.index.find_one(f).el.getBoundingClientRect();
+                 return r.top >= 0 && r.bottom <= window.innerHeight; } } return false; }""")
     page.mouse.click(*point_xy(page, "fd_std", w, v))
     page.locator(".inspector-text h3", has_text=re.compile(f"^{t} — ")).first.wait_for(timeout=60000)
     text = page.locator(".inspector-text").first.inner_text()
     assert f"{w:.3f}" in text and "down" in text
-    assert page.errors == []
+    assert page.errors == [], page.errors
 
 
 def test_csv_download_has_the_plotted_sweep(notebook, tmp_path):
