@@ -231,23 +231,28 @@ def test_units_switch_keeps_the_inspector_data_in_view(notebook):
     assert page.errors == [], page.errors
 
 
+def _inspector_point(page) -> str:
+    """The inspector's bold line: 'ω/ωn 0.950 | up' (frequency and branch of the point shown)."""
+    return " | ".join(page.locator(".inspector-text strong").all_inner_texts())
+
+
 def test_clicking_a_spectrum_point_updates_the_inspector(notebook):
     frontend, page = notebook
     shown = spectrum_data(page, "fd_std")
-    current = page.locator(".inspector-text h3").first.inner_text().split(" — ")[0]
-    cands = [(w, v, t) for w, v, t, b in zip(shown["frequency"], shown["value"], shown["type"], shown["branch"])
-             if b == "down" and t != current]
-    assert cands, "the sweep shows more than one impact type"
-    w, v, t = max(cands, key=lambda c: c[1])  # the highest is clear of the other branch
+    current = _inspector_point(page)
+    # the highest point of the down branch (clear of the up branch) other than the one shown
+    w, v, t = max(((w, v, t) for w, v, t, b in zip(shown["frequency"], shown["value"], shown["type"], shown["branch"])
+                   if b == "down" and f"ω/ωn {w:.3f} | down" != current), key=lambda c: c[1])
     page.evaluate("""() => { for (const doc of Bokeh.documents) { const f = doc.get_model_by_name('spectrum-fd_std');
         if (f) { Bokeh.index.find_one(f).el.scrollIntoView({block: 'center'}); return; } } }""")
     page.wait_for_function("""() => { for (const doc of Bokeh.documents) { const f = doc.get_model_by_name('spectrum-fd_std');
         if (f) { const r = Bokeh.index.find_one(f).el.getBoundingClientRect();
                  return r.top >= 0 && r.bottom <= window.innerHeight; } } return false; }""")
     page.mouse.click(*point_xy(page, "fd_std", w, v))
-    page.locator(".inspector-text h3", has_text=re.compile(f"^{t} — ")).first.wait_for(timeout=60000)
-    text = page.locator(".inspector-text").first.inner_text()
-    assert f"{w:.3f}" in text and "down" in text
+    page.locator(".inspector-text strong", has_text=f"ω/ωn {w:.3f}").first.wait_for(timeout=60000)
+    assert _inspector_point(page) == f"ω/ωn {w:.3f} | down"
+    # the impact type named is the one the spectrum's marker shows for that point
+    assert page.locator(".inspector-text h3").first.inner_text().startswith(f"{t} — ")
     assert page.errors == [], page.errors
 
 
