@@ -240,9 +240,16 @@ def test_clicking_a_spectrum_point_updates_the_inspector(notebook):
     frontend, page = notebook
     shown = spectrum_data(page, "fd_std")
     current = _inspector_point(page)
-    # the highest point of the down branch (clear of the up branch) other than the one shown
-    w, v, t = max(((w, v, t) for w, v, t, b in zip(shown["frequency"], shown["value"], shown["type"], shown["branch"])
-                   if b == "down" and f"ω/ωn {w:.3f} | down" != current), key=lambda c: c[1])
+    # A point other than the one shown, clear of the other branch: the down point farthest from
+    # the up branch at its frequency (hysteresis); where the branches coincide a click selects
+    # the up branch (nearest_point's tie rule), so then the highest up point.
+    pts = {(b, w): (v, t) for w, v, t, b in zip(shown["frequency"], shown["value"], shown["type"], shown["branch"])}
+    gap = {w: abs(v - pts[("up", w)][0]) for (b, w), (v, t) in pts.items() if b == "down" and ("up", w) in pts}
+    top = max(v for v, t in pts.values())
+    branch = "down" if max(gap.values()) > 0.05 * top else "up"
+    order = (lambda w: gap[w]) if branch == "down" else (lambda w: pts[("up", w)][0])
+    w = max((w for (b, w) in pts if b == branch and f"ω/ωn {w:.3f} | {branch}" != current), key=order)
+    v, t = pts[(branch, w)]
     page.evaluate("""() => { for (const doc of Bokeh.documents) { const f = doc.get_model_by_name('spectrum-fd_std');
         if (f) { Bokeh.index.find_one(f).el.scrollIntoView({block: 'center'}); return; } } }""")
     page.wait_for_function("""() => { for (const doc of Bokeh.documents) { const f = doc.get_model_by_name('spectrum-fd_std');
@@ -250,7 +257,7 @@ def test_clicking_a_spectrum_point_updates_the_inspector(notebook):
                  return r.top >= 0 && r.bottom <= window.innerHeight; } } return false; }""")
     page.mouse.click(*point_xy(page, "fd_std", w, v))
     page.locator(".inspector-text strong", has_text=f"ω/ωn {w:.3f}").first.wait_for(timeout=60000)
-    assert _inspector_point(page) == f"ω/ωn {w:.3f} | down"
+    assert _inspector_point(page) == f"ω/ωn {w:.3f} | {branch}"
     # the impact type named is the one the spectrum's marker shows for that point
     assert page.locator(".inspector-text h3").first.inner_text().startswith(f"{t} — ")
     assert page.errors == [], page.errors
