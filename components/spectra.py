@@ -121,13 +121,15 @@ class SpectrumView(Viewer):
     def _each_figure(self, fn) -> None:
         """``fn(var, figure)`` for both spectra, as one patch message (one repaint in the browser).
 
-        Holds the document only when nothing holds it yet.  In a notebook Panel keeps the
-        document held for good and sends the held changes over the comm when pushing
-        (``_push_notebook``); an ``unhold`` here would dispatch them locally instead and end
-        Panel's hold, so no update of the embedded dashboard reached the page.  Served, the
-        document is not held on the event loop and the changes go out together on release."""
+        Served, the document is held and released around the edits, so both figures' changes
+        go out in one message (the release also flushes a hold Panel may have placed, as
+        before).  In a notebook Panel keeps the document held for good and sends the held
+        changes over the comm when pushing (``_push_notebook``): an ``unhold`` there would
+        dispatch them locally instead and end Panel's hold, so no update of the embedded
+        dashboard reached the page; there the document is held only if nothing holds it."""
         doc = self.figures["fd_std"].figure.document
-        ours = doc is not None and doc.callbacks.hold_value is None
+        served = doc is not None and doc.session_context is not None
+        ours = doc is not None and (served or doc.callbacks.hold_value is None)
         if ours:
             doc.hold("combine")
         try:
