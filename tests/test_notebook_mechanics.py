@@ -51,8 +51,8 @@ def test_spectra_changes_stay_in_the_held_notebook_document(dashboard):
 
 
 def test_spectra_combine_their_changes_when_nothing_holds(dashboard):
-    """Nothing holding the document (as on a server's event loop): the two spectra's changes are held while drawn and
-    released together, the document is not left held."""
+    """Nothing holding the document: the two spectra's changes are held while drawn and
+    released together, and the document is not left held."""
     doc = Document()
     doc.add_root(dashboard.spectra.__panel__().get_root(doc))
     seen = []

@@ -248,7 +248,8 @@ def test_clicking_a_spectrum_point_updates_the_inspector(notebook):
     top = max(v for v, t in pts.values())
     branch = "down" if max(gap.values()) > 0.05 * top else "up"
     order = (lambda w: gap[w]) if branch == "down" else (lambda w: pts[("up", w)][0])
-    w = max((w for (b, w) in pts if b == branch and f"ω/ωn {w:.3f} | {branch}" != current), key=order)
+    w = max((w for (b, w) in pts if b == branch and f"ω/ωn {w:.3f} | {branch}" != current),
+            key=order)
     v, t = pts[(branch, w)]
     page.evaluate("""() => { for (const doc of Bokeh.documents) { const f = doc.get_model_by_name('spectrum-fd_std');
         if (f) { Bokeh.index.find_one(f).el.scrollIntoView({block: 'center'}); return; } } }""")
