@@ -16,6 +16,7 @@ verdict     VerdictView: max STD / Fs, "jumps expected" or "linear"
 downloads   DownloadsView: CSV and netCDF, generated in memory
 lifecycle   session teardown, memory release, local resources
 serve       the ``hypoid serve`` subcommand
+notebook    extension(): HoloViews/Panel notebook output with every resource embedded (offline)
 """
 
 __all__ = ["Dashboard"]

@@ -12,6 +12,8 @@ from hypoid.components import compute
 from hypoid.components.dashboard import Dashboard
 from hypoid.components.parameters import MAX_UI_HARMONICS, SweepParameters
 
+from helpers import tca_frame
+
 TP = 2.01
 
 

@@ -99,7 +99,8 @@ def ensure_holoviews() -> None:
     import holoviews as hv
 
     if hv.Store.current_backend != "bokeh" or "bokeh" not in hv.Store.renderers:
-        hv.extension("bokeh", logo=False)
+        # inline: called in a notebook, the loader it publishes must not fetch BokehJS from a CDN
+        hv.extension("bokeh", logo=False, inline=True)
 
 
 #: The page skeleton, tables and plot grids; autoescaped, so only Markup passes unescaped.
