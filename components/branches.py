@@ -14,8 +14,6 @@ branches are still those of the RK4 map (the status says so).
 """
 from __future__ import annotations
 
-import itertools
-import threading
 import time
 
 import panel as pn
@@ -25,7 +23,7 @@ import hypoid
 from hypoid.analysis.continuation import BranchSet, compute_branches
 
 from .compute import CACHE_ITEMS, Run, SweepRunner
-from .lifecycle import session_ended
+from .latest import LatestWins
 from .parameters import KEY_HASH_FUNCS, case_from_key
 
 #: At most this many seed frequencies per direction (the seed grid is the sweep's own grid,
@@ -50,7 +48,7 @@ class _SeedProgress:
         self._last = time.perf_counter()
 
     def __call__(self, i: int, n: int) -> None:
-        if self.ticket != self.runner._latest or session_ended(self.runner.runner._doc):
+        if not self.runner.requests.current(self.ticket):
             raise Abandoned
         now = time.perf_counter()
         if now - self._last >= self.INTERVAL:
@@ -114,9 +112,8 @@ class BranchRunner(param.Parameterized):
 
     def __init__(self, **params):
         super().__init__(**params)
-        self._tickets = itertools.count(1)
-        self._latest = 0
-        self._apply_lock = threading.Lock()
+        # the sweep runner knows the session (a branch request may start from a pool thread)
+        self.requests = LatestWins(session_of=self.runner.requests)
         self._requested = None
         # after the views' watchers of the same run (lower precedences run first): started
         # inline (a notebook), the computation then never delays the new spectra
@@ -135,8 +132,8 @@ class BranchRunner(param.Parameterized):
 
     def clear(self) -> None:
         """Drop the overlay and abandon any computation in flight."""
-        with self._apply_lock:
-            self._latest = next(self._tickets)
+        self.requests.issue()
+        with self.requests.lock:
             self._requested = None
             self.param.update(branches=None, key=None, busy=False, status="", error="")
 
@@ -150,19 +147,12 @@ class BranchRunner(param.Parameterized):
                 self.status = summary(self.branches, self.seconds, run.key[6])
             return
         self._requested = key
-        with self._apply_lock:
-            ticket = self._latest = next(self._tickets)
+        ticket = self.requests.issue()
+        with self.requests.lock:
             # the old overlay belongs to another case: never show it with the new sweep
             self.param.update(branches=None, key=None, busy=True, error="", status="Computing branches…")
-        if threaded is None:
-            doc = pn.state.curdoc
-            threaded = bool(pn.config.nthreads) and doc is not None and doc.session_context is not None
         method = run.key[6]
-        job = lambda: self._execute(key, ticket, method)  # noqa: E731
-        if threaded:
-            pn.state.execute(job, schedule="thread")
-        else:
-            job()
+        self.requests.start(lambda: self._execute(key, ticket, method), threaded)
 
     def _execute(self, key: tuple, ticket: int, method: str) -> None:
         t0 = time.perf_counter()
@@ -176,8 +166,8 @@ class BranchRunner(param.Parameterized):
         except Exception as err:  # shown in the page, never as a traceback
             error = f"The branch computation failed: {type(err).__name__}: {err}"
         seconds = time.perf_counter() - t0
-        with self._apply_lock:
-            if ticket != self._latest or session_ended(self.runner._doc):
+        with self.requests.applying(ticket) as current:
+            if not current:
                 return  # a newer request (or the toggle switched off, or the session ended) wins
             if bs is None:
                 self._requested = None  # allow retrying the same input

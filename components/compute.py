@@ -13,7 +13,6 @@ cannot hold the server's threads for everyone.  The limit is ``MAX_WORK`` if set
 """
 from __future__ import annotations
 
-import itertools
 import os
 import threading
 import time
@@ -26,7 +25,7 @@ import hypoid
 from hypoid.analysis.jumps import find_jumps
 from hypoid.solve.settings import resolve_settings
 
-from .lifecycle import session_document, session_ended
+from .latest import LatestWins
 from .parameters import KEY_HASH_FUNCS, case_from_key
 
 #: Sweeps kept in memory (each is ~100 kB at the default resolution).
@@ -87,7 +86,7 @@ class _Progress:
             if now - self._last < self.INTERVAL:
                 return
             self._last, done = now, self.done
-        if self.ticket == self.runner._latest and not session_ended(self.runner._doc):
+        if self.runner.requests.current(self.ticket):
             self.runner.progress = done
 
 
@@ -136,19 +135,14 @@ class SweepRunner(param.Parameterized):
 
     def __init__(self, **params):
         super().__init__(**params)
-        self._tickets = itertools.count(1)
-        self._latest = 0
-        self._apply_lock = threading.Lock()
+        self.requests = LatestWins()
         self._requested_key = None
-        #: The server session's document the runs are shown in (None: no server session).
-        self._doc = None
 
     def request(self, key: tuple, threaded: bool | None = None) -> None:
         """Start a run for ``key`` (a :meth:`SweepParameters.key`); repeated keys are ignored."""
         if key == self._requested_key:
             return
-        ticket = next(self._tickets)
-        self._latest = ticket  # also drops any run still in flight: this request supersedes it
+        ticket = self.requests.issue()  # also drops any run still in flight: this request supersedes it
         try:
             n, periods, work = request_work(key)
             limit = work_limit()
@@ -163,14 +157,7 @@ class SweepRunner(param.Parameterized):
             return
         self._requested_key = key
         self.param.update(busy=True, progress=0, total=max(n, 1))
-        self._doc = session_document() or self._doc
-        if threaded is None:
-            threaded = bool(pn.config.nthreads) and session_document() is not None
-        job = lambda: self._execute(key, ticket)  # noqa: E731
-        if threaded:
-            pn.state.execute(job, schedule="thread")
-        else:
-            job()
+        self.requests.start(lambda: self._execute(key, ticket), threaded)
 
     def _execute(self, key: tuple, ticket: int) -> None:
         """Sweep, apply; then locate the jumps, apply (each step only if still the latest)."""
@@ -182,11 +169,9 @@ class SweepRunner(param.Parameterized):
             run, error = None, f"Invalid input — {err}"
         except Exception as err:  # shown in the page, never as a traceback
             run, error = None, f"The sweep failed: {type(err).__name__}: {err}"
-        with self._apply_lock:
-            if ticket != self._latest:
-                return  # a newer request was made meanwhile; its result wins
-            if session_ended(self._doc):
-                return  # the session's document is gone (its hooks, close() among them, still to run)
+        with self.requests.applying(ticket) as current:
+            if not current:
+                return  # a newer request won, or the session's document is gone (close() still to run)
             if run is None:
                 self.param.update(error=error, busy=False)
                 self._requested_key = None  # allow retrying the same input
@@ -196,15 +181,15 @@ class SweepRunner(param.Parameterized):
             jumps, jerror = cached_jumps(key, result), ""
         except Exception as err:
             jumps, jerror = None, f"Jump analysis failed: {type(err).__name__}: {err}"
-        with self._apply_lock:
-            if ticket == self._latest and not session_ended(self._doc):
+        with self.requests.applying(ticket) as current:
+            if current:
                 self.param.update(jumps=jumps, locating=False, error=jerror)
 
     def close(self) -> None:
         """Drop this session's state (its session was destroyed): runs still in flight are
         discarded when they finish and the held result is released (the cache keeps its own)."""
-        with self._apply_lock, param.discard_events(self):  # the views' documents are gone
-            self._latest = -1
+        self.requests.close()
+        with self.requests.lock, param.discard_events(self):  # the views' documents are gone
             self._requested_key = None
             self.param.update(run=None, jumps=None, busy=False, locating=False)
 

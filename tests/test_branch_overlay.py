@@ -181,6 +181,7 @@ def test_cached_by_parameters(dash, monkeypatch):
         return real(*args, **kw)
 
     monkeypatch.setattr(branches_mod, "compute_branches", counting)
+    branches_mod.cached_branches.clear()  # earlier tests of this process computed the same case
     dash.spectra.orbits.enabled = True
     bs = dash.spectra.orbits.branches
     assert computed == [(W_MIN, W_MAX)]
@@ -242,10 +243,10 @@ def test_latest_request_wins_and_outdated_runs_are_abandoned(dash, monkeypatch):
     assert not worker.is_alive()
     assert runner.key == new_key  # the old one, finished later, was dropped
     assert runner.branches.case.tp == pytest.approx(2.05)
-    stale = branches_mod._SeedProgress(runner, ticket=runner._latest - 1)
+    stale = branches_mod._SeedProgress(runner, ticket=runner.requests.latest - 1)
     with pytest.raises(branches_mod.Abandoned):
         stale(3, 10)
-    branches_mod._SeedProgress(runner, ticket=runner._latest)(3, 10)  # the current one goes on
+    branches_mod._SeedProgress(runner, ticket=runner.requests.latest)(3, 10)  # the current one goes on
 
 
 def test_runs_in_panel_thread_pool_when_asked(dash, monkeypatch):

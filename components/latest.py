@@ -1,0 +1,77 @@
+"""Latest request wins: the rule every background computation of a dashboard session follows.
+
+A session's sweeps, branch overlays (and any later view that computes in Panel's thread pool)
+take a ticket per request.  A result is applied only while its ticket is the latest and the
+session's document still lives: a newer request, a switched-off toggle or a closed tab each make
+the work in flight outdated, and outdated work is dropped (or abandoned at its next progress
+report) instead of drawing into a page that moved on.
+"""
+from __future__ import annotations
+
+import itertools
+import threading
+from contextlib import contextmanager
+from typing import Callable
+
+import panel as pn
+
+from .lifecycle import session_document, session_ended
+
+
+class LatestWins:
+    """Tickets of one session's requests of one kind.
+
+    ``session_of``: another :class:`LatestWins` whose session document this one follows (a
+    computation started from a pool thread cannot see the session itself).
+    """
+
+    def __init__(self, session_of: "LatestWins | None" = None):
+        self._tickets = itertools.count(1)
+        self._latest = 0
+        self._session_of = session_of
+        self._doc = None
+        #: Held while a result is applied, so that a request cannot slip in between the check and
+        #: the update.
+        self.lock = threading.Lock()
+
+    @property
+    def doc(self):
+        """The server session's document the results are shown in (None: no server session)."""
+        return self._session_of.doc if self._session_of is not None else self._doc
+
+    @property
+    def latest(self) -> int:
+        return self._latest
+
+    def issue(self) -> int:
+        """A ticket for a new request; every earlier one is outdated from now on."""
+        with self.lock:
+            self._latest = next(self._tickets)
+            self._doc = session_document() or self._doc
+            return self._latest
+
+    def current(self, ticket: int) -> bool:
+        """``ticket`` is the latest request's and its session is alive."""
+        return ticket == self._latest and not session_ended(self.doc)
+
+    @contextmanager
+    def applying(self, ticket: int):
+        """Apply under the lock; yields whether ``ticket``'s result may be applied."""
+        with self.lock:
+            yield self.current(ticket)
+
+    def close(self) -> None:
+        """No ticket is current any more (the session was destroyed)."""
+        with self.lock:
+            self._latest = -1
+
+    @staticmethod
+    def start(job: Callable[[], None], threaded: bool | None = None) -> None:
+        """Run ``job`` in Panel's thread pool in a server session with threads, else inline (a
+        notebook, a test): ``threaded`` overrides the choice."""
+        if threaded is None:
+            threaded = bool(pn.config.nthreads) and session_document() is not None
+        if threaded:
+            pn.state.execute(job, schedule="thread")
+        else:
+            job()
