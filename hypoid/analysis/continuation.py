@@ -318,18 +318,26 @@ class Continuation:
             f = crossing_functions(J)[k]
             if abs(f) < 1e-14 or b - a < 1e-10 * ds:
                 break
-            if f * fa > 0.0:
-                a, fa = s, f
-                if side == -1:
-                    fb *= 0.5
-                side = -1
-            else:
-                b, fb = s, f
-                if side == 1:
-                    fa *= 0.5
-                side = 1
+            a, fa, b, fb, side = illinois_update(s, f, a, fa, b, fb, side)
         return best
 
+
+
+def illinois_update(s, f, a, fa, b, fb, side):
+    """One bracket update of the Illinois (modified regula falsi) method: ``s`` with value ``f``
+    replaces the end of ``[a, b]`` of its sign; the kept end's value is halved when the same end
+    is replaced twice running (``side``), which keeps the convergence superlinear."""
+    if f * fa > 0.0:
+        a, fa = s, f
+        if side == -1:
+            fb *= 0.5
+        side = -1
+    else:
+        b, fb = s, f
+        if side == 1:
+            fa *= 0.5
+        side = 1
+    return a, fa, b, fb, side
 
 # -- all branches of a frequency interval -----------------------------------------------------
 @dataclass

@@ -35,14 +35,14 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from hypoid.analysis.continuation import compute_branches
+from hypoid.analysis.continuation import compute_branches, illinois_update
 from hypoid.analysis.jumps import hysteresis_intervals
 from hypoid.analysis.orbits import ShootingError
 from hypoid.analysis.orbits import steps_of as _steps
+from hypoid.model import layout as eq
 from hypoid.model.case import LoadCase
 from hypoid.model.errors import ValidationError
 from hypoid.model.tables import default_table
-from hypoid.model import layout as eq
 from hypoid.numerics.extrema import contact_orbit, contact_pmin_scan, map_points
 from hypoid.numerics.steady import steps_per_period
 from hypoid.solve.settings import resolve_settings
@@ -430,16 +430,7 @@ class Arclength:
             best = (r[0], t, r[2])
             if abs(f) < tol or b - a < s_tol:
                 break
-            if f * fa > 0.0:
-                a, fa = s, f
-                if side == -1:
-                    fb *= 0.5
-                side = -1
-            else:
-                b, fb = s, f
-                if side == 1:
-                    fa *= 0.5
-                side = 1
+            a, fa, b, fb, side = illinois_update(s, f, a, fa, b, fb, side)
         return best
 
 

@@ -111,6 +111,12 @@ def regime_after(r, b):
 
 
 @njit(cache=True, nogil=True)
+def stage_workspace(n_stages):
+    """Scratch arrays of :func:`rk_stages`: stage coefficients, stages, a stage state, a state."""
+    return np.empty((n_stages, NCOEF)), np.empty((n_stages, NSTATE)), np.empty(NSTATE), np.zeros(NSTATE)
+
+
+@njit(cache=True, nogil=True)
 def rk_stages(y, h, r, prm, shift, A, stage_cf, K, ytmp):
     """The generic explicit Runge-Kutta stages: ``K[i] = f(y + h sum_j A[i, j] K[j])``.
 
@@ -226,10 +232,7 @@ def build_affine_maps(table, h, r, prm, A, B, C, maps):
     d0, d1)``); stepping is then a 2x2 multiply-add, with no coefficient evaluation.
     """
     s = C.shape[0]
-    stage_cf = np.empty((s, NCOEF))
-    K = np.empty((s, NSTATE))
-    ytmp = np.empty(NSTATE)
-    y = np.zeros(NSTATE)
+    stage_cf, K, ytmp, y = stage_workspace(s)
     out0 = np.empty(NSTATE)
     out = np.empty(NSTATE)
     for n in range(maps.shape[0]):
@@ -498,10 +501,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     jac = J.shape[0] > 0
     reset_period_stats(ps)
     s = C.shape[0]
-    stage_cf = np.empty((s, NCOEF))
-    K = np.empty((s, NSTATE))
-    ytmp = np.empty(NSTATE)
-    y = np.zeros(NSTATE)
+    stage_cf, K, ytmp, y = stage_workspace(s)
     yout = np.zeros(NSTATE)
     cfe = np.empty(NCOEF)
     D = np.empty((2, 4))
@@ -667,10 +667,7 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
     record = rec.shape[0] > 0
     reset_period_stats(ps)
     s = C.shape[0]
-    stage_cf = np.empty((s, NCOEF))
-    K = np.empty((s, NSTATE))
-    ytmp = np.empty(NSTATE)
-    y = np.zeros(NSTATE)
+    stage_cf, K, ytmp, y = stage_workspace(s)
     ynew = np.zeros(NSTATE)
     yd = np.zeros(NSTATE)
     cf = np.empty(NCOEF)
