@@ -5,7 +5,8 @@ never imports this package; importing the package itself loads no Panel (``serve
 subcommand without it), ``Dashboard`` loads on first use.
 
 parameters  SweepParameters (inputs, URL-synced), PointSelection (inspected point)
-compute     SweepRunner: cached sweeps in Panel's thread pool, latest request wins
+compute     SweepRunner: cached sweeps in Panel's thread pool
+latest      LatestWins: the latest-request-wins rule of every background computation
 controls    Controls, HarmonicControls, TableControls: sidebar widgets (throttled), mesh-table upload
 units_controls  DisplaySettings (units switch, gear pair; URL-synced), UnitsControls: sidebar card
 spectra     SpectrumView: Fd STD and mean against frequency (Bokeh, spectrum_figure)
