@@ -252,3 +252,18 @@ def test_light_damping_jumps_beyond_the_table_and_says_so():
     # independent: the sweep at the table's largest load still jumps, and still impacts
     res = hypoid.sweep(hypoid.LoadCase.from_table(3.27, zeta=0.02))
     assert hypoid.find_jumps(res).n_jumps > 0
+
+
+def test_period_doubling_curve_of_tp_099_is_where_continuation_at_another_load_doubles():
+    """The period-doubling curve of Tp 0.99 (w 1.6..2.1), continued in the load, against an
+    independent run: the branches computed afresh at a load on the curve have a period doubling at
+    the curve's frequency."""
+    bc = hypoid.boundary_curves(hypoid.LoadCase.from_table(0.99), 1.6, 2.1, grazing=False, max_points=60)
+    (pd,) = [c for c in bc.curves if c.kind == "period_doubling"]
+    assert "left_table_range" in pd.stop_reason
+    i = int(np.argmin(np.abs(pd.value - 1.1)))  # a point of the curve well inside the table
+    tp, w = float(pd.value[i]), float(pd.w[i])
+    assert abs(tp - 1.1) < 0.02
+    found = hypoid.compute_branches(hypoid.LoadCase.from_table(tp), w - 0.03, w + 0.03, max_period=2)
+    doublings = [b.w for b in found.bifurcations if b.type == "period_doubling"]
+    assert doublings and min(abs(d - w) for d in doublings) < 2e-3, (w, doublings)
