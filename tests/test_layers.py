@@ -37,6 +37,8 @@ def project_modules() -> list[str]:
     """Every module of the installed package, the dashboard included."""
     names = []
     for path in sorted(PACKAGE.rglob("*.py")):
+        if path.stem == "__main__":  # runs the command line when imported
+            continue
         parts = list(path.relative_to(PACKAGE).with_suffix("").parts)
         if parts[-1] == "__init__":
             parts = parts[:-1]
