@@ -157,6 +157,13 @@ CASES = [
     ("study-wrong-output", ["study", "--config", "{tmp}/good.toml", "-o", "{tmp}/s.csv"], "--output"),
     ("study-zero-workers", ["study", "--config", "{tmp}/good.toml", "-o", "{tmp}/s.nc", "--workers", "0"],
      "--workers"),
+    # -- boundary (exact curves)
+    ("boundary-zeta-out-of-range", ["boundary", "--zeta", "2", "--output", "{tmp}/b.json"], "zeta"),
+    ("boundary-zeta-not-a-grid", ["boundary", "--zeta", "0.01:x:3", "--output", "{tmp}/b.json"], "zeta"),
+    ("boundary-wrong-output", ["boundary", "--zeta", "0.04", "--output", "{tmp}/b.csv"], "--output"),
+    ("boundary-zeta-without-load", ["boundary", "--parameter", "zeta", "--output", "{tmp}/b.json"], "--load"),
+    ("boundary-reversed-range", ["boundary", "--zeta", "0.04", "--w-min", "2", "--w-max", "1",
+                                 "--output", "{tmp}/b.json"], "--w-min"),
     ("study-scheduler-without-dask", ["study", "--config", "{tmp}/good.toml", "-o", "{tmp}/s.nc",
                                       "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
     # -- serve (all rejected before anything listens)
