@@ -118,7 +118,7 @@ def test_inline_stylesheets_hook_embeds_a_rendered_root_and_its_updates(monkeypa
     ``pn.config.inline`` and never in a served session."""
     monkeypatch.setattr(pn.config, "inline", True)
     md = pn.pane.Markdown("text")
-    layout = pn.Column(md, pn.widgets.Button(name="b"))
+    layout = pn.Column(md, pn.widgets.Button(label="b"))
     doc = Document()
     root = layout.get_root(doc)  # not through _repr_mimebundle_: no patch by Panel
     add_to_doc(root, doc, hold=True)
