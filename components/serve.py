@@ -157,6 +157,33 @@ def keep_query_record(record: logging.LogRecord) -> bool:
     return not record.getMessage().startswith("Could not parse value")
 
 
+def tolerate_detached_connections() -> None:
+    """A websocket that closes after its session was discarded is a client leaving, not an error.
+
+    Under load a tab's websocket can outlive its session: the unused-session reaper detaches the
+    session from the connection (``ServerConnection.detach_session``), then the tab closes and
+    Bokeh's ``WSHandler.on_close`` asserts that the connection still has a session, logging an
+    "Uncaught exception" traceback.  For such a connection only the client bookkeeping is left
+    to do; every other close goes through Bokeh's own handler.
+    """
+    from bokeh.server.views.ws import WSHandler
+
+    if getattr(WSHandler.on_close, "_hypoid_tolerant", False):
+        return
+    bokeh_on_close = WSHandler.on_close
+
+    def on_close(self) -> None:
+        connection = getattr(self, "connection", None)
+        if connection is not None and getattr(connection, "_session", True) is None:
+            self.application.client_lost(connection)
+            self.connection = None
+            return
+        bokeh_on_close(self)
+
+    on_close._hypoid_tolerant = True
+    WSHandler.on_close = on_close
+
+
 def cmd_serve(args) -> int:
     port, address, origins = check_args(args)
     check_ms = _milliseconds("--check-unused-sessions", args.check_unused_sessions)
@@ -170,6 +197,7 @@ def cmd_serve(args) -> int:
 
     compute.MAX_WORK = max_work
     ensure_thread_pool(THREADS)
+    tolerate_detached_connections()
     logging.getLogger("asyncio").addFilter(ClosedTabFilter())
     logging.getLogger("panel.util").addFilter(keep_query_record)
     # a toast when the websocket closes, e.g. on a message above --max-message-size: the page

@@ -4,6 +4,8 @@ from __future__ import annotations
 import logging
 import sys
 
+import pytest
+
 from tornado.websocket import WebSocketClosedError
 
 from hypoid.components.serve import ClosedTabFilter, keep_query_record
@@ -31,3 +33,36 @@ def test_panels_unparsed_query_warning_is_dropped_and_others_kept():
     assert not keep_query_record(record("Could not parse value '[<b>x</b>]' of query parameter k_a. "
                                         "Parameter will be ignored."))
     assert keep_query_record(record("something else"))
+
+
+def test_a_websocket_closing_after_its_session_was_discarded_logs_no_traceback(monkeypatch):
+    """Bokeh's close handler asserts the connection still has its session; the reaper may have
+    detached it first (a late websocket under load).  Installed by ``hypoid serve``, the tolerant
+    handler only drops the client."""
+    from types import SimpleNamespace
+
+    from bokeh.server.connection import ServerConnection
+    from bokeh.server.views.ws import WSHandler
+
+    from hypoid.components.serve import tolerate_detached_connections
+
+    monkeypatch.setattr(WSHandler, "on_close", WSHandler.on_close)  # restored after the test
+    session = SimpleNamespace(subscribe=lambda c: None, unsubscribe=lambda c: None,
+                              notify_connection_lost=lambda: None)
+    connection = ServerConnection(None, None, None, session)
+    connection.detach_session()
+    lost = []
+    handler = SimpleNamespace(connection=connection, close_code=1001, close_reason=None,
+                              application=SimpleNamespace(client_lost=lost.append))
+    with pytest.raises(AssertionError):  # Bokeh's own handler
+        WSHandler.on_close(handler)
+    tolerate_detached_connections()
+    WSHandler.on_close(handler)
+    assert lost == [connection] and handler.connection is None
+    # a connection with its session still goes through Bokeh's handler: notified, then dropped
+    notified = []
+    live = ServerConnection(None, None, None, SimpleNamespace(subscribe=lambda c: None, unsubscribe=lambda c: None,
+                                                              notify_connection_lost=lambda: notified.append(1)))
+    handler.connection = live
+    WSHandler.on_close(handler)
+    assert notified == [1] and lost == [connection, live]
