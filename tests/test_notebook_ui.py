@@ -257,7 +257,10 @@ def test_clicking_a_spectrum_point_updates_the_inspector(notebook):
                  return r.top >= 0 && r.bottom <= window.innerHeight; } } return false; }""")
     page.mouse.click(*point_xy(page, "fd_std", w, v))
     page.locator(".inspector-text strong", has_text=f"ω/ωn {w:.3f}").first.wait_for(timeout=60000)
-    assert _inspector_point(page) == f"ω/ωn {w:.3f} | {branch}"
+    # where both branches have the same point, the marker under the mouse may be either one
+    same = ("down", w) in pts and abs(pts[("down", w)][0] - v) <= 1e-9 * max(1.0, abs(v))
+    allowed = {f"ω/ωn {w:.3f} | {b}" for b in (("up", "down") if same else (branch,))}
+    assert _inspector_point(page) in allowed
     # the impact type named is the one the spectrum's marker shows for that point
     assert page.locator(".inspector-text h3").first.inner_text().startswith(f"{t} — ")
     assert page.errors == [], page.errors
