@@ -162,11 +162,8 @@ class Continuation:
                 return None
             r = float(np.max(np.abs(res)))
             scale = 1.0 + float(np.max(np.abs(u[:2])))
-            M = np.vstack([A, tau])
-            rhs = -np.concatenate([res, [np.dot(tau, u - u_pred)]])
-            try:
-                du = np.linalg.solve(M, rhs)
-            except np.linalg.LinAlgError:
+            du = bordered_newton_step(A, res, tau, u - u_pred)
+            if du is None:
                 return None
             if r <= self.tol * scale and np.max(np.abs(du)) <= 1e3 * self.tol * scale:
                 return u, J, A, it
@@ -321,6 +318,18 @@ class Continuation:
             a, fa, b, fb, side = illinois_update(s, f, a, fa, b, fb, side)
         return best
 
+
+
+def bordered_newton_step(A, residual, tangent, offset):
+    """The Newton step of a pseudo-arclength corrector: ``A`` (the residual's Jacobian) bordered by
+    the ``tangent`` row, whose equation keeps the point on the hyperplane through the predictor
+    (``offset`` = point - predictor).  None where the bordered matrix is singular."""
+    M = np.vstack([A, tangent])
+    rhs = -np.concatenate([residual, [np.dot(tangent, offset)]])
+    try:
+        return np.linalg.solve(M, rhs)
+    except np.linalg.LinAlgError:
+        return None
 
 
 def illinois_update(s, f, a, fa, b, fb, side):

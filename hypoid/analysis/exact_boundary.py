@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from hypoid.analysis.continuation import compute_branches, illinois_update
+from hypoid.analysis.continuation import bordered_newton_step, compute_branches, illinois_update
 from hypoid.analysis.jumps import hysteresis_intervals
 from hypoid.analysis.orbits import ShootingError
 from hypoid.analysis.orbits import steps_of as _steps
@@ -322,11 +322,8 @@ class Arclength:
         for it in range(1, MAX_CORRECTOR + 1):
             if not np.all(np.isfinite(F)):
                 return None
-            M = np.vstack([A, n])
-            rhs = -np.concatenate([F, [np.dot(n, z - zr)]])
-            try:
-                dz = np.linalg.solve(M, rhs)
-            except np.linalg.LinAlgError:
+            dz = bordered_newton_step(A, F, n, z - zr)
+            if dz is None:
                 return None
             size = float(np.max(np.abs(dz)))
             if not np.isfinite(size) or size > 1.0:
