@@ -95,3 +95,15 @@ def tca_frame(eta=0.80):
     f["k_a2"] = [0.02, 0.015, 0.01, 0.008, 0.006]
     f["k_phase2_pi"] = [0.3, 0.35, 0.4, 0.5, 0.6]
     return f
+
+
+def stop_process(proc, grace: float) -> None:
+    """Terminate a server subprocess; kill it if it has not exited after ``grace`` seconds."""
+    import subprocess
+
+    proc.terminate()
+    try:
+        proc.wait(grace)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()

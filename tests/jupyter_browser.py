@@ -25,6 +25,8 @@ from pathlib import Path
 
 from dashboard_browser import free_port, wait_until
 
+from helpers import stop_process
+
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -68,12 +70,7 @@ def jupyter_server(notebooks: dict[str, Path], timeout: float = 120.0):
         wait_until(up, "the Jupyter server", timeout)
         yield base, root, log
     finally:
-        proc.terminate()
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_process(proc, 30)
         shutil.rmtree(tmp, ignore_errors=True)
 
 

@@ -304,9 +304,7 @@ class Continuation:
         best = None
         side = 0
         for _ in range(max_iter):
-            s = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
-            if not a < s < b:
-                s = 0.5 * (a + b)
+            s = illinois_point(a, fa, b, fb)
             step = self.correct(u0 + s * tau0, tau0)
             if step is None:
                 return best
@@ -330,6 +328,13 @@ def bordered_newton_step(A, residual, tangent, offset):
         return np.linalg.solve(M, rhs)
     except np.linalg.LinAlgError:
         return None
+
+
+def illinois_point(a, fa, b, fb):
+    """The next trial point of the Illinois method in ``[a, b]``: the secant's root, or the middle
+    where the secant is flat or leaves the bracket."""
+    s = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+    return s if a < s < b else 0.5 * (a + b)
 
 
 def illinois_update(s, f, a, fa, b, fb, side):

@@ -35,7 +35,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from hypoid.analysis.continuation import bordered_newton_step, compute_branches, illinois_update
+from hypoid.analysis.continuation import (bordered_newton_step, compute_branches, illinois_point,
+                                          illinois_update)
 from hypoid.analysis.jumps import hysteresis_intervals
 from hypoid.analysis.orbits import ShootingError
 from hypoid.analysis.orbits import steps_of as _steps
@@ -416,9 +417,7 @@ class Arclength:
         for _ in range(max_iter):
             if fa * fb > 0.0:
                 return None
-            s = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
-            if not a < s < b:
-                s = 0.5 * (a + b)
+            s = illinois_point(a, fa, b, fb)
             r = self.correct(z0 + s * tau0, tau0)
             if r is None:
                 return best
