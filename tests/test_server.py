@@ -230,7 +230,7 @@ def test_request_above_the_work_limit_is_refused_and_the_plot_kept(server, brows
     select.select_option("0.005")  # 962 points x 500 periods = 481,000 > 300,000
     message = _wait(lambda: [t for t in _alert_texts(page, "danger") if "refused" in t], 30, "the refusal")[0]
     assert "481,000" in message and "300,000" in message and "Traceback" not in message
-    time.sleep(1.0)
+    # the refusal is decided before any sweep starts and arrives with the same update: no wait
     assert _shows(page, default) and _shows(page, default, "fd_mean")  # the last good result stays
     select.select_option("0.02")  # back under the limit: the server still serves this session
     _wait(lambda: _shows(page, _expected(2.01, w_step=0.02)), 60, "the 0.02 grid")
