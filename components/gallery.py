@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import panel as pn
-import param
-from panel.viewable import Viewer
 
 import hypoid
 from hypoid import ImpactType
@@ -12,21 +10,16 @@ from hypoid.model.display import DIMENSIONLESS
 from hypoid.reporting import plots
 from hypoid.reporting.gallery import representatives
 
-from .compute import SweepRunner
 from .inspector import point_simulation
-from .units_controls import DisplaySettings
+from .views import SweepView
 
 
-class GalleryView(Viewer):
+class GalleryView(SweepView):
     """A row per impact type of the current sweep: p(t) with the backlash band, and p–p′."""
 
-    runner = param.ClassSelector(class_=SweepRunner)
-    display = param.ClassSelector(class_=DisplaySettings, doc="Units of the plots")
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        if self.display is None:
-            self.display = DisplaySettings()
         # lazy: rebuilt only when its tab is shown, so it never delays the spectra; a change of
         # units rebuilds it from the cached time histories
         self._content = pn.panel(pn.bind(self.build, self.runner.param.run, self.display.param.current), lazy=True,

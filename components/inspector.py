@@ -4,16 +4,15 @@ from __future__ import annotations
 import holoviews as hv
 import panel as pn
 import param
-from panel.viewable import Viewer
 
 import hypoid
 from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 
 from hypoid.reporting import plots
-from .compute import CACHE_ITEMS, SweepRunner
+from .compute import CACHE_ITEMS
 from .parameters import PointSelection
 from .text import markdown_literal
-from .units_controls import DisplaySettings
+from .views import SweepView
 
 PERIODS = 8
 #: Delay of the inspector's redraw after a new sweep on a server (see ``InspectorView._on_run``).
@@ -64,19 +63,15 @@ def _flag(run, branch: str, w: float) -> str:
     return ""
 
 
-class InspectorView(Viewer):
+class InspectorView(SweepView):
     """Time histories of p (backlash band) and Fd (zero line), phase plane, Fd spectrum."""
 
-    runner = param.ClassSelector(class_=SweepRunner)
     selection = param.ClassSelector(class_=PointSelection)
     sim = param.Parameter(default=None, doc="hypoid.Simulation of the selected point")
     message = param.String(default="")
-    display = param.ClassSelector(class_=DisplaySettings, doc="Units of the plots and numbers")
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        if self.display is None:
-            self.display = DisplaySettings()
         self.w_input = pn.widgets.FloatInput.from_param(self.selection.param.w, step=0.01, width=130)
         self.branch_input = pn.widgets.RadioButtonGroup.from_param(self.selection.param.branch, width=140)
         self.text = pn.pane.Markdown("", sizing_mode="stretch_width", css_classes=["inspector-text"])

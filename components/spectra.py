@@ -5,17 +5,15 @@ import numpy as np
 import panel as pn
 import param
 from bokeh import events
-from panel.viewable import Viewer
 
 from hypoid import ImpactType
 
 from hypoid.reporting import plots
 from .branches import BranchRunner
-from .compute import SweepRunner
 from .parameters import PointSelection
 from hypoid.reporting.spectrum_figure import SpectrumFigure
 from .text import literal
-from .units_controls import DisplaySettings
+from .views import SweepView
 
 
 def nearest_point(result, w: float, value: float, var: str) -> tuple[str, float]:
@@ -38,22 +36,18 @@ def on_document(model, fn) -> None:
         fn()
 
 
-class SpectrumView(Viewer):
+class SpectrumView(SweepView):
     """The two spectra (STD above, mean below, frequency axes shared), legend text, tap selection,
     and on request the periodic-orbit branches overlaid (``orbits``, a :class:`BranchRunner`), in
     the units of ``display`` (switching redraws the data held, it runs nothing)."""
 
-    runner = param.ClassSelector(class_=SweepRunner)
     selection = param.ClassSelector(class_=PointSelection)
     orbits = param.ClassSelector(class_=BranchRunner, doc="Branches of the overlay (toggle: ``orbits.enabled``)")
-    display = param.ClassSelector(class_=DisplaySettings, doc="Units of the axes")
 
     def __init__(self, **kw):
         super().__init__(**kw)
         if self.orbits is None:
             self.orbits = BranchRunner(runner=self.runner)
-        if self.display is None:
-            self.display = DisplaySettings()
         units = self.display.current
         std = SpectrumFigure("fd_std", units=units)
         mean = SpectrumFigure("fd_mean", x_range=std.figure.x_range, units=units)  # one shared frequency axis

@@ -3,11 +3,8 @@ with what the jump analysis actually found in this sweep."""
 from __future__ import annotations
 
 import panel as pn
-import param
-from panel.viewable import Viewer
 
-from .compute import SweepRunner
-from .units_controls import DisplaySettings
+from .views import SweepView
 
 
 def verdict(result, jumps=None) -> dict:
@@ -43,16 +40,12 @@ def exact_margins(result) -> dict | None:
         return None
 
 
-class VerdictView(Viewer):
+class VerdictView(SweepView):
     """A card: the ratio as a number, the verdict, and the located jumps."""
 
-    runner = param.ClassSelector(class_=SweepRunner)
-    display = param.ClassSelector(class_=DisplaySettings, doc="Units of the numbers")
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        if self.display is None:
-            self.display = DisplaySettings()
         self.ratio = pn.indicators.Number(label="max Fd STD / Fs (–)", value=0.0, format="{value:.3f}",
                                           default_color="#1b5e20", colors=[(1.0, "#1b5e20"), (1e9, "#b71c1c")],
                                           font_size="28pt", title_size="10pt")
