@@ -30,7 +30,7 @@ import xarray as xr
 from hypoid._version import __version__
 from hypoid.analysis.jumps import find_jumps
 from hypoid.model.case import LoadCase
-from hypoid.model.errors import ValidationError
+from hypoid.model.errors import ValidationError, finite_values
 from hypoid.numerics.impact import ImpactType
 from hypoid.solve.settings import SolverSettings, resolve_settings
 from hypoid.solve.sweep import check_frequencies, frequency_grid, sweep
@@ -92,17 +92,7 @@ def run_local(cases: Sequence[LoadCase], task: Callable[[LoadCase], dict], progr
 
 # -- maps -----------------------------------------------------------------------------------------
 def _grid(name: str, values) -> np.ndarray:
-    try:
-        a = np.asarray(values, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise ValidationError(name, "expected a sequence of numbers") from None
-    if a.size == 0:
-        raise ValidationError(name, "empty list")
-    if not np.all(np.isfinite(a)):
-        raise ValidationError(name, "all values must be finite")
-    if np.any(np.diff(np.sort(a)) == 0):
-        raise ValidationError(name, "values must be distinct")
-    return np.sort(a)
+    return np.sort(finite_values(values, name, distinct=True))
 
 
 def _frequencies(frequencies) -> np.ndarray:

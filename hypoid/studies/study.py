@@ -43,7 +43,7 @@ import xarray as xr
 from hypoid._version import __version__
 from hypoid.analysis import boundary_map as boundary
 from hypoid.model.case import LoadCase
-from hypoid.model.errors import ValidationError
+from hypoid.model.errors import ValidationError, finite_values
 from hypoid.model.mesh import MAX_HARMONICS
 from hypoid.numerics.impact import ImpactType
 from hypoid.solve.settings import SolverSettings
@@ -170,10 +170,7 @@ class Study:
         clean = {}
         for name, values in axes.items():
             check_parameter(name, f"grid.{name}")
-            a = _finite_array(values, f"grid.{name}")
-            if np.unique(a).size != a.size:
-                raise ValidationError(f"grid.{name}", "values must be distinct")
-            clean[name] = a
+            clean[name] = finite_values(values, f"grid.{name}", distinct=True)
         n = math.prod(a.size for a in clean.values())
         if n > MAX_CELLS:
             raise ValidationError("grid", f"{n} cells requested; at most {MAX_CELLS}")
@@ -214,7 +211,7 @@ class Study:
         for name in base:
             if name != "damping":
                 check_parameter(name, f"case.{name}")
-        w = frequency_grid() if frequencies is None else _finite_array(frequencies, "frequencies")
+        w = frequency_grid() if frequencies is None else finite_values(frequencies, "frequencies")
         if w.size == 0 or np.any(w <= 0) or np.any(np.diff(w) <= 0):
             raise ValidationError("frequencies", "expected increasing positive frequencies")
         task = kw.get("task", "jumps")
@@ -312,20 +309,6 @@ class Study:
         cells = self.cells()
         payload = [(i, self.case(cells[i]).to_dict()) for i in todo]
         return [payload[k:k + self.batch] for k in range(0, len(payload), self.batch)]
-
-
-def _finite_array(values, where: str) -> np.ndarray:
-    if isinstance(values, (str, bytes, dict)):
-        raise ValidationError(where, "expected a list of numbers")
-    try:
-        a = np.asarray(values, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise ValidationError(where, "expected a list of numbers") from None
-    if a.size == 0:
-        raise ValidationError(where, "empty list")
-    if not np.all(np.isfinite(a)):
-        raise ValidationError(where, "all values must be finite")
-    return a
 
 
 def compute_batch(batch: list[tuple[int, dict]], task: str, frequencies: np.ndarray, settings: dict,
