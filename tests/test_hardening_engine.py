@@ -75,7 +75,7 @@ def test_diverged_point_is_flagged_and_the_sweep_continues_from_a_safe_state():
     case = hypoid.LoadCase.from_table(2.01)
     from hypoid.numerics import steady as sk
 
-    stats, ends = sk.sweep_branch(case.to_array(), np.array([1.0, 1.1]), np.array([np.inf, 0.0]),
+    stats, ends, _ = sk.sweep_branch(case.to_array(), np.array([1.0, 1.1]), np.array([np.inf, 0.0]),
                                   hypoid.SolverSettings().to_array())
     assert stats[0, sk.ST_STATUS] == sk.STATUS_DIVERGED and stats[0, sk.ST_IMPACT] == 0
     assert stats[1, sk.ST_STATUS] == sk.STATUS_OK

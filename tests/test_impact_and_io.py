@@ -44,7 +44,7 @@ def result():
 
 def test_dataset_layout_and_attrs(result):
     ds = result.to_dataset()
-    assert ds.sizes == {"direction": 2, "frequency": 21}
+    assert ds.sizes == {"direction": 2, "frequency": 21, "sample": 32}
     assert list(ds["direction"].values) == ["up", "down"]
     assert ds.attrs["method"] == "rk4" and ds.attrs["tp"] == 2.01
     assert result.case.to_dict() == hypoid.LoadCase.from_table(2.01).to_dict()
@@ -63,7 +63,7 @@ def test_save_and_load_round_trip(result, tmp_path, suffix):
 
 def test_json_of_hypoid_0_1_still_loads(result, tmp_path):
     """0.1 wrote one object per branch; files in that layout load into the same dataset."""
-    ds = result.dataset
+    ds = result.dataset.drop_dims("sample")  # 0.1 kept no stroboscopic samples
     old = {"attrs": dict(ds.attrs), "frequency": ds["frequency"].values.tolist(), "coords": {},
            "branches": {d: {k: ds[k].sel(direction=d).values.tolist() for k in ds.data_vars} for d in ("up", "down")}}
     (tmp_path / "old.json").write_text(json.dumps(old))

@@ -167,7 +167,7 @@ def test_located_jump_agrees_with_a_brute_force_fine_continuation(sweeps):
     r = sweeps[2.01]
     x, _ = _branch_state(r, "up", 0.92)
     w = np.round(np.arange(0.9201, 0.95, 1e-4), 10)
-    stats, _ = sk.sweep_branch(r.case.to_array(), w, x, r.settings.to_array())
+    stats, _, _ = sk.sweep_branch(r.case.to_array(), w, x, r.settings.to_array())
     d = np.diff(stats[:, sk.ST_FD_STD])
     k = int(np.argmax(np.abs(d)))
     assert d[k] > 1.5  # a real jump at this resolution

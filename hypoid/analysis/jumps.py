@@ -173,7 +173,7 @@ def _kind(w_a: float, s_a: float, w_b: float, s_b: float) -> str:
 
 
 def _solve(prm, settings_array, freqs, x0):
-    stats, ends = sk.sweep_branch(prm, np.asarray(freqs, dtype=np.float64), np.asarray(x0, np.float64),
+    stats, ends, _ = sk.sweep_branch(prm, np.asarray(freqs, dtype=np.float64), np.asarray(x0, np.float64),
                                   settings_array)
     return stats, ends
 

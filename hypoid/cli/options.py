@@ -184,7 +184,7 @@ def solver_from_args(args):
     from hypoid.solve.settings import resolve_settings
 
     return resolve_settings(method=args.method, steps_per_period=args.steps_per_period, rtol=args.rtol,
-                            max_periods=args.max_periods)
+                            max_periods=args.max_periods, samples=getattr(args, "samples", None))
 
 
 def frequencies_from_args(args):

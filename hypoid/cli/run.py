@@ -62,6 +62,9 @@ def register(sub) -> None:
     add_sweep_options(p)
     p.add_argument("--output", "-o", required=True, metavar="FILE", help="FILE.csv, FILE.nc, FILE.json, or - (CSV on stdout)")
     p.add_argument("--progress", action="store_true", default=None, help="show a progress bar on stderr")
+    p.add_argument("--samples", type=int, metavar="K",
+                   help="stroboscopic samples (p, p' at t = kT) kept per point for the bifurcation diagram, "
+                        "in .nc and .json output (default 32; 0: none)")
     add_units_options(p)
     p.set_defaults(func=cmd_sweep)
 

@@ -49,8 +49,8 @@ DP_CTRL = controller(DOPRI5.error_order)
 
 # Solver settings array (flat float64, one documented order).
 (S_METHOD, S_STEPS, S_RTOL, S_ATOL, S_SS_TOL, S_MIN_PERIODS, S_MAX_PERIODS, S_MAX_ORDER,
- S_WINDOW, S_SHORTCUT, S_HMAX_DIV, S_ACCELERATE) = range(12)
-NSETTINGS = 12
+ S_WINDOW, S_SHORTCUT, S_HMAX_DIV, S_ACCELERATE, S_SAMPLES) = range(13)
+NSETTINGS = 13
 METHOD_RK4, METHOD_DOPRI5 = 0, 1
 
 # Per-point statistics array.
@@ -272,6 +272,32 @@ def solve_frequency(prm, w, x0, settings, n_record):
     Returns ``(stats, x_end, record)``; ``record`` holds ``(p, v, Fd)`` on the uniform grid of
     ``n_record`` further steady periods (``n_record * N + 1`` rows).
     """
+    return solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)))
+
+
+@njit(cache=True, nogil=True)
+def fill_samples(samples, orbit, m):
+    """Stroboscopic samples of a steady period-``m`` orbit: ``orbit[i]`` is the state ``i``
+    periods before the end, so ``samples[K - 1 - i] = orbit[i mod m]`` (the steady orbit at
+    t = kT for the last K periods; its m points repeat)."""
+    n = samples.shape[0]
+    for i in range(n):
+        samples[n - 1 - i, 0] = orbit[i % m, 0]
+        samples[n - 1 - i, 1] = orbit[i % m, 1]
+
+
+@njit(cache=True, nogil=True)
+def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
+    """:func:`solve_frequency` that also fills ``samples`` (``(K, 2)``, K >= 0): the state
+    ``(p, p')`` at the ends of the last K mesh periods of the steady window, oldest first, the
+    last row the end state.
+
+    At a converged point of period m the window is the orbit itself, so the samples are its m
+    stroboscopic points continued periodically (no extra integration: the test that declared
+    the point periodic bounds their change over m periods by ``ss_tol``).  At a point that
+    does not converge they are the last K period ends actually integrated, a cloud for a
+    non-periodic response; NaN where fewer periods exist, and at a diverged point.
+    """
     method = int(settings[S_METHOD])
     n_steps = steps_per_period(w, settings[S_STEPS])
     period = 2.0 * np.pi / w
@@ -319,6 +345,8 @@ def solve_frequency(prm, w, x0, settings, n_record):
     Jn = np.empty((2, 2))
     ps_win = np.empty((NEWTON_MAX_ORDER, NPS))
     pts = np.empty((NEWTON_MAX_ORDER, 2))
+    # the steady orbit's stroboscopic points, orbit[i] = the state i periods before the end
+    orbit = np.empty((max(max_order, NEWTON_MAX_ORDER), 2))
     while k < max_periods:
         if method == METHOD_RK4:
             rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0, nojac)
@@ -354,6 +382,8 @@ def solve_frequency(prm, w, x0, settings, n_record):
                 if int(pstats[k, PS_MASK]) == mask and margin > bound and dev <= tol:
                     x[0] = xv[0]
                     x[1] = xv[1]
+                    orbit[0, 0] = xv[0]
+                    orbit[0, 1] = xv[1]
                     residual = dev
                     order = 1
                     win_lo = k
@@ -429,6 +459,11 @@ def solve_frequency(prm, w, x0, settings, n_record):
                             pstats[k + j, q] = ps_win[j, q]
                     x[0] = x_end[0]
                     x[1] = x_end[1]
+                    orbit[0, 0] = x_end[0]
+                    orbit[0, 1] = x_end[1]
+                    for j in range(1, m):
+                        orbit[j, 0] = pts[m - j, 0]
+                        orbit[j, 1] = pts[m - j, 1]
                     residual = res if m == 1 else max(abs(pts[1, 0] - xs[0]), abs(pts[1, 1] - xs[1])) / scale
                     order = m
                     win_lo = k
@@ -464,6 +499,9 @@ def solve_frequency(prm, w, x0, settings, n_record):
                         order = m
                         break
             if order > 0:
+                for j in range(order):
+                    orbit[j, 0] = strobe[k - j, 0]
+                    orbit[j, 1] = strobe[k - j, 1]
                 win_lo = k - order
                 win_hi = k
                 status = STATUS_OK
@@ -478,6 +516,15 @@ def solve_frequency(prm, w, x0, settings, n_record):
     stats[ST_PERIOD] = order
     stats[ST_CONVERGED] = 1.0 if status == STATUS_OK else 0.0
     stats[ST_RESIDUAL] = residual
+    if status == STATUS_OK:
+        fill_samples(samples, orbit, order)
+    else:
+        n_s = samples.shape[0]
+        for i in range(n_s):
+            j = k - i
+            ok = status == STATUS_NOT_CONVERGED and j >= 0
+            samples[n_s - 1 - i, 0] = strobe[j, 0] if ok else np.nan
+            samples[n_s - 1 - i, 1] = strobe[j, 1] if ok else np.nan
     if status == STATUS_DIVERGED:
         stats[ST_IMPACT] = 0
         stats[ST_TRANSIENT] = k
@@ -511,14 +558,17 @@ def sweep_branch(prm, frequencies, x0, settings):
     """Solve the frequencies in the given order, each from the previous end state.
 
     A diverged point restarts the next one from the static deflection (so one blow-up does not
-    poison the branch).  Returns ``(stats[n, NSTAT], end_states[n, 2])``.
+    poison the branch).  Returns ``(stats[n, NSTAT], end_states[n, 2], samples[n, K, 2])``
+    with K = ``settings[S_SAMPLES]`` stroboscopic samples per point
+    (:func:`solve_frequency_sampled`).
     """
     n = frequencies.shape[0]
     out = np.empty((n, NSTAT))
     ends = np.empty((n, 2))
+    samples = np.empty((n, int(settings[S_SAMPLES]), 2))
     x = x0.copy()
     for i in range(n):
-        st, xe, _ = solve_frequency(prm, frequencies[i], x, settings, 0)
+        st, xe, _ = solve_frequency_sampled(prm, frequencies[i], x, settings, 0, samples[i])
         out[i] = st
         ends[i, 0] = xe[0]
         ends[i, 1] = xe[1]
@@ -528,4 +578,4 @@ def sweep_branch(prm, frequencies, x0, settings):
         else:
             x[0] = xe[0]
             x[1] = xe[1]
-    return out, ends
+    return out, ends, samples

@@ -45,6 +45,12 @@ _VAR_ATTRS = {
     "end_p": ("p at the end of the last steady period (continuation state)", "half backlash b"),
     "end_v": ("p' at the end of the last steady period (continuation state)", "–"),
 }
+#: Per-point stroboscopic samples (dimension ``sample``): the bifurcation diagram's data.
+SAMPLE_VARS = {
+    "sample_p": ("p at t = kT over the last K periods of the steady window (stroboscopic samples)",
+                 "half backlash b"),
+    "sample_v": ("p' at t = kT over the last K periods of the steady window (stroboscopic samples)", "–"),
+}
 
 
 def csv_columns(units=None) -> list[str]:
@@ -94,7 +100,8 @@ class SweepResult:
     # -- construction ------------------------------------------------------------------------
     @classmethod
     def from_arrays(cls, case: LoadCase, settings: SolverSettings, frequencies: np.ndarray,
-                    branches: dict[str, tuple[np.ndarray, np.ndarray]]) -> "SweepResult":
+                    branches: dict[str, tuple[np.ndarray, ...]]) -> "SweepResult":
+        """From per-direction ``(stats, end states[, samples[n, K, 2]])`` kernel arrays."""
         dirs = [d for d in DIRECTIONS if d in branches]
         data = {}
         for j, name in enumerate(sk.STAT_NAMES):
@@ -104,9 +111,21 @@ class SweepResult:
             data[name] = (("direction", "frequency"), arr)
         data["end_p"] = (("direction", "frequency"), np.stack([branches[d][1][:, 0] for d in dirs]))
         data["end_v"] = (("direction", "frequency"), np.stack([branches[d][1][:, 1] for d in dirs]))
+        n_samples = min(branches[d][2].shape[1] if len(branches[d]) > 2 else 0 for d in dirs)
+        if n_samples:
+            for j, name in enumerate(SAMPLE_VARS):
+                data[name] = (("direction", "frequency", "sample"),
+                              np.stack([branches[d][2][:, -n_samples:, j] for d in dirs]))
         ds = xr.Dataset(data, coords={"direction": list(dirs), "frequency": frequencies})
-        for name, (long_name, units) in _VAR_ATTRS.items():
-            ds[name].attrs.update(long_name=long_name, units=units)
+        for name, (long_name, units) in {**_VAR_ATTRS, **SAMPLE_VARS}.items():
+            if name in ds:
+                ds[name].attrs.update(long_name=long_name, units=units)
+        if n_samples:
+            ds = ds.assign_coords(sample=np.arange(n_samples - 1, -1, -1, dtype="int32") * -1)
+            ds["sample"].attrs.update(
+                long_name="Mesh period of the sample relative to the end of the steady window "
+                          "(0: the end state; a period-m orbit repeats every m samples)",
+                units="mesh cycles")
         ds["impact"].attrs.update(flag_values=np.arange(7, dtype="int8"),
                                   flag_meanings=" ".join(t.name for t in ImpactType))
         ds["frequency"].attrs.update(long_name="Dimensionless mesh frequency ω/ωn", units="–")
@@ -160,7 +179,7 @@ class SweepResult:
         """All recorded values at the frequency nearest ``w`` on a branch."""
         b = self.branch(direction)
         i = int(np.argmin(np.abs(self.frequency - w)))
-        row = {k: b[k].values[i].item() for k in b.data_vars}
+        row = {k: b[k].values[i].item() for k in b.data_vars if "sample" not in b[k].dims}
         row["frequency"] = float(self.frequency[i])
         row["impact_type"] = ImpactType(int(row["impact"]))
         return row
@@ -205,6 +224,7 @@ class SweepResult:
         u = self.display_units(units)
         ds = self._dataset_in(u)
         frames = []
+        ds = ds.drop_vars([v for v in ds.data_vars if "sample" in ds[v].dims]).drop_dims("sample", errors="ignore")
         for d in self.directions:
             df = ds.sel(direction=d).drop_vars("direction").to_dataframe().reset_index()
             df.insert(0, "direction", d)

@@ -45,6 +45,9 @@ class SolverSettings(param.Parameterized):
                                          "the transient is approaching; False: iterate to the stroboscopic "
                                          "test only (bit for bit the previous engine)")
     hmax_divisor = Count(16, bounds=(2, 10000), doc="dopri5 maximum step = min(T, 2 pi) / hmax_divisor [–]")
+    samples = Count(32, bounds=(0, 4096),
+                    doc="Stroboscopic samples kept per sweep point: (p, p') at t = kT for the last "
+                        "K mesh periods of the steady window (the bifurcation diagram) [periods]")
 
     def __init__(self, **params):
         unknown = set(params) - set(self.param) 
@@ -73,6 +76,7 @@ class SolverSettings(param.Parameterized):
         a[sk.S_SHORTCUT] = 1.0 if self.contact_shortcut else 0.0
         a[sk.S_HMAX_DIV] = self.hmax_divisor
         a[sk.S_ACCELERATE] = 1.0 if self.accelerate else 0.0
+        a[sk.S_SAMPLES] = self.samples
         return a
 
     def to_dict(self) -> dict:

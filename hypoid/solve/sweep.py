@@ -67,21 +67,23 @@ def _directions(direction: str) -> tuple[str, ...]:
 
 
 def run_branch(prm: np.ndarray, frequencies: np.ndarray, x0: np.ndarray, settings_array: np.ndarray,
-               progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Kernel call for one branch, in chunks when progress is reported (same result)."""
+               progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kernel call for one branch, in chunks when progress is reported (same result):
+    ``(stats, end states, stroboscopic samples)`` (see :func:`hypoid.numerics.steady.sweep_branch`)."""
     if progress is None:
         return sk.sweep_branch(prm, frequencies, x0, settings_array)
     stats = np.empty((frequencies.size, sk.NSTAT))
     ends = np.empty((frequencies.size, 2))
+    samples = np.empty((frequencies.size, int(settings_array[sk.S_SAMPLES]), 2))
     x = np.asarray(x0, float).copy()
     for lo in range(0, frequencies.size, PROGRESS_CHUNK):
         hi = min(lo + PROGRESS_CHUNK, frequencies.size)
-        s, e = sk.sweep_branch(prm, frequencies[lo:hi], x, settings_array)
-        stats[lo:hi], ends[lo:hi] = s, e
+        s, e, smp = sk.sweep_branch(prm, frequencies[lo:hi], x, settings_array)
+        stats[lo:hi], ends[lo:hi], samples[lo:hi] = s, e, smp
         last = s[-1]
         x = static_state(prm) if last[sk.ST_STATUS] == sk.STATUS_DIVERGED else e[-1].copy()
         progress(hi - lo)
-    return stats, ends
+    return stats, ends, samples
 
 
 def _branch_order(frequencies: np.ndarray, direction: str) -> np.ndarray:
@@ -97,7 +99,8 @@ def sweep(case: LoadCase, frequencies: Sequence[float] | None = None, direction:
     Each frequency starts from the end state of the previous one (the first from the static
     deflection, or ``x0``), so coexisting stable responses appear as different up and down
     branches.  ``frequencies`` defaults to the paper's 0.1..2.5 in steps of 0.01; ``settings`` /
-    keyword overrides set the solver (:class:`~hypoid.solve.settings.SolverSettings`).
+    keyword overrides set the solver (:class:`~hypoid.solve.settings.SolverSettings`;
+    ``samples=K`` keeps K stroboscopic samples per point, the bifurcation diagram's data).
     Up and down run concurrently (the kernels release the GIL).
     """
     if not isinstance(case, LoadCase):
@@ -118,10 +121,10 @@ def sweep(case: LoadCase, frequencies: Sequence[float] | None = None, direction:
     else:
         raw = {d: run_branch(*args) for d, args in jobs.items()}
     branches = {}
-    for d, (stats, ends) in raw.items():
+    for d, (stats, ends, samples) in raw.items():
         if d == "down":
-            stats, ends = stats[::-1], ends[::-1]
-        branches[d] = (stats, ends)
+            stats, ends, samples = stats[::-1], ends[::-1], samples[::-1]
+        branches[d] = (stats, ends, samples)
     return SweepResult.from_arrays(case, st, w, branches)
 
 
@@ -160,7 +163,7 @@ def simulate(case: LoadCase, w: float, *, from_w: float | None = None, w_step: f
         n = int(round(abs(w - from_w) / w_step))
         path = np.linspace(from_w, w, n + 1)[:-1] if n > 0 else np.zeros(0)
         if path.size:
-            stats, ends = sk.sweep_branch(prm, path, x, sa)
+            stats, ends, _ = sk.sweep_branch(prm, path, x, sa)
             x = static_state(prm) if stats[-1, sk.ST_STATUS] == sk.STATUS_DIVERGED else ends[-1].copy()
     stats, xe, rec = sk.solve_frequency(prm, w, x, sa, periods)
     sd = {name: float(v) for name, v in zip(sk.STAT_NAMES, stats)}
