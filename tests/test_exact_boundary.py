@@ -170,7 +170,7 @@ def test_critical_damping_is_the_inverse_of_the_critical_load():
     assert 0.06 < r.value_star < 0.08
     ship = xb.shipped_series()
     # Tp*(zeta*(2.01)) = 2.01, through the shipped Table 2 series
-    assert xb._interp_series(ship, r.value_star, "tp_star") == pytest.approx(2.01, abs=2e-3)
+    assert xb.interp_series(ship, r.value_star, "tp_star") == pytest.approx(2.01, abs=2e-3)
     assert r.value_grazing > r.value_star
 
 

@@ -1,0 +1,63 @@
+"""All boundary curves of one case over a frequency range: :func:`boundary_curves`."""
+from __future__ import annotations
+
+import numpy as np
+
+from hypoid.analysis.exact_boundary.curves import BoundaryCurves
+from hypoid.analysis.exact_boundary.folds import continue_orbit_curve, on_curve, seed_bifurcations
+from hypoid.analysis.exact_boundary.grazing import grazing_curve, grazing_value
+from hypoid.analysis.exact_boundary.parameter import ParameterPath, check_interval, steps_of_settings
+from hypoid.analysis.orbits import ShootingError
+from hypoid.model.case import LoadCase
+from hypoid.model.errors import ValidationError
+
+
+def boundary_curves(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5, parameter: str = "tp", *,
+                    fixed_mesh: bool | None = None, table=None, extrapolate: bool = False, settings=None,
+                    value_range=None, max_points: int = 200, grazing: bool = True,
+                    period_doubling: bool = True, branches=None) -> BoundaryCurves:
+    """Grazing, fold and period-doubling curves of ``case`` in (w, ``parameter``), with cusps.
+
+    The folds and period doublings of the case's own periodic-orbit branches over
+    ``[w_min, w_max]`` (:func:`hypoid.analysis.continuation.compute_branches`, or ``branches``) are
+    each continued in ``parameter`` both ways until the curve leaves the frequency interval,
+    the parameter's range (the table's load range for ``tp`` with the load-dependent mesh,
+    unless ``extrapolate``) or ``value_range``, or closes.  A fold curve that passes a
+    turning point in the parameter has a cusp there: the hysteresis loop of its two folds ends.
+    The grazing curve of the contact orbit and its envelope complete the picture.
+    """
+    w_min, w_max = check_interval(w_min, w_max)
+    path = ParameterPath(case, parameter, fixed_mesh=fixed_mesh, table=table, extrapolate=extrapolate)
+    if not path.inside(path.value0):
+        raise ValidationError(parameter, f"{path.value0} is outside the range {path.bounds}")
+    n_min = steps_of_settings(settings)
+    if value_range is not None:
+        value_range = (float(value_range[0]), float(value_range[1]))
+    out = BoundaryCurves(parameter=parameter, mode=path.mode, case=case, w_min=w_min, w_max=w_max)
+    seeds, _ = seed_bifurcations(case, w_min, w_max, settings, branches)
+    for kind, orbit in seeds:
+        if kind == "period_doubling" and not period_doubling:
+            continue
+        if any(c.kind == kind and on_curve(c, orbit.w, path.value0, orbit.x) for c in out.curves):
+            continue  # already on a continued curve (e.g. the other fold of the same loop)
+        u0 = np.array([orbit.x[0], orbit.x[1], orbit.w, path.value0])
+        try:
+            curve, cusps, _ = continue_orbit_curve(path, kind, u0, n_min=n_min, w_min=w_min, w_max=w_max,
+                                                   lam_range=value_range, max_points=max_points)
+        except ShootingError as err:
+            out.notes.append(f"{kind} at w = {orbit.w:.5g}: not continued ({err})")
+            continue
+        out.curves.append(curve)
+        out.cusps += cusps
+        for why in curve.stop_reason.split("; "):
+            if "left_table_range" in why:
+                out.notes.append(f"a {kind} curve leaves the table's load range {path.bounds} and stops there "
+                                 "(pass extrapolate=True to follow it further)")
+    if grazing:
+        g_curves, gs = grazing_curve(path, w_min, w_max, n_min=n_min)
+        out.curves = g_curves + out.curves
+        lam, w, reason = grazing_value(path, w_min, w_max, n_min=n_min)
+        out.grazing_value, out.grazing_w = lam, w
+        if reason:
+            out.notes.append(f"grazing value not bracketed by the range {path.bounds}: {reason}")
+    return out
