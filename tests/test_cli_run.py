@@ -21,7 +21,7 @@ def test_sweep_to_csv_on_stdout_via_console_script():
     assert p.returncode == 0, p.stderr
     df = pd.read_csv(io.StringIO(p.stdout))
     assert list(df.columns) == ["direction", "frequency", "fd_std", "fd_mean", "fd_min", "fd_max", "p_min",
-                                "p_max", "impact", "period"]
+                                "p_max", "impact", "period", "motion", "lyapunov"]
     up = df[df.direction == "up"].set_index("frequency")["impact"].to_dict()
     down = df[df.direction == "down"].set_index("frequency")["impact"].to_dict()
     assert up == {0.9: "N1", 0.95: "D", 1.0: "S1", 1.05: "S1", 1.1: "N1"}

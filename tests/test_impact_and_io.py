@@ -77,7 +77,7 @@ def test_csv_round_trip_and_column_order(result, tmp_path):
     path = tmp_path / "sweep.csv"
     result.save(path)
     header = path.read_text().splitlines()[0]
-    assert header == "direction,frequency,fd_std,fd_mean,fd_min,fd_max,p_min,p_max,impact,period"
+    assert header == "direction,frequency,fd_std,fd_mean,fd_min,fd_max,p_min,p_max,impact,period,motion,lyapunov"
     rows = path.read_text().splitlines()[1:]
     assert rows[0].startswith("up,0.8,") and rows[21].startswith("down,1.2,")  # sweep order
     back = hypoid.SweepResult.load(path)

@@ -158,10 +158,11 @@ def test_physical_netcdf_and_json_round_trip(result, system, tmp_path):
 
 def test_physical_csv_columns(result, system):
     df = result.to_frame(units=system)
-    assert list(df.columns[:12]) == ["direction", "frequency", "mesh_hz", "pinion_rpm", "fd_std_N", "fd_mean_N",
-                                     "fd_min_N", "fd_max_N", "p_min_um", "p_max_um", "impact", "period"]
+    assert list(df.columns[:14]) == ["direction", "frequency", "mesh_hz", "pinion_rpm", "fd_std_N", "fd_mean_N",
+                                     "fd_min_N", "fd_max_N", "p_min_um", "p_max_um", "impact", "period",
+                                     "motion", "lyapunov"]
     text = result.to_csv(units=system)
-    assert text.splitlines()[0] == ",".join(df.columns[:12])
+    assert text.splitlines()[0] == ",".join(df.columns[:14])
     plain = result.to_frame()
     np.testing.assert_array_equal(df["fd_std_N"], plain["fd_std"] * 1e4)
     assert list(df["direction"]) == list(plain["direction"]) and list(df["impact"]) == list(plain["impact"])
@@ -187,7 +188,7 @@ def test_cli_sweep_physical_csv_matches_the_api(tmp_path, capsys):
     assert "N (Fs 34974 N; ω/ωn = 1 is 2595.8 Hz, 15575 rpm)" in capsys.readouterr().err
     df = pd.read_csv(out)
     ref = hypoid.sweep(hypoid.LoadCase.from_table(2.01), W).to_frame(units=PhysicalSystem.table1().at_tp(2.01))
-    assert list(df.columns) == list(ref.columns[:12])
+    assert list(df.columns) == list(ref.columns[:14])
     np.testing.assert_allclose(df["fd_std_N"], ref["fd_std_N"], rtol=1e-9)
     np.testing.assert_allclose(df["mesh_hz"], ref["mesh_hz"], rtol=1e-9)
     # without --units the same command writes the dimensionless CSV, whose STD is 1/10000 of it

@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from hypoid.numerics.equation import ETA, TP, coefficients, mesh_force, regime_of
-from hypoid.numerics.impact import impact_from_mask
+from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP, impact_from_mask
 from hypoid.numerics.kernels import (
     controller,
     NPS,
@@ -39,6 +39,14 @@ from hypoid.numerics.kernels import (
     tabulate,
     window_statistics,
 )
+from hypoid.numerics.tangent import (
+    BURN,
+    classify_motion,
+    exponent_estimate,
+    orbit_exponent,
+    spectral_radius,
+    tangent_step,
+)
 from hypoid.numerics.tableau import DOPRI5, DP_A, DP_B, DP_C, DP_E, DP_P, RK4_A, RK4_B, RK4_C
 
 # dp5_period reuses the last stage as the next first one (FSAL): only valid for such a tableau.
@@ -49,17 +57,18 @@ DP_CTRL = controller(DOPRI5.error_order)
 
 # Solver settings array (flat float64, one documented order).
 (S_METHOD, S_STEPS, S_RTOL, S_ATOL, S_SS_TOL, S_MIN_PERIODS, S_MAX_PERIODS, S_MAX_ORDER,
- S_WINDOW, S_SHORTCUT, S_HMAX_DIV, S_ACCELERATE, S_SAMPLES) = range(13)
-NSETTINGS = 13
+ S_WINDOW, S_SHORTCUT, S_HMAX_DIV, S_ACCELERATE, S_SAMPLES, S_LYAPUNOV, S_LYAPUNOV_TOL) = range(15)
+NSETTINGS = 15
 METHOD_RK4, METHOD_DOPRI5 = 0, 1
 
 # Per-point statistics array.
 (ST_FD_STD, ST_FD_MEAN, ST_FD_MIN, ST_FD_MAX, ST_P_MIN, ST_P_MAX, ST_IMPACT, ST_PERIOD,
- ST_TRANSIENT, ST_CONVERGED, ST_LFD_MEAN, ST_STATUS, ST_SWITCHES, ST_RESIDUAL) = range(14)
-NSTAT = 14
+ ST_TRANSIENT, ST_CONVERGED, ST_LFD_MEAN, ST_STATUS, ST_SWITCHES, ST_RESIDUAL, ST_LYAPUNOV,
+ ST_LYAPUNOV_ERROR, ST_MOTION) = range(17)
+NSTAT = 17
 STAT_NAMES = ("fd_std", "fd_mean", "fd_min", "fd_max", "p_min", "p_max", "impact", "period",
               "transient_periods", "converged", "lfd_mean", "status", "switches_per_period",
-              "residual")
+              "residual", "lyapunov", "lyapunov_error", "motion")
 STATUS_OK, STATUS_NOT_CONVERGED, STATUS_DIVERGED = 0, 1, 2
 #: |p| beyond this (in half-backlash units) is a blow-up, not a response.
 DIVERGENCE_BOUND = 1e6
@@ -123,18 +132,6 @@ def transient_excursion(a00, a01, a10, a11, e0, e1):
         if nrm < 1e-6 * best or nrm < 1e-300:
             break
     return best
-
-
-@njit(cache=True, nogil=True)
-def spectral_radius(J):
-    """Largest modulus of the eigenvalues of a 2x2 matrix (the Floquet multipliers)."""
-    tr = J[0, 0] + J[1, 1]
-    det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
-    disc = 0.25 * tr * tr - det
-    if disc >= 0.0:
-        sq = np.sqrt(disc)
-        return max(abs(0.5 * tr + sq), abs(0.5 * tr - sq))
-    return np.sqrt(det)
 
 
 @njit(cache=True, nogil=True)
@@ -327,7 +324,7 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
     x = x0.copy()
     strobe[0, 0] = x[0]
     strobe[0, 1] = x[1]
-    stats = np.full(14, np.nan)
+    stats = np.full(NSTAT, np.nan)
     status = STATUS_NOT_CONVERGED
     order = 0
     k = 0
@@ -347,9 +344,24 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
     pts = np.empty((NEWTON_MAX_ORDER, 2))
     # the steady orbit's stroboscopic points, orbit[i] = the state i periods before the end
     orbit = np.empty((max(max_order, NEWTON_MAX_ORDER), 2))
+    # Tangent dynamics (numerics/tangent.py) over the last n_lyap periods (+ BURN) that the loop
+    # integrates: a point that never converges gets its exponent from the periods it ran anyway
+    n_lyap = int(settings[S_LYAPUNOV]) if method == METHOD_RK4 else 0
+    tan_start = max(max_periods - n_lyap - BURN, 0) if n_lyap > 0 else max_periods + 1
+    tan_first = -1  # first period of the current unbroken tangent run
+    growth = np.zeros(max_periods + 1)
+    Jt = np.eye(2)
+    vt = np.full(2, np.sqrt(0.5))
+    rho_orbit = np.nan  # spectral radius of the steady orbit's monodromy, where a path has it
     while k < max_periods:
         if method == METHOD_RK4:
-            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0, nojac)
+            tangent = k >= tan_start
+            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0,
+                       Jt if tangent else nojac)
+            if tangent:
+                if tan_first < 0:
+                    tan_first = k
+                growth[k] = tangent_step(Jt, vt)
         else:
             dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P, DP_CTRL,
                        pstats[k], empty, 0, 0)
@@ -380,6 +392,8 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
                 scale = 1.0 + max(abs(xs0), abs(xs1))
                 dev = max(abs(xv[0] - xs0), abs(xv[1] - xs1)) / scale
                 if int(pstats[k, PS_MASK]) == mask and margin > bound and dev <= tol:
+                    Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = a00, a01, a10, a11
+                    rho_orbit = spectral_radius(Jt)
                     x[0] = xv[0]
                     x[1] = xv[1]
                     orbit[0, 0] = xv[0]
@@ -392,6 +406,7 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
                     stats[ST_TRANSIENT] = k
                     break
         if accelerate and n_try < len(NEWTON_TRIES) and k >= NEWTON_TRIES[n_try]:
+            k_before = k
             while n_try < len(NEWTON_TRIES) and NEWTON_TRIES[n_try] <= k:
                 n_try += 1
             accepted = False
@@ -465,6 +480,7 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
                         orbit[j, 0] = pts[m - j, 0]
                         orbit[j, 1] = pts[m - j, 1]
                     residual = res if m == 1 else max(abs(pts[1, 0] - xs[0]), abs(pts[1, 1] - xs[1])) / scale
+                    rho_orbit = rho
                     order = m
                     win_lo = k
                     win_hi = k + m
@@ -476,6 +492,8 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
                 # transient does approach may still exist, so the next order is tried too
             if accepted:
                 break
+            if k != k_before:
+                tan_first = -1  # the shadowing periods ran without the tangent: restart it
         if k >= min_periods:
             scale = 1.0 + max(abs(x[0]), abs(x[1]))
             for m in range(1, max_order + 1):
@@ -516,6 +534,30 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
     stats[ST_PERIOD] = order
     stats[ST_CONVERGED] = 1.0 if status == STATUS_OK else 0.0
     stats[ST_RESIDUAL] = residual
+    lam = np.nan
+    lam_err = np.nan
+    if n_lyap > 0 and status == STATUS_OK:
+        if not np.isfinite(rho_orbit):
+            # detected by the stroboscopic test: the monodromy over the orbit's m periods
+            xv[0] = x[0]
+            xv[1] = x[1]
+            Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = 1.0, 0.0, 0.0, 1.0
+            ps1 = np.empty(NPS)
+            for _ in range(order):
+                rk4_period(xv, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps1, empty, 0, Jt)
+            rho_orbit = spectral_radius(Jt)
+        lam = orbit_exponent(rho_orbit, order, period)
+        lam_err = 0.0
+    tan_mask = 0
+    if n_lyap > 0 and status == STATUS_NOT_CONVERGED and tan_first >= 0:
+        lam, lam_err = exponent_estimate(growth, tan_first + BURN, k, period)
+        for j in range(tan_first + BURN, k):
+            tan_mask |= int(pstats[j, PS_MASK])
+    stats[ST_LYAPUNOV] = lam
+    stats[ST_LYAPUNOV_ERROR] = lam_err
+    stats[ST_MOTION] = classify_motion(status == STATUS_OK, status == STATUS_DIVERGED, lam, lam_err,
+                                       settings[S_LYAPUNOV_TOL] if n_lyap > 0 else 0.0,
+                                       tan_mask == BIT_DRIVE or tan_mask == BIT_BACK or tan_mask == BIT_GAP)
     if status == STATUS_OK:
         fill_samples(samples, orbit, order)
     else:

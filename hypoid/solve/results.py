@@ -16,17 +16,18 @@ from hypoid.model.display import physical_dataset, physical_name, resolve_units
 from hypoid.model.errors import ValidationError
 from hypoid.numerics import steady as sk
 from hypoid.numerics.impact import ImpactType
+from hypoid.numerics.tangent import MOTION_NAMES
 from hypoid.solve.settings import SolverSettings
 
 DIRECTIONS = ("up", "down")
 CSV_COLUMNS = ["direction", "frequency", "fd_std", "fd_mean", "fd_min", "fd_max", "p_min", "p_max",
-               "impact", "period"]
+               "impact", "period", "motion", "lyapunov"]
 #: Points (frequencies x branches) a single sweep may ask for.
 MAX_SWEEP_POINTS = 200_000
 PROGRESS_CHUNK = 24
 
 _INT_VARS = {"impact": "int8", "period": "int16", "transient_periods": "int32", "converged": "int8",
-             "status": "int8"}
+             "status": "int8", "motion": "int8"}
 _VAR_ATTRS = {
     "fd_std": ("Dynamic mesh force, standard deviation over the steady window", "–"),
     "fd_mean": ("Dynamic mesh force, time average over the steady window", "–"),
@@ -42,6 +43,14 @@ _VAR_ATTRS = {
     "status": ("0 ok, 1 not converged, 2 diverged", "1"),
     "switches_per_period": ("Contact switches (p = ±1 crossings) per mesh period", "1/period"),
     "residual": ("Relative stroboscopic change over the last period", "–"),
+    "lyapunov": ("Largest Lyapunov exponent of the RK4 period map (periodic: ln|mu_max| / (m T) of the "
+                 "orbit's monodromy; else renormalised tangent dynamics over the last periods)",
+                 "1 / dimensionless time"),
+    "lyapunov_error": ("Uncertainty of the Lyapunov exponent: largest difference of the estimates over "
+                       "either half of the tangent window from the whole window's (0 at a periodic orbit)",
+                       "1 / dimensionless time"),
+    "motion": ("Kind of motion (see flag_meanings): periodic, quasi-periodic, chaotic (settled exponent "
+               "above lyapunov_tol), diverged, not converged (the exponent has not settled)", "1"),
     "end_p": ("p at the end of the last steady period (continuation state)", "half backlash b"),
     "end_v": ("p' at the end of the last steady period (continuation state)", "–"),
 }
@@ -128,6 +137,8 @@ class SweepResult:
                 units="mesh cycles")
         ds["impact"].attrs.update(flag_values=np.arange(7, dtype="int8"),
                                   flag_meanings=" ".join(t.name for t in ImpactType))
+        ds["motion"].attrs.update(flag_values=np.arange(len(MOTION_NAMES), dtype="int8"),
+                                  flag_meanings=" ".join(MOTION_NAMES))
         ds["frequency"].attrs.update(long_name="Dimensionless mesh frequency ω/ωn", units="–")
         ds.attrs.update(
             title="hypoid frequency sweep",
@@ -233,14 +244,16 @@ class SweepResult:
             frames.append(df)
         df = pd.concat(frames, ignore_index=True)
         df["impact"] = [ImpactType(int(c)).name for c in df["impact"]]
-        first = csv_columns(u)
+        if "motion" in df:
+            df["motion"] = [MOTION_NAMES[int(c)] for c in df["motion"]]
+        first = [c for c in csv_columns(u) if c in df.columns]  # a table of hypoid < 0.3 has no motion
         rest = [c for c in df.columns if c not in first]
         return df[first + rest]
 
     def to_csv(self, path=None, full: bool = False, units=None) -> str | None:
         df = self.to_frame(units)
         if not full:
-            df = df[csv_columns(self.display_units(units))]
+            df = df[[c for c in csv_columns(self.display_units(units)) if c in df.columns]]
         return df.to_csv(path, index=False, float_format="%.10g")
 
     def to_netcdf(self, path, units=None) -> None:
@@ -280,6 +293,8 @@ class SweepResult:
         if suffix == ".csv":
             df = pd.read_csv(path)
             df["impact"] = [ImpactType[c].value for c in df["impact"]]
+            if "motion" in df:
+                df["motion"] = [MOTION_NAMES.index(c) for c in df["motion"]]
             ds = df.set_index(["direction", "frequency"]).to_xarray()
             return cls(ds.reindex(direction=[d for d in DIRECTIONS if d in ds["direction"].values]))
         raise ValidationError("path", f"unknown file type {suffix!r}; use .nc, .csv or .json")

@@ -48,6 +48,15 @@ class SolverSettings(param.Parameterized):
     samples = Count(32, bounds=(0, 4096),
                     doc="Stroboscopic samples kept per sweep point: (p, p') at t = kT for the last "
                         "K mesh periods of the steady window (the bifurcation diagram) [periods]")
+    lyapunov_periods = Count(256, bounds=(0, 100000),
+                             doc="rk4: periods of tangent dynamics behind the largest Lyapunov exponent "
+                                 "of a point that does not settle (the last ones the steady-state loop "
+                                 "integrates, after 32 aligning ones; a periodic point's comes from its "
+                                 "monodromy); 0: no exponents [periods]")
+    lyapunov_tol = Finite(1e-3, bounds=(1e-9, 1.0),
+                          doc="An exponent has settled when its estimates over either half of the tangent "
+                              "window agree with the whole window's within this; beyond +-tol a settled "
+                              "exponent is chaotic / periodic, within it quasi-periodic [1 / dimensionless time]")
 
     def __init__(self, **params):
         unknown = set(params) - set(self.param) 
@@ -77,6 +86,8 @@ class SolverSettings(param.Parameterized):
         a[sk.S_HMAX_DIV] = self.hmax_divisor
         a[sk.S_ACCELERATE] = 1.0 if self.accelerate else 0.0
         a[sk.S_SAMPLES] = self.samples
+        a[sk.S_LYAPUNOV] = self.lyapunov_periods
+        a[sk.S_LYAPUNOV_TOL] = self.lyapunov_tol
         return a
 
     def to_dict(self) -> dict:
