@@ -38,6 +38,8 @@ _PUBLIC = {
     "shoot": ("hypoid.analysis.orbits", "shoot"),
     "compute_branches": ("hypoid.analysis.continuation", "compute_branches"),
     "boundary_curves": ("hypoid.analysis.exact_boundary", "boundary_curves"),
+    "basins": ("hypoid.analysis.basins", "basins"),
+    "find_attractors": ("hypoid.analysis.basins", "find_attractors"),
     "critical_load": ("hypoid.analysis.exact_boundary", "critical_load"),
     "critical_loads": ("hypoid.analysis.exact_boundary", "critical_loads"),
     "critical_damping": ("hypoid.analysis.exact_boundary", "critical_damping"),

@@ -166,6 +166,15 @@ CASES = [
                                  "--output", "{tmp}/b.json"], "--w-min"),
     ("study-scheduler-without-dask", ["study", "--config", "{tmp}/good.toml", "-o", "{tmp}/s.nc",
                                       "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
+    # -- basins
+    ("basins-grid-too-small", ["basins", "--load", "0.99", "--w", "1.84", "--grid", "1", "--output", "{tmp}/b.nc"],
+     "--grid"),
+    ("basins-wrong-output", ["basins", "--load", "0.99", "--w", "1.84", "--output", "{tmp}/b.csv"], "--output"),
+    ("basins-reversed-range", ["basins", "--load", "0.99", "--w", "1.84", "--v-range", "3", "-3",
+                               "--output", "{tmp}/b.nc"], "--v-range"),
+    ("basins-without-w", ["basins", "--load", "0.99", "--output", "{tmp}/b.nc"], "--w"),
+    ("basins-zero-workers", ["basins", "--load", "0.99", "--w", "1.84", "--workers", "0", "--output", "{tmp}/b.nc"],
+     "--workers"),
     # -- serve (all rejected before anything listens)
     ("serve-bad-port", ["serve", "--port", "abc"], "--port"),
     ("serve-port-out-of-range", ["serve", "--port", "70000"], "outside"),

@@ -15,7 +15,8 @@ from hypoid.cli.options import Parser, UsageError
 from hypoid.model.errors import ValidationError
 
 COMMAND_MODULES = ["hypoid.cli.run", "hypoid.cli.jumps", "hypoid.cli.branches", "hypoid.components.serve",
-                   "hypoid.cli.convert", "hypoid.cli.report", "hypoid.cli.study", "hypoid.cli.boundary"]
+                   "hypoid.cli.convert", "hypoid.cli.report", "hypoid.cli.study", "hypoid.cli.boundary",
+                   "hypoid.cli.basins"]
 
 
 def build_parser() -> Parser:

@@ -1,0 +1,62 @@
+"""Benchmark of the beyond-periodic tools (#18), all measured in this process:
+
+- what the stroboscopic samples (K = 32) add to a 482-point sweep (ratio to ``samples=0``);
+- what the Lyapunov exponents add to it (seconds and ratio to ``lyapunov_periods=0``);
+- a basin of attraction at Tp 0.99, w = 1.84: the attractor search (continuation) and the grid
+  (``--grid`` per axis, local threads), with the periods integrated per second.
+
+Best of ``--repeat`` warm runs; the machine is shared, so the ratios are what to read.
+Run: ``python benchmarks/bench_chaos.py [--repeat 3] [--grid 200]``.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import hypoid
+from hypoid.analysis.basins import basins, find_attractors
+
+
+def best(fn, repeat: int) -> float:
+    fn()  # warm: load or compile the kernels
+    out = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        out = min(out, time.perf_counter() - t0)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--grid", type=int, default=200)
+    args = ap.parse_args()
+    for tp in (2.01, 0.99):
+        case = hypoid.LoadCase.from_table(tp)
+        plain = best(lambda: hypoid.sweep(case, samples=0, lyapunov_periods=0), args.repeat)
+        samples = best(lambda: hypoid.sweep(case, samples=32, lyapunov_periods=0), args.repeat)
+        full = best(lambda: hypoid.sweep(case), args.repeat)
+        print(f"Tp {tp}: 482-point sweep {plain:.3f} s without samples or exponents; "
+              f"samples (K = 32) x{samples / plain:.3f}; "
+              f"exponents add {full - samples:+.3f} s (x{full / samples:.3f})")
+    case = hypoid.LoadCase.from_table(0.99)
+    t0 = time.perf_counter()
+    atts = find_attractors(case, 1.84)
+    t_att = time.perf_counter() - t0
+    basins(case, 1.84, grid=8, attractors=atts)  # warm
+    t0 = time.perf_counter()
+    ds = basins(case, 1.84, grid=args.grid, attractors=atts)
+    t_grid = time.perf_counter() - t0
+    periods = int(ds["periods"].sum())
+    fractions = ", ".join(f"{int(ds.n_periods[k])}-periodic {ds.impact.values[k]} {float(ds.fraction[k]):.3f}"
+                          for k in range(ds.sizes["attractor"]))
+    print(f"basins Tp 0.99 w 1.84: attractor search {t_att:.2f} s ({len(atts)} attractors); "
+          f"{args.grid} x {args.grid} grid {t_grid:.2f} s ({periods} periods, {periods / t_grid:.0f} periods/s); "
+          f"{fractions}, other {ds.attrs['fraction_other']:.3f}")
+
+
+if __name__ == "__main__":
+    main()
