@@ -117,3 +117,57 @@ def steady_reference(case, w, x0, max_periods=300, tol=1e-10):
     mean = y[2] / T
     var = y[3] / T - mean**2
     return mean, float(np.sqrt(max(var, 0.0))), x, k
+
+
+def period_extrema(case, w, x, rtol=1e-11, atol=1e-13):
+    """``(p_min, p_max, visited)`` over one period from ``x`` (the periodic state of
+    :func:`steady_reference`): the extrema located as events ``v = 0`` of a DOP853 run restarted
+    at every contact switch (not read off any grid), and the set of regimes the run visits, a
+    regime counting as visited when an extremum reaches it (``p_min < 1`` loses drive contact,
+    ``p_min <= -1`` touches the back side) even where the step-end sign checks of the switch
+    events would miss a short excursion."""
+    T = 2 * np.pi / w
+    y = np.array([x[0], x[1]], float)
+    t = 0.0
+    r = regime_from(y[0], y[1])
+    pmin = pmax = y[0]
+    visited = {r}
+    while t < T - 1e-13 * T:
+        rhs = make_rhs(case, w, r)
+
+        def rhs2(tt, yy, rhs=rhs):
+            return rhs(tt, [yy[0], yy[1], 0.0, 0.0, 0.0])[:2]
+
+        def turn(tt, yy):
+            return yy[1]
+
+        switches = []
+        for b, direction, ok in ((1.0, -1, r == 1), (-1.0, 1, r == -1), (1.0, 1, r == 0), (-1.0, -1, r == 0)):
+            if ok:
+                ev = (lambda tt, yy, b=b: yy[0] - b)
+                ev.direction, ev.terminal = direction, True
+                switches.append((ev, b))
+        sol = solve_ivp(rhs2, (t, T), y, method="DOP853", rtol=rtol, atol=atol,
+                        events=[turn] + [e for e, _ in switches], max_step=T / 64)
+        for ye in sol.y_events[0]:
+            pmin, pmax = min(pmin, ye[0]), max(pmax, ye[0])
+        hit = [k for k in range(len(switches)) if len(sol.t_events[k + 1])]
+        if hit:
+            k = hit[0]
+            b = switches[k][1]
+            t = float(sol.t_events[k + 1][0])
+            y = np.array(sol.y_events[k + 1][0][:2], float)
+            y[0] = b
+            r = 0 if r != 0 else int(b)
+        else:
+            y = sol.y[:2, -1].copy()
+            t = T
+        pmin, pmax = min(pmin, y[0]), max(pmax, y[0])
+        visited.add(r)
+    if pmin < 1.0:
+        visited.add(0)
+    if pmin <= -1.0:
+        visited.add(-1)
+    if pmax >= 1.0:
+        visited.add(1)
+    return pmin, pmax, visited

@@ -267,3 +267,49 @@ def test_period_doubling_curve_of_tp_099_is_where_continuation_at_another_load_d
     found = hypoid.compute_branches(hypoid.LoadCase.from_table(tp), w - 0.03, w + 0.03, max_period=2)
     doublings = [b.w for b in found.bifurcations if b.type == "period_doubling"]
     assert doublings and min(abs(d - w) for d in doublings) < 2e-3, (w, doublings)
+
+
+#: Dormand-Prince with a tight steady-state test (the default 1e-9 leaves the orbit ~1e-8 short of periodic).
+DOPRI5 = resolve_settings(method="dopri5", steady_tol=1e-12)
+
+
+@pytest.mark.parametrize("tp, w", [(2.9, 1.0), (2.01, 0.95)])
+def test_dopri5_p_min_max_are_the_in_step_extrema(tp, w):
+    """Dormand-Prince sweeps read p_min / p_max off the continuous extension's in-step extrema:
+    against the DOP853 reference's extrema (located as events p' = 0), on an always-in-contact
+    orbit (N1, p_min near 1) and a double-sided impacting one (D)."""
+    from reference import period_extrema, steady_reference
+
+    case = hypoid.LoadCase.from_table(tp, zeta=0.04)
+    sim = hypoid.simulate(case, w, settings=DOPRI5)
+    _, _, x, _ = steady_reference(case, w, [sim.p[0], sim.dp[0]], tol=1e-12)
+    lo, hi, _ = period_extrema(case, w, x)
+    assert abs(sim.stats["p_min"] - lo) < 2e-8 and abs(sim.stats["p_max"] - hi) < 2e-8
+    # the recorded samples alone are much further off
+    assert max(abs(sim.p.min() - lo), abs(sim.p.max() - hi)) > 1e-6
+
+
+def test_dopri5_sees_a_grazing_excursion_between_its_sample_points():
+    """An orbit that leaves drive contact for a moment (p dips 2e-6 below 1, for ~1e-3 of a
+    period: far less than a quarter of a Dormand-Prince step) is located as a contact switch:
+    single-sided impact S1 with the dip's depth as p_min, as the DOP853 reference says."""
+    from scipy.optimize import brentq
+
+    from reference import period_extrema, steady_reference
+
+    out = np.empty(7)
+    w = 1.0005
+
+    def pmin(tp):  # the converged contact orbit (16384 steps: ~1e-10 from exact)
+        contact_orbit(hypoid.LoadCase.from_table(tp, zeta=0.04).to_array(), w, 16384, out)
+        return out[0]
+
+    tp = brentq(lambda x: pmin(x) - (1 - 2e-6), 2.8, 3.0, xtol=1e-13)
+    case = hypoid.LoadCase.from_table(tp, zeta=0.04)
+    sim = hypoid.simulate(case, w, settings=DOPRI5)
+    _, _, x, _ = steady_reference(case, w, [sim.p[0], sim.dp[0]], tol=1e-12)
+    lo, _, visited = period_extrema(case, w, x)
+    assert lo == pytest.approx(1 - 2e-6, abs=2e-8) and 0 in visited  # the reference leaves contact
+    assert sim.p.min() > 1.0  # every recorded sample is in contact ...
+    assert sim.stats["p_min"] == pytest.approx(lo, abs=2e-8)  # ... the step's interior is not
+    assert sim.impact == ImpactType.S1 and sim.stats["switches_per_period"] == pytest.approx(2.0)

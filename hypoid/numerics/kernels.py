@@ -649,13 +649,102 @@ def dense_eval(y, h, K, P, theta, out):
 
 
 @njit(cache=True, nogil=True)
+def dense_p_extrema(p0, h, K, P, th_end, coef):
+    """``(lo, th_lo, hi, th_hi)``: min and max of p over theta in [0, ``th_end``] on the
+    Dormand-Prince continuous extension of the last step, and where they are.
+
+    The extension is a polynomial in theta, ``p(th) = p0 + sum_c coef[c] th^(c+1)`` with
+    ``coef[c] = h sum_i K[i, 0] P[i, c]`` (``coef``: scratch of ``P.shape[1]``).  Interior extrema
+    are the roots of p'(th), bracketed on 16 sub-intervals and bisected to ~1e-10 in theta (the
+    value is then exact to the extension's own accuracy, O(h^5): the quarter points of a step,
+    read alone, miss an extremum by up to ~A (w h / 8)^2).  ``th_lo`` / ``th_hi`` are 0 or
+    ``th_end`` when the extremum sits at an end of the interval.
+    """
+    nc = P.shape[1]
+    for c in range(nc):
+        acc = 0.0
+        for i in range(P.shape[0]):
+            acc += K[i, 0] * P[i, c]
+        coef[c] = h * acc
+    p_end = p0
+    th = th_end
+    for c in range(nc):
+        p_end += coef[c] * th
+        th *= th_end
+    lo, tlo, hi, thi = p0, 0.0, p0, 0.0
+    if p_end < lo:
+        lo, tlo = p_end, th_end
+    if p_end > hi:
+        hi, thi = p_end, th_end
+    n_sub = 16
+    d_prev = coef[0]  # p'(0)
+    for k in range(1, n_sub + 1):
+        b = th_end * k / n_sub
+        d_b = 0.0
+        pw = 1.0
+        for c in range(nc):
+            d_b += (c + 1) * coef[c] * pw
+            pw *= b
+        if d_prev == 0.0 or d_prev * d_b < 0.0:
+            a = th_end * (k - 1) / n_sub
+            lo_t, hi_t = a, b
+            s_a = d_prev
+            if d_prev != 0.0:
+                for _ in range(34):
+                    mid = 0.5 * (lo_t + hi_t)
+                    d_m = 0.0
+                    pw = 1.0
+                    for c in range(nc):
+                        d_m += (c + 1) * coef[c] * pw
+                        pw *= mid
+                    if d_m * s_a > 0.0:
+                        lo_t = mid
+                    else:
+                        hi_t = mid
+            t_r = 0.5 * (lo_t + hi_t) if d_prev != 0.0 else a
+            if 0.0 < t_r < th_end:
+                val = p0
+                pw = t_r
+                for c in range(nc):
+                    val += coef[c] * pw
+                    pw *= t_r
+                if val < lo:
+                    lo, tlo = val, t_r
+                if val > hi:
+                    hi, thi = val, t_r
+        d_prev = d_b
+    return lo, tlo, hi, thi
+
+
+@njit(cache=True, nogil=True)
+def dense_crossing(y, h, K, P, lo, hi, b, sign, yd):
+    """Bisection on the continuous extension for p = ``b`` in theta in [``lo``, ``hi``]: ``sign``
+    is the side of b the state is on at ``lo`` (+1: p > b).  Returns the first theta past b."""
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        dense_eval(y, h, K, P, mid, yd)
+        if (yd[0] - b) * sign > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+#: A step's interior extremum must pass a contact boundary by this much (half-backlash units) to
+#: count as a grazing excursion: a state restarted on the boundary does not re-trigger on rounding.
+GRAZE_MARGIN = 1e-12
+
+
+@njit(cache=True, nogil=True)
 def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, rec, rec_off, n_rec):
     """Integrate one mesh period with adaptive Dormand-Prince 5(4); returns the end regime.
 
     PI step-size control on (p, v); the mesh-force integrals ride along as extra states, so the
     averages are 5th-order accurate. After each accepted step the dense output is scanned for a
-    contact switch, which is located by bisection on the continuous extension; integration
-    restarts there in the new regime. ``hs = (h, previous error)`` carries the controller state
+    contact switch -- at its quarter points and at its interior extrema (:func:`dense_p_extrema`),
+    so a grazing excursion shorter than a quarter step is seen -- which is located by bisection
+    on the continuous extension; integration restarts there in the new regime.  p_min / p_max
+    are the extension's in-step extrema. ``hs = (h, previous error)`` carries the controller state
     between periods; ``ctrl`` holds the controller's constants (:func:`controller`, from the
     tableau's error order), which only :func:`accepted_factor` and :func:`rejected_factor` read.
 
@@ -671,6 +760,7 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
     ynew = np.zeros(NSTATE)
     yd = np.zeros(NSTATE)
     cf = np.empty(NCOEF)
+    coef = np.empty(P.shape[1])
     y[0] = x[0]
     y[1] = x[1]
     r = regime_of(y[0])
@@ -728,18 +818,27 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
                 pq = ynew[0]
             if leaves(r, pq):
                 b = switch_boundary(r, pq)
-                lo = (q - 1) / 4.0
-                hi = th
                 sign = 1.0 if (y[0] - b) > 0.0 or (y[0] == b and y[1] > 0.0) else -1.0
-                for _ in range(60):
-                    mid = 0.5 * (lo + hi)
-                    dense_eval(y, h, K, P, mid, yd)
-                    if (yd[0] - b) * sign > 0.0:
-                        lo = mid
-                    else:
-                        hi = mid
-                theta_hit = hi
+                theta_hit = dense_crossing(y, h, K, P, (q - 1) / 4.0, th, b, sign, yd)
                 break
+        if theta_hit < 0.0:
+            # a grazing excursion between the quarter points: the extension's interior extremum
+            # leaves the regime and comes back within the step.  Locate it like any switch (the
+            # sweeps then see the contact loss / the back-side touch, and integrate through it)
+            lo, tlo, hi, thi = dense_p_extrema(y[0], h, K, P, 1.0, coef)
+            th_out = -1.0
+            if r == 1 and lo < 1.0 - GRAZE_MARGIN and 0.0 < tlo < 1.0:
+                th_out, b = tlo, 1.0
+            elif r == -1 and hi > -1.0 + GRAZE_MARGIN and 0.0 < thi < 1.0:
+                th_out, b = thi, -1.0
+            elif r == 0:
+                if hi > 1.0 + GRAZE_MARGIN and 0.0 < thi < 1.0:
+                    th_out, b = thi, 1.0
+                if lo < -1.0 - GRAZE_MARGIN and 0.0 < tlo < 1.0 and (th_out < 0.0 or tlo < th_out):
+                    th_out, b = tlo, -1.0
+            if th_out > 0.0:
+                sign = 1.0 if (y[0] - b) > 0.0 or (y[0] == b and y[1] > 0.0) else -1.0
+                theta_hit = dense_crossing(y, h, K, P, 0.0, th_out, b, sign, yd)
         t_stop = t + (theta_hit * h if theta_hit > 0.0 else h)
         # outputs and extremes over (t, t_stop] in regime r
         if record:
@@ -757,6 +856,13 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
             dense_eval(y, h, K, P, th, yd)
             coefficient_row(t + th * h, w, prm, cf)
             observe(ps, yd[0], mesh_force(yd[0], yd[1], r, cf[COEF_K], prm), r)
+        # p_min / p_max: the in-step extrema of the extension over (t, t_stop], not only its
+        # sample points (cf. observe_step for RK4)
+        lo, _, hi, _ = dense_p_extrema(y[0], h, K, P, frac, coef)
+        if lo < ps[PS_PMIN]:
+            ps[PS_PMIN] = lo
+        if hi > ps[PS_PMAX]:
+            ps[PS_PMAX] = hi
         if theta_hit > 0.0:
             dense_eval(y, h, K, P, theta_hit, yd)
             yd[0] = b
