@@ -43,6 +43,7 @@ _PUBLIC = {
     "critical_load": ("hypoid.analysis.exact_boundary", "critical_load"),
     "critical_loads": ("hypoid.analysis.exact_boundary", "critical_loads"),
     "critical_damping": ("hypoid.analysis.exact_boundary", "critical_damping"),
+    "operating_map": ("hypoid.analysis.operating_map", "operating_map"),
     "case_report": ("hypoid.reporting.case_report", "case_report"),
     "report": ("hypoid.reporting.case_report", "case_report"),
 }

@@ -9,8 +9,8 @@ import pytest
 import xarray as xr
 
 import hypoid
-from hypoid.analysis.boundary_map import (boundary_cell, boundary_map, critical_load, refine_critical_load, regime_map,
-                             run_local)
+from hypoid.analysis.boundary_map import boundary_cell, boundary_map, critical_load, refine_critical_load, run_local
+from hypoid.analysis.operating_map import regime_map
 from hypoid.cli import main
 from hypoid.analysis.jumps import find_jumps
 

@@ -10,7 +10,7 @@ with refinement), so maps are embarrassingly parallel.  The work is split in two
   cores without copying the cases into processes.  Another backend (e.g. dask) only needs a
   function with the same signature, ``runner(cases, task, progress=None, max_workers=None)``.
 
-:func:`boundary_map` and :func:`regime_map` build the cases (Tp between Table 2 rows uses the
+:func:`boundary_map` (and :func:`hypoid.analysis.operating_map.regime_map`) build the cases (Tp between Table 2 rows uses the
 interpolated mesh parameters of :meth:`LoadCase.from_table`), call the runner and assemble an
 :class:`xarray.Dataset` that saves to netCDF.
 """
@@ -75,18 +75,29 @@ def regime_cell(case: LoadCase, frequencies: np.ndarray, settings: SolverSetting
 
 
 # -- runners --------------------------------------------------------------------------------------
+def imap_local(task: Callable, items: Sequence, max_workers: int | None = None):
+    """``(index, task(items[index]))`` as each finishes, on the local cores (threads).  Closing the
+    generator early drops what is still queued (running tasks finish, unseen)."""
+    items = list(items)
+    workers = max(1, min(max_workers or os.cpu_count() or 1, len(items) or 1))
+    ex = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="hypoid-row")
+    try:
+        futures = {ex.submit(task, c): i for i, c in enumerate(items)}
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+    finally:
+        ex.shutdown(wait=False, cancel_futures=True)
+
+
 def run_local(cases: Sequence[LoadCase], task: Callable[[LoadCase], dict], progress: Callable[[int], None] | None = None,
               max_workers: int | None = None) -> list[dict]:
     """Apply ``task`` to every case on the local cores (threads); results in input order."""
     cases = list(cases)
-    workers = max(1, min(max_workers or os.cpu_count() or 1, len(cases) or 1))
     out: list = [None] * len(cases)
-    with ThreadPoolExecutor(max_workers=workers) as ex:
-        futures = {ex.submit(task, c): i for i, c in enumerate(cases)}
-        for fut in as_completed(futures):
-            out[futures[fut]] = fut.result()
-            if progress is not None:
-                progress(1)
+    for i, res in imap_local(task, cases, max_workers):
+        out[i] = res
+        if progress is not None:
+            progress(1)
     return out
 
 
@@ -263,34 +274,5 @@ def add_refined_critical_load(boundary: xr.Dataset, frequencies=None, settings: 
     return out
 
 
-def regime_map(tp, zeta: float = 0.04, frequencies=None, settings: SolverSettings | None = None, *,
-               runner: Runner = run_local, progress=None, max_workers: int | None = None,
-               extrapolate: bool = False, table=None) -> xr.Dataset:
-    """Impact type (and Fd STD) on the up and on the down branch over (Tp, w) at one zeta."""
-    tps = _grid("tp", tp)
-    zeta = float(zeta)
-    if not math.isfinite(zeta):
-        raise ValidationError("zeta", "must be finite")
-    w = _frequencies(frequencies)
-    settings = resolve_settings(settings)
-    cases = _cases(tps, np.array([zeta]), extrapolate, table)
-    cells = runner(cases, partial(regime_cell, frequencies=w, settings=settings), progress=progress,
-                   max_workers=max_workers)
-    dims = ("tp", "direction", "frequency")
-    ds = xr.Dataset(
-        {
-            "impact": (dims, np.stack([c["impact"] for c in cells]),
-                       {"long_name": "Tooth impact type code", "flag_values": np.arange(7, dtype="int8"),
-                        "flag_meanings": " ".join(t.name for t in ImpactType)}),
-            "fd_std": (dims, np.stack([c["fd_std"] for c in cells]), {"long_name": "Fd STD"}),
-            "status": (dims, np.stack([c["status"] for c in cells]), {"long_name": "0 ok, 1 not converged, 2 diverged"}),
-            "fs": ("tp", np.array([c["fs"] for c in cells]), {"long_name": "Mean mesh force Fs"}),
-        },
-        coords={"tp": tps, "direction": ["up", "down"], "frequency": w, "zeta": zeta},
-    )
-    ds.attrs.update(_common_attrs("regime", w, settings))
-    return ds
-
-
-__all__ = ["add_refined_critical_load", "boundary_cell", "boundary_map", "critical_load", "refine_critical_load", "regime_cell", "regime_map",
-           "run_local"]
+__all__ = ["add_refined_critical_load", "boundary_cell", "boundary_map", "critical_load", "imap_local", "refine_critical_load",
+           "regime_cell", "run_local"]

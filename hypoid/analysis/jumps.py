@@ -358,15 +358,21 @@ def _candidates(s: np.ndarray, status: np.ndarray, floor: float, forced: set[int
     return out
 
 
+def hysteresis_mask(up: np.ndarray, down: np.ndarray, fs: float, rel: float = HYSTERESIS_REL) -> np.ndarray:
+    """True where the up and down branches' Fd STD differ by more than ``rel`` of the larger of Fs
+    and the largest STD of both (the hysteresis rule of the sweeps, the jumps and the maps)."""
+    up, down = np.asarray(up, float), np.asarray(down, float)
+    scale = max(float(fs), float(np.nanmax(np.r_[up, down]))) if up.size else float(fs)
+    return np.abs(up - down) > rel * scale
+
+
 def hysteresis_intervals(result: SweepResult, rel: float = HYSTERESIS_REL) -> list[tuple[float, float]]:
     """Maximal runs of grid frequencies where the up and down branches differ in STD."""
     if set(result.directions) != {"up", "down"}:
         return []
     ds = result.dataset
-    up = ds["fd_std"].sel(direction="up").values
-    down = ds["fd_std"].sel(direction="down").values
-    scale = max(result.fs, float(np.nanmax(ds["fd_std"].values)))
-    diff = np.abs(up - down) > rel * scale
+    diff = hysteresis_mask(ds["fd_std"].sel(direction="up").values, ds["fd_std"].sel(direction="down").values,
+                           result.fs, rel)
     w = result.frequency
     out = []
     i = 0
@@ -544,4 +550,4 @@ def _sub_grid_loops(jumps: list[Jump], hyst: list[tuple[float, float]], step: fl
     return out
 
 
-__all__ = ["Jump", "JumpAnalysis", "find_jumps", "fold_jump", "hysteresis_intervals", "refine_jump"]
+__all__ = ["Jump", "JumpAnalysis", "find_jumps", "fold_jump", "hysteresis_intervals", "hysteresis_mask", "refine_jump"]

@@ -75,7 +75,8 @@ def cmd_jumps(args) -> int:
 
 
 def cmd_map(args) -> int:
-    from hypoid.analysis.boundary_map import add_refined_critical_load, boundary_map, regime_map
+    from hypoid.analysis.boundary_map import add_refined_critical_load, boundary_map
+    from hypoid.analysis.operating_map import regime_map
     from hypoid.solve.sweep import frequency_grid
 
     check_output(args.output, ".nc", stdout_ok=False)

@@ -1,0 +1,143 @@
+"""The operating map's dataset (#17): rows equal independent sweeps, the same builder as
+``hypoid map --regime``, rows reused from a cache, cancellation, dask equals local bit for bit,
+and the attached exact boundary agrees with the map's own hysteresis cells."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import hypoid
+from hypoid.analysis.jumps import hysteresis_intervals
+from hypoid.analysis.operating_map import (attach_boundary, boundary_of, operating_map, refinement_levels,
+                                           regime_map)
+from hypoid.studies.backends import make_backend
+
+W = hypoid.frequency_grid(0.8, 1.1, 0.02)
+LOADS = [1.37, 2.01, 2.9]
+CASE = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+
+
+@pytest.fixture(scope="module")
+def om():
+    return operating_map(CASE, loads=LOADS, frequencies=W)
+
+
+class RecordingBackend:
+    """The study's local backend, recording the loads of the rows it is given."""
+
+    def __init__(self):
+        self.inner = make_backend("local", workers=2)
+        self.loads = []
+
+    def __enter__(self):
+        self.inner.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self.inner.__exit__(*exc)
+
+    def imap_unordered(self, fn, items):
+        self.loads += [c.tp for c in items]
+        return self.inner.imap_unordered(fn, items)
+
+
+def test_cells_equal_independent_sweeps_of_the_same_loads(om):
+    for tp in LOADS:
+        r = hypoid.sweep(hypoid.LoadCase.from_table(tp, zeta=0.04), W)
+        row = om.sel(tp=tp)
+        np.testing.assert_array_equal(row["impact"].values, r.dataset["impact"].values)
+        np.testing.assert_array_equal(row["fd_std"].values, r.dataset["fd_std"].values)
+        np.testing.assert_array_equal(row["worst_impact"].values, r.dataset["impact"].values.max(axis=0))
+        np.testing.assert_allclose(row["std_over_fs"].values, r.dataset["fd_std"].values / r.fs, rtol=1e-15)
+        # the hysteresis cells are the sweep's own hysteresis intervals (jumps.py's rule)
+        flagged = W[row["hysteresis"].values.astype(bool)]
+        spans = hysteresis_intervals(r)
+        expect = [w for w in W if any(a <= w <= b for a, b in spans)]
+        np.testing.assert_array_equal(flagged, expect)
+    # the paper's picture: impacts and hysteresis at Tp 2.01 near resonance, none at 2.9
+    assert om["hysteresis"].sel(tp=2.01).sum() > 0 and om["hysteresis"].sel(tp=2.9).sum() == 0
+    assert (om["worst_impact"].sel(tp=2.01) == hypoid.ImpactType.D).any()
+    assert (om["impact"].sel(tp=2.9) == hypoid.ImpactType.N1).all()
+    assert om.attrs["case_tp"] == 2.01 and om.attrs["mesh"] == "table"
+
+
+def test_regime_map_is_the_same_dataset(om, tmp_path):
+    rm = regime_map(LOADS, 0.04, W)
+    path = tmp_path / "regime.nc"
+    rm.to_netcdf(path)
+    back = xr.open_dataset(path).load()
+    for name in om.data_vars:
+        xr.testing.assert_identical(back[name], om[name])
+
+
+def test_rows_are_reused_across_refinements_and_a_cancelled_map_keeps_its_finished_rows():
+    lo, hi = 2.0, 2.2
+    levels = refinement_levels(lo, hi, (3, 5))
+    assert levels[0].tolist() == [2.0, 2.1, 2.2] and levels[1].size == 5
+    rows, be = {}, RecordingBackend()
+    w = hypoid.frequency_grid(0.9, 1.0, 0.05)
+    first = operating_map(CASE, loads=levels[0], frequencies=w, rows=rows, backend=be)
+    second = operating_map(CASE, loads=levels[1], frequencies=w, rows=rows, backend=be)
+    assert sorted(be.loads) == sorted(levels[1].tolist())  # each load computed once
+    xr.testing.assert_identical(second["impact"].sel(tp=levels[0]), first["impact"])
+    # another damping invalidates every row; cancelled after its first row
+    seen = []
+    out = operating_map(CASE.copy(zeta=0.05), loads=levels[0], frequencies=w, rows=rows, workers=1,
+                        progress=lambda done, total: seen.append((done, total)), cancelled=lambda: True)
+    assert out is None and seen == [(0, 3), (1, 3)]
+    assert len(rows) == 5 + 1
+
+
+def test_fixed_mesh_rows_hold_the_case_mesh():
+    case = CASE.copy(e=([0.3], [0.74 * np.pi]))  # not the table's mesh: the load varies alone
+    ds = operating_map(case, loads=[1.8, 2.4], frequencies=W)
+    assert ds.attrs["mesh"] == "fixed"
+    r = hypoid.sweep(case.copy(tp=2.4), W)
+    np.testing.assert_array_equal(ds["impact"].sel(tp=2.4).values, r.dataset["impact"].values)
+
+
+def test_bad_input_names_the_field():
+    with pytest.raises(hypoid.ValidationError, match="loads"):
+        operating_map(CASE, loads=[0.5, 2.0], frequencies=W)
+    with pytest.raises(hypoid.ValidationError, match="n_loads"):
+        operating_map(CASE, n_loads=1, frequencies=W)
+    with pytest.raises(hypoid.ValidationError, match="counts"):
+        refinement_levels(1, 2, (12, 6))
+
+
+@pytest.mark.slow
+def test_map_on_a_dask_local_cluster_equals_the_local_map_bit_for_bit(om):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as client:
+        remote = operating_map(CASE, loads=LOADS, frequencies=W, backend=make_backend("dask", client=client))
+    for name in om.data_vars:
+        xr.testing.assert_identical(remote[name], om[name])
+
+
+@pytest.mark.slow
+def test_attached_boundary_encloses_the_maps_hysteresis_cells(om):
+    w = hypoid.frequency_grid(0.7, 1.2, 0.01)
+    loads = [1.6, 2.3, 2.9]
+    ds = operating_map(CASE, loads=loads, frequencies=w, boundary=True)
+    b = boundary_of(ds)
+    star = b["critical_load"]
+    assert 2.7 < star < 2.73  # the exact Tp* at zeta 0.04 (#16: in [2.7225, 2.7263] by bisection, 2.716 exact)
+    folds = [c for c in b["curves"] if c[0] == "fold"]
+    assert folds and any(c[0] == "grazing" for c in b["curves"])
+    for tp in loads:
+        hyst = w[ds["hysteresis"].sel(tp=tp).values.astype(bool)]
+        if tp > star:
+            assert hyst.size == 0
+            continue
+        # the fold frequencies at this load: where a fold curve crosses it
+        edges = []
+        for _, _, fw, ftp in folds:
+            s = np.sign(ftp - tp)
+            k = np.flatnonzero(s[:-1] * s[1:] < 0)
+            edges += [fw[i] + (tp - ftp[i]) * (fw[i + 1] - fw[i]) / (ftp[i + 1] - ftp[i]) for i in k]
+        assert len(edges) >= 2 and hyst.size > 0
+        step = 0.01 + 1e-9
+        assert min(edges) - step <= hyst.min() and hyst.max() <= max(edges) + step
