@@ -8,6 +8,7 @@ dimensionless quantities (:data:`DIMENSIONLESS`, the default) or SI-based engine
 
     mesh frequency [Hz]   = w omega_n / 2 pi         pinion speed [rpm] = 60 Hz / z_p
     force [N]             = Fd k_mm b                 DTE [um]           = p b 1e6
+    pinion torque [N m]   = Tp b omega_n^2 I_p / lambda_pm
     velocity [m/s]        = p' b omega_n              time [ms]          = t 1e3 / omega_n
 
 The dashboard, the reports, the CLI and the result objects all take their labels and factors
@@ -82,6 +83,8 @@ class DisplayUnits:
     #: pinion speed (physical only): shown beside the mesh frequency (hover, tables)
     speed: Axis | None = None
     system: object = field(default=None)
+    #: the load: Tp, or the pinion torque (N·m) that gives it (the operating map's load axis)
+    load: Axis = field(default=Axis("Tp", "–", note="dimensionless load", fmt="0.000"))
 
     @classmethod
     def physical(cls, system) -> "DisplayUnits":
@@ -102,6 +105,9 @@ class DisplayUnits:
             velocity=Axis("p′", "m/s", b * system.omega_n, "m_s", fmt="0.000"),
             time=Axis("t", "ms", 1e3 / system.omega_n, "ms", fmt="0.000"),
             amplitude=Axis("|Fd| amplitude", "N", newton, "N", fmt="0.0"),
+            # Tp = lambda_pm T / (b omega_n^2 I_p) (PhysicalSystem.tp): linear in the torque T
+            load=Axis("pinion torque", "N·m", b * system.omega_n**2 * system.ip / system.lambda_pm, "Nm",
+                      fmt="0.0"),
             system=system)
 
     @property
