@@ -19,6 +19,8 @@ from .downloads import DownloadsView
 from .gallery import GalleryView
 from .inspector import InspectorView
 from .lifecycle import SessionBusyIndicator, release_links, serve_resources_locally, track
+from .map_runner import MapRunner
+from .map_view import MapState, OperatingMapView
 from .notebook import extension as notebook_extension
 from .parameters import HARMONIC_PARAMS, PointSelection, SweepParameters
 from .spectra import SpectrumView
@@ -35,6 +37,9 @@ THREADS = 4
 #: Dashboard parameter -> URL query name (selection included, so a shared link shows the point).
 URL_PARAMS = {n: n for n in ("tp", "zeta", *HARMONIC_PARAMS, "w_min", "w_max", "w_step", "method")}
 URL_SELECTION = {"branch": "branch", "w": "w"}
+#: The tabs, by the name the URL gives them (``tab=map``), and the map's view (``map_view=up``).
+TABS = ("spectra", "map", "gallery")
+URL_MAP = {"tab": "tab", "view": "map_view"}
 
 # HoloViews' Bokeh backend; in a notebook also BokehJS and Panel with every script and stylesheet
 # inline (from the installed packages: the output works offline), see components/notebook.py
@@ -68,6 +73,8 @@ class Dashboard(Viewer):
     selection = param.ClassSelector(class_=PointSelection)
     runner = param.ClassSelector(class_=SweepRunner)
     display = param.ClassSelector(class_=DisplaySettings)
+    map_runner = param.ClassSelector(class_=MapRunner)
+    map_state = param.ClassSelector(class_=MapState)
     height = param.Integer(default=None, bounds=(300, None), allow_None=True, doc="""
         Height (px) of the embedded dashboard: the controls and the main area scroll inside it,
         so the notebook output stays compact.  None: as tall as the content.  The served page
@@ -78,6 +85,8 @@ class Dashboard(Viewer):
         kw.setdefault("selection", PointSelection())
         kw.setdefault("runner", SweepRunner())
         kw.setdefault("display", DisplaySettings())
+        kw.setdefault("map_runner", MapRunner())
+        kw.setdefault("map_state", MapState())
         super().__init__(**kw)
         track(self)
         self.url_errors = ""
@@ -100,6 +109,8 @@ class Dashboard(Viewer):
         self.gallery = GalleryView(runner=self.runner, display=self.display)
         self.verdict = VerdictView(runner=self.runner, display=self.display)
         self.downloads = DownloadsView(runner=self.runner, display=self.display)
+        self.map_view = OperatingMapView(runner=self.map_runner, params=self.params, selection=self.selection,
+                                         display=self.display, state=self.map_state)
         # Always shown; only its value changes during a run.  Toggling ``visible`` (or a loading
         # spinner's classes) makes the browser re-lay out the whole page, measured at ~0.4 s
         # per toggle in headless Chromium here, which delayed the new spectra by over a second.
@@ -114,7 +125,11 @@ class Dashboard(Viewer):
                                        sizing_mode="stretch_width")
         self.tabs = pn.Tabs(("Spectra & inspector", pn.Column(self.spectra, self.inspector,
                                                                sizing_mode="stretch_width")),
-                            ("Impact gallery", self.gallery), dynamic=True, sizing_mode="stretch_width")
+                            ("Operating map", self.map_view), ("Impact gallery", self.gallery), dynamic=True,
+                            active=TABS.index(self.map_state.tab), sizing_mode="stretch_width")
+        self.tabs.param.watch(self._on_tab, ["active"])
+        self.map_state.param.watch(self._on_tab_state, ["tab"])
+        self._on_tab_state()
         # The verdict card has the full width; the buttons and the progress bar go below it and
         # wrap when narrow.  Beside it (the earlier layout) the 700 px of buttons left the card
         # no room in a notebook cell (~900-1,100 px with the 330 px controls column).
@@ -130,14 +145,24 @@ class Dashboard(Viewer):
         note = f"The URL's parameters were not applied ({markdown_literal(error)}); showing the defaults."
         self.url_errors = f"{self.url_errors} {note}".strip()
 
+    def _on_tab(self, *events) -> None:
+        self.map_state.tab = TABS[self.tabs.active]
+
+    def _on_tab_state(self, *events) -> None:
+        self.tabs.active = TABS.index(self.map_state.tab)
+        if self.map_state.tab == "map":
+            self.map_view.active = True  # from now on the map follows the parameters
+
     def _on_session_destroyed(self, session_context) -> None:
         self.runner.close()
+        self.map_runner.close()
         release_links(self.__panel__())  # else Panel's link registry keeps the whole dashboard
         with param.discard_events(self.inspector):
             self.inspector.sim = None
 
     def _request(self, *events) -> None:
         self.runner.request(self.params.key())
+        self.map_view.request(self.params.key())
 
     def _sync_url(self) -> None:
         loc = pn.state.location
@@ -154,6 +179,7 @@ class Dashboard(Viewer):
         url = UrlState(loc, on_error=bad)
         url.sync(self.params, URL_PARAMS)
         url.sync(self.selection, URL_SELECTION)
+        url.sync(self.map_state, URL_MAP)
         self.display.sync_url(url)
 
     def __panel__(self):

@@ -8,7 +8,10 @@
   (checked every ``--check-unused-sessions`` ms); each dashboard drops its state when its
   session is destroyed, and memory the interpreter freed is handed back to the OS then.
   Shared caches are bounded (``components.compute.CACHE_ITEMS``).
-- A request above ``--max-work`` (points x transient periods) is refused in the page.
+- A request above ``--max-work`` (points x transient periods) is refused in the page; an operating
+  map may cost 48 such sweeps (its finer levels are skipped beyond that, a map is refused below).
+- ``--scheduler tcp://host:8786`` (or ``HYPOID_SCHEDULER``) sends the operating map's rows to a
+  dask.distributed cluster; the page says where they run.
 - A websocket message above ``--max-message-size`` (default 4 MiB; Bokeh's default is 20 MB) is
   refused by Tornado from its header, before its body is read: the connection is closed (the
   page says the connection was lost), the server goes on.  The largest message a session sends
@@ -117,6 +120,14 @@ def _max_work(args) -> int:
         raise UsageError(f"hypoid serve: {err}") from None
 
 
+def _scheduler(text: str) -> str:
+    """A dask scheduler address (``tcp://host:8786``, ``tls://…``, ``inproc://…``)."""
+    text = text.strip()
+    if not re.match(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+$", text):
+        raise UsageError(f"hypoid serve: --scheduler: expected an address such as tcp://host:8786, got {text!r}")
+    return text
+
+
 def status_handler():
     from tornado.web import RequestHandler
 
@@ -196,6 +207,10 @@ def cmd_serve(args) -> int:
     from hypoid.components.dashboard import THREADS, Dashboard, ensure_thread_pool
 
     compute.MAX_WORK = max_work
+    if args.scheduler is not None:
+        from hypoid.components import map_runner
+
+        map_runner.SCHEDULER = _scheduler(args.scheduler)
     ensure_thread_pool(THREADS)
     tolerate_detached_connections()
     logging.getLogger("asyncio").addFilter(ClosedTabFilter())
@@ -230,6 +245,9 @@ def register(sub) -> None:
     p.add_argument("--max-work", metavar="W", default=None,
                    help="refuse a sweep of more than W points x transient periods "
                         "(default ${HYPOID_MAX_WORK} or 1000000)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run the operating map's rows on this dask.distributed scheduler, e.g. tcp://host:8786 "
+                        "(default ${HYPOID_SCHEDULER}, else this machine's cores)")
     p.add_argument("--max-message-size", default=str(DEFAULT_MAX_MESSAGE), metavar="BYTES",
                    help=f"close a connection sending a larger websocket message (default {DEFAULT_MAX_MESSAGE} "
                         f"= 4MiB; also 4MB, 3MiB; at least {MIN_MAX_MESSAGE}: a 1 MB table upload is 1.33 MB)")

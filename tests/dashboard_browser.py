@@ -250,3 +250,59 @@ JS_AXIS_LABEL = """(name) => {
 
 def axis_label(page, var: str = "fd_std", axis: str = "x"):
     return page.evaluate(JS_AXIS_LABEL, f"{axis}axis-{var}")
+
+
+# -- the operating map ---------------------------------------------------------------------------
+#: JS: the map's cells as BokehJS holds them ({w, tp, x, y, label, ...} or null), its title, and
+#: the colour each cell's label maps to through the glyph's own factor colour mapper.
+JS_MAP = """() => {
+  if (!window.Bokeh || !Bokeh.documents) return null;
+  for (const doc of Bokeh.documents) {
+    const src = doc.get_model_by_name('map-cells');
+    if (!src) continue;
+    const d = src.data instanceof Map ? Object.fromEntries(src.data) : src.data;
+    const fig = doc.get_model_by_name('operating-map');
+    let colors = null;
+    for (const r of fig.renderers) {
+      if (r.data_source !== src) continue;
+      const cmap = r.glyph.fill_color.transform;
+      const lut = new Map(cmap.factors.map((f, i) => [f, cmap.palette[i]]));
+      colors = Array.from(d.label).map((l) => lut.get(l));
+    }
+    const out = {title: fig.title.text, colors: colors, ylabel: doc.get_model_by_name('yaxis-map').axis_label,
+                 xlabel: doc.get_model_by_name('xaxis-map').axis_label};
+    for (const k of ['w', 'tp', 'x', 'y', 'label', 'type_up', 'type_down']) out[k] = Array.from(d[k]);
+    return out;
+  }
+  return null;
+}"""
+
+#: JS: page coordinates of the point (x, y), in the map's axis units.
+JS_MAP_XY = """([x, y]) => {
+  for (const doc of Bokeh.documents) {
+    const fig = doc.get_model_by_name('operating-map');
+    if (!fig) continue;
+    const view = Bokeh.index.find_one(fig);
+    if (!view) return null;
+    const rect = view.canvas_view.el.getBoundingClientRect();
+    return [rect.left + view.frame.x_scale.compute(x), rect.top + view.frame.y_scale.compute(y)];
+  }
+  return null;
+}"""
+
+
+def map_data(page):
+    return page.evaluate(JS_MAP)
+
+
+def wait_for_map(page, loads: int, timeout: float = 240.0) -> dict:
+    """Wait until the page's map shows ``loads`` loads; returns :data:`JS_MAP`'s data."""
+    def shown():
+        m = map_data(page)
+        return m if m and len(set(m["tp"])) == loads else None
+
+    return wait_until(shown, f"the operating map with {loads} loads", timeout)
+
+
+def map_xy(page, x: float, y: float):
+    return page.evaluate(JS_MAP_XY, [x, y])
