@@ -230,6 +230,18 @@ def operating_map(case: LoadCase | None = None, loads=None, frequencies=None, se
     return ds
 
 
+def zeta_series(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5) -> dict | None:
+    """Tp*(zeta) and Tp_g(zeta) for the (zeta, Tp) plane: the shipped series of the paper's
+    Table 2 (:func:`hypoid.analysis.exact_boundary.shipped_series`) when ``case`` has that mesh
+    and the range is the series' 0.1..2.5; None otherwise (computing it takes minutes)."""
+    from hypoid.analysis.exact_boundary import _mesh_matches_table, shipped_series
+    from hypoid.model.tables import default_table
+
+    if (w_min, w_max) != (0.1, 2.5) or not _mesh_matches_table(case, default_table()):
+        return None
+    return shipped_series()
+
+
 def attach_boundary(ds: xr.Dataset, curves) -> xr.Dataset:
     """``ds`` with the exact boundary curves of a :class:`BoundaryCurves` (in Tp): every curve point
     along ``boundary_point`` (``boundary_curve`` index, ``boundary_kind``, ``boundary_label``,
@@ -272,4 +284,4 @@ def boundary_of(ds: xr.Dataset) -> dict | None:
 
 
 __all__ = ["REFINEMENT_LOADS", "attach_boundary", "boundary_of", "compute_rows", "map_cases", "map_dataset",
-           "operating_map", "refinement_levels", "regime_map", "row_key"]
+           "operating_map", "refinement_levels", "regime_map", "row_key", "zeta_series"]
