@@ -234,10 +234,11 @@ def zeta_series(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5) -> dict 
     """Tp*(zeta) and Tp_g(zeta) for the (zeta, Tp) plane: the shipped series of the paper's
     Table 2 (:func:`hypoid.analysis.exact_boundary.shipped_series`) when ``case`` has that mesh
     and the range is the series' 0.1..2.5; None otherwise (computing it takes minutes)."""
-    from hypoid.analysis.exact_boundary import _mesh_matches_table, shipped_series
+    from hypoid.analysis.exact_boundary import shipped_series
+    from hypoid.analysis.exact_boundary.parameter import mesh_matches_table
     from hypoid.model.tables import default_table
 
-    if (w_min, w_max) != (0.1, 2.5) or not _mesh_matches_table(case, default_table()):
+    if (w_min, w_max) != (0.1, 2.5) or not mesh_matches_table(case, default_table()):
         return None
     return shipped_series()
 
