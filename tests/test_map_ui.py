@@ -49,6 +49,20 @@ def app(browser):
         yield page, d, statuses
 
 
+#: JS: record the distinct loads of the map's cells at every data change (window.__mapLoads).
+JS_RECORD_LOADS = """() => {
+  window.__mapLoads = [];
+  for (const doc of Bokeh.documents) {
+    const src = doc.get_model_by_name('map-cells');
+    if (!src) continue;
+    src.connect(src.properties.data.change, () => {
+      const d = src.data instanceof Map ? Object.fromEntries(src.data) : src.data;
+      window.__mapLoads.push(Array.from(new Set(Array.from(d.tp))));
+    });
+  }
+}"""
+
+
 def _sweep(tp, zeta):
     return hypoid.sweep(hypoid.LoadCase.from_table(tp, zeta=zeta), hypoid.frequency_grid(**GRID))
 
@@ -71,11 +85,14 @@ def test_tab_renders_coarse_then_refines_without_errors_or_external_requests(app
     page, d, statuses = app
     wait_until(lambda: (m := map_data(page)) and len(m["tp"]) > 0, "a map in the page", timeout=240)
     assert "tab=map" in page_url(page) and d.tabs.active == 1  # the URL opened the tab
+    page.evaluate(JS_RECORD_LOADS)  # every load grid the page's cells receive from now on
     _on_server(d, lambda: setattr(d.params, "zeta", 0.045))  # a new map: coarse first, then refined
-    coarse = wait_until(lambda: (m := map_data(page)) and "ζ 0.045" in m["title"] and m, "the new coarse map")
-    assert len(set(coarse["tp"])) == 12
-    fine = wait_for_map(page, 48)
-    assert set(coarse["tp"]) < set(fine["tp"])  # the refinement keeps the coarse rows' loads
+    wait_until(lambda: (m := map_data(page)) and "ζ 0.045" in m["title"] and len(set(m["tp"])) == 48,
+               "the refined map at zeta 0.045", timeout=240)
+    grids = page.evaluate("() => window.__mapLoads")
+    sizes = [len(g) for g in grids]
+    assert sizes[-3:] == [12, 24, 48], sizes  # coarse first, then the two refinements
+    assert set(grids[-3]) < set(grids[-2]) < set(grids[-1])  # each keeps the rows it had
     assert any("rows" in s and "/12" in s for s in statuses) and any("/48" in s for s in statuses)
     wait_until(lambda: "48 loads" in map_data(page)["title"], "the refined map's title")
     assert "this machine" in map_data(page)["title"]
