@@ -1,6 +1,12 @@
 """Helpers shared by several test modules (test modules import from here, never from each other).
 
-* :func:`paper_sweep` -- the paper's full default sweep at one load, computed once per process;
+Expensive results shared by several modules are computed once per test process (cached here, so
+a module-scoped fixture elsewhere is not needed and does not recompute them); treat them as
+read-only:
+
+* :func:`paper_sweep` -- the paper's full default sweep at one load (and damping ratio, method);
+* :func:`paper_jumps` -- :func:`hypoid.analysis.jumps.find_jumps` (refined) of such a sweep;
+* :func:`paper_branches` -- :func:`hypoid.compute_branches` of a paper load over a frequency band;
 * :func:`embedded_json`, :func:`parse`, :func:`assert_self_contained`, :func:`roots` -- reading
   the offline HTML reports;
 * :func:`tca_frame` -- a plausible tooth-contact-analysis table (Table 2 with another k and eta).
@@ -18,10 +24,40 @@ from hypoid.reporting.offline import find_references
 PAPER_LOADS = (0.99, 1.37, 2.01, 2.81, 3.27)
 
 
-@functools.lru_cache(maxsize=None)
 def paper_sweep(tp: float, zeta: float = 0.04, method: str = "rk4") -> hypoid.SweepResult:
     """The paper's sweep (w = 0.1..2.5 step 0.01, up and down) at one load (cached)."""
+    return _paper_sweep(float(tp), float(zeta), method)
+
+
+def paper_jumps(tp: float, zeta: float = 0.04):
+    """The refined jump analysis (``find_jumps``) of :func:`paper_sweep` ``(tp, zeta)`` (cached;
+    it costs about twice the sweep)."""
+    return _paper_jumps(float(tp), float(zeta))
+
+
+def paper_branches(tp: float, w_min: float, w_max: float, zeta: float = 0.04, **options):
+    """``compute_branches(LoadCase.from_table(tp, zeta=zeta), w_min, w_max, **options)`` (cached:
+    a continuation costs seconds; Tp 2.01 over 0.8..1.1 and Tp 0.99 over 1.6..2.1 serve several
+    modules)."""
+    return _paper_branches(float(tp), float(w_min), float(w_max), float(zeta), tuple(sorted(options.items())))
+
+
+# The caches key on normalised positional arguments: lru_cache tells f(x) from f(x, zeta=0.04).
+@functools.lru_cache(maxsize=None)
+def _paper_sweep(tp, zeta, method):
     return hypoid.sweep(hypoid.LoadCase.from_table(tp, zeta=zeta), method=method)
+
+
+@functools.lru_cache(maxsize=None)
+def _paper_jumps(tp, zeta):
+    from hypoid.analysis.jumps import find_jumps
+
+    return find_jumps(_paper_sweep(tp, zeta, "rk4"))
+
+
+@functools.lru_cache(maxsize=None)
+def _paper_branches(tp, w_min, w_max, zeta, options):
+    return hypoid.compute_branches(hypoid.LoadCase.from_table(tp, zeta=zeta), w_min, w_max, **dict(options))
 
 
 # -- offline HTML pages ---------------------------------------------------------------------------

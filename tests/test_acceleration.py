@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import hypoid
-from hypoid.analysis.continuation import compute_branches
+from helpers import paper_branches, paper_sweep
 from hypoid.model.errors import ValidationError
 from hypoid.numerics import kernels as kk
 from hypoid.numerics import steady as sk
@@ -22,7 +22,8 @@ CASES = [(tp, 0.04) for tp in (0.99, 1.37, 2.01, 2.81, 3.27)] + [(2.01, z) for z
 def test_accelerated_sweep_equals_the_stroboscopic_sweep(tp, zeta):
     case = hypoid.LoadCase.from_table(tp, zeta=zeta)
     plain = hypoid.sweep(case, settings=PLAIN)
-    fast = hypoid.sweep(case, settings=FAST)
+    fast = paper_sweep(tp, zeta)  # hypoid.sweep(case, settings=FAST): the default, shared with other modules
+    assert fast.settings.to_dict() == FAST.to_dict()
     spent = {}
     for d in ("up", "down"):
         a, b = plain.branch(d), fast.branch(d)
@@ -41,7 +42,7 @@ def test_newton_never_accepts_the_unstable_orbit_at_a_fold():
     from hypoid.analysis.orbits import newton_fixed_point
 
     case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
-    branches = compute_branches(case, 0.8, 1.1)
+    branches = paper_branches(2.01, 0.8, 1.1)  # compute_branches(case, 0.8, 1.1), shared
     saddles = [o for o in branches.branches[0].points if not o.stable]
     # the saddle nearest the upper fold: the stable node there is close, Newton's favourite trap
     lo, hi = branches.folds()
@@ -90,7 +91,7 @@ def test_accelerate_must_be_a_bool():
 # -- jumps located from folds ------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def sweeps_for_jumps():
-    return {tp: hypoid.sweep(hypoid.LoadCase.from_table(tp)) for tp in (1.37, 2.01)}
+    return {tp: paper_sweep(tp) for tp in (1.37, 2.01)}  # hypoid.sweep(LoadCase.from_table(tp)), shared
 
 
 @pytest.mark.parametrize("tp", [1.37, 2.01])

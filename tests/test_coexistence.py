@@ -12,7 +12,7 @@ import pytest
 import hypoid
 from hypoid.cli import main
 from hypoid.analysis.coexistence import MARGIN, unreached_responses
-from hypoid.analysis.continuation import compute_branches
+from helpers import paper_branches
 
 from hypoid.components.dashboard import Dashboard
 from hypoid.components.parameters import SweepParameters
@@ -20,8 +20,7 @@ from hypoid.components.parameters import SweepParameters
 
 @pytest.fixture(scope="module")
 def low_load():
-    case = hypoid.LoadCase.from_table(0.99)
-    return case, compute_branches(case, 1.6, 2.1)
+    return hypoid.LoadCase.from_table(0.99), paper_branches(0.99, 1.6, 2.1)
 
 
 def test_the_period_two_rattle_at_tp_0_99_is_reported_against_a_fine_sweep(low_load):
@@ -52,7 +51,7 @@ def test_ordinary_hysteresis_is_not_reported(tp, w_min, w_max):
     """Both sweeps are on every stable orbit here; the one grid point next to Tp 1.37's down fold
     where the coarse down sweep already fell (w 0.81) is a sweep-step effect, not a hidden branch."""
     case = hypoid.LoadCase.from_table(tp)
-    bs = compute_branches(case, w_min, w_max)
+    bs = paper_branches(tp, w_min, w_max)  # compute_branches(case, w_min, w_max)
     assert bs.folds()  # there is a hysteresis (two folds)
     result = hypoid.sweep(case, hypoid.frequency_grid(w_min, w_max, 0.01))
     assert unreached_responses(bs, result) == []

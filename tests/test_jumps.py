@@ -16,20 +16,17 @@ import hypoid
 from hypoid.numerics import steady as sk
 from hypoid.cli import main
 from hypoid.analysis.jumps import find_jumps, refine_jump
+from helpers import PAPER_LOADS, paper_jumps, paper_sweep
 from reference import steady_reference
 
-PAPER_LOADS = (0.99, 1.37, 2.01, 2.81, 3.27)
 TOL = 1e-3
 
 
-@pytest.fixture(scope="module")
-def sweeps():
-    return {tp: hypoid.sweep(hypoid.LoadCase.from_table(tp)) for tp in PAPER_LOADS}
-
-
+# ``sweeps`` (conftest.py): the five loads' default sweeps, shared with the other modules.
 @pytest.fixture(scope="module")
 def analyses(sweeps):
-    return {tp: find_jumps(r) for tp, r in sweeps.items()}
+    """find_jumps of each default sweep (``paper_jumps``: cached for every module)."""
+    return {tp: paper_jumps(tp) for tp in sweeps}
 
 
 # -- the paper's claims ---------------------------------------------------------------------------
@@ -92,8 +89,8 @@ def test_contact_loss_without_jump_at_tp281_and_no_contact_loss_at_tp327(analyse
 @pytest.mark.slow
 def test_paper_damping_study_tp201_std_falls_jumps_do_not_grow_mean_unchanged():
     zetas = (0.01, 0.02, 0.04, 0.08)
-    results = [hypoid.sweep(hypoid.LoadCase.from_table(2.01, zeta=z)) for z in zetas]
-    found = [find_jumps(r) for r in results]
+    results = [paper_sweep(2.01, zeta=z) for z in zetas]  # hypoid.sweep(LoadCase.from_table(2.01, zeta=z))
+    found = [paper_jumps(2.01, zeta=z) for z in zetas]  # find_jumps(result)
     max_std = [a.max_std for a in found]
     n_jumps = [a.n_jumps for a in found]
     assert all(np.diff(max_std) < 0), max_std

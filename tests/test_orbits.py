@@ -9,6 +9,7 @@ import xarray as xr
 from scipy.integrate import quad, solve_ivp
 
 import hypoid
+from helpers import paper_branches
 from hypoid.cli import main
 from hypoid.numerics import kernels as kk
 from hypoid.numerics import steady as sk
@@ -38,7 +39,7 @@ def sweep_point(case, w, settings=None, w_from=None):
 
 @pytest.fixture(scope="module")
 def branches_201():
-    return compute_branches(TP201, 0.8, 1.1)
+    return paper_branches(2.01, 0.8, 1.1)  # TP201's branches, shared with other modules
 
 
 # -- the period map and its Jacobian ------------------------------------------------------------

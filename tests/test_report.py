@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import pytest
 
 import hypoid
-from helpers import assert_self_contained, embedded_json, paper_sweep, parse, roots
+from helpers import assert_self_contained, embedded_json, paper_jumps, paper_sweep, parse, roots
 from hypoid import ImpactType
 from hypoid.cli import main
 from hypoid.analysis.jumps import find_jumps
@@ -30,8 +30,7 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networki
 @pytest.fixture(scope="module")
 def default_report(tmp_path_factory):
     """The case report of the default case (Tp 2.01, zeta 0.04), as the dashboard would export it."""
-    result = paper_sweep(2.01)
-    jumps = find_jumps(result)
+    result, jumps = paper_sweep(2.01), paper_jumps(2.01)  # the sweep and its find_jumps (shared)
     path = tmp_path_factory.mktemp("report") / "case.html"
     page = case_report(result=result, jumps=jumps, path=path)
     return SimpleNamespace(page=page, path=path, result=result, jumps=jumps)
