@@ -56,8 +56,11 @@ def cmd_report(args) -> int:
         f"--{k.replace('_', '-')}" + ("" if v is True else f" {shlex.quote(str(v))}")
         for k, v in vars(args).items()
         if k not in ("func", "command", "paper") and v not in (None, False) and (k, v) != ("units", "dimensionless"))
+    if args.map_loads != 0 and args.map_loads < 2:
+        raise UsageError(f"--map-loads: expected 0 (no map) or at least 2 loads, got {args.map_loads}")
     case_report(case, w, settings, direction=args.direction, path=args.output, command=command, units=units,
-                mesh_table=table.describe())
+                mesh_table=table.describe(), operating_map=args.map_loads > 0, map_loads=args.map_loads,
+                table=table)
     print(f"case report Tp {case.tp:g}, zeta {case.zeta:g} -> {args.output} "
           f"({Path(args.output).stat().st_size / 1e6:.1f} MB, {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     return 0
@@ -71,5 +74,8 @@ def register(sub) -> None:
     p.add_argument("--paper", action="store_true",
                    help="reproduce Wang & Lim (2011): Figs 2-5, 7-9 and the claims table (the sweep grid and "
                         "solver options apply; the defaults are the paper's grid)")
+    p.add_argument("--map-loads", type=int, default=12, metavar="N",
+                   help="the operating map over N loads of the table's range, with the exact boundary curves "
+                        "(default 12; 0: no map)")
     p.add_argument("--output", "-o", required=True, metavar="FILE.html")
     p.set_defaults(func=cmd_report)

@@ -238,7 +238,8 @@ def provenance_rows(settings: SolverSettings, frequencies: np.ndarray, direction
 def case_report(case: LoadCase | None = None, frequencies=None, settings: SolverSettings | None = None, *,
                 direction: str = "both", method: str | None = None, result: SweepResult | None = None,
                 jumps=None, refine: bool = True, path=None, title: str | None = None,
-                command: str | None = None, units=None, system=None, mesh_table: str | None = None) -> str:
+                command: str | None = None, units=None, system=None, mesh_table: str | None = None,
+                operating_map=False, map_loads: int = 12, table=None) -> str:
     """The case report as an HTML string (also written to ``path`` if given).
 
     Either a ``case`` (swept over ``frequencies``, default w = 0.1..2.5 step 0.01, with
@@ -248,6 +249,9 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     paper's Table 1 pair at the case's Tp) draws every axis in Hz, N, µm and ms and adds a table
     of the physical system.
     ``mesh_table`` names the table the case's mesh came from (``MeshTable.describe()``).
+    ``operating_map``: True adds the operating map of ``map_loads`` loads over ``table``'s load range
+    (default Table 2) with the exact boundary curves (``hypoid report`` does); a dataset of
+    :func:`hypoid.analysis.operating_map.operating_map` is drawn as it is (the dashboard's map).
     """
 
     t0 = time.perf_counter()
@@ -323,6 +327,14 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
 
     add_exact_section(doc, [(case, jumps)])
 
+    map_ds = None
+    if operating_map is not False and operating_map is not None:
+        from hypoid.reporting.map_report import add_map_section, report_map
+
+        map_ds = (report_map(case, result.frequency, settings, map_loads, table) if operating_map is True
+                  else operating_map)
+        add_map_section(doc, map_ds, case, display)
+
     doc.heading("Impact types: time histories and phase planes", anchor="impacts")
     doc.text("Shaded: the backlash zone |p| < 1, where the teeth are apart and Fd = 0.", css="note")
     sims = add_impact_gallery(doc, result, units=display)
@@ -339,6 +351,10 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
         "summary": s, "jumps": jumps.to_dict(), "criterion_agrees": bool(jumps.criterion_agrees),
         "impact_counts": counts, "units": display.kind, "system": None if phys is None else phys.to_dict(),
         "mesh_table": mesh_table,
+        "operating_map": None if map_ds is None else {
+            "loads": [float(x) for x in map_ds["tp"].values], "frequencies": int(map_ds.sizes["frequency"]),
+            "critical_load": _finite(map_ds.attrs.get("critical_load")),
+            "grazing_load": _finite(map_ds.attrs.get("grazing_load"))},
         "representatives": [{"type": t.name, "branch": b, "w": float(sim.w)} for t, b, sim in sims],
         "frequency": {"min": float(result.frequency[0]), "max": float(result.frequency[-1]),
                       "points": int(result.frequency.size)}})
@@ -360,6 +376,10 @@ def report_file(result: SweepResult, jumps=None, units=None, system=None,
 def report_filename(result: SweepResult) -> str:
     a = result.dataset.attrs
     return f"hypoid_report_tp{float(a['tp']):g}_zeta{float(a['zeta']):g}.html"
+
+
+def _finite(x):
+    return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
 def _spans(ws: list[float]) -> str:

@@ -1,0 +1,58 @@
+"""The operating map in ``hypoid report`` (#17): in the page, offline (Chromium from file://, no
+request to anything else, no console error), its cells equal an independent sweep, with the exact
+boundary curves and the case's load line."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hypoid
+from helpers import assert_self_contained, embedded_json
+from hypoid.cli.main import main
+from hypoid.reporting import plots
+
+W = ["--w-min", "0.7", "--w-max", "1.2", "--w-step", "0.02"]
+
+JS = """() => {
+  const doc = Bokeh.documents[0];
+  const get = (n) => { const m = doc.get_model_by_name(n); if (!m) return null;
+                       const d = m.data instanceof Map ? Object.fromEntries(m.data) : m.data;
+                       const o = {}; for (const k of Object.keys(d)) o[k] = Array.from(d[k]); return o; };
+  const view = Bokeh.index.find_one(doc.get_model_by_name('operating-map'));
+  return {cells: get('map-cells'), load: get('map-load'), fold: get('map-fold'), cusps: get('map-cusps'),
+          critical: get('map-critical'), drawn: !!(view && view.canvas_view)};
+}"""
+
+
+@pytest.mark.ui
+def test_case_report_has_the_operating_map_offline(tmp_path, browser):
+    out = tmp_path / "r.html"
+    assert main(["report", "--load", "2.01", *W, "--map-loads", "5", "--output", str(out)]) == 0
+    page_text = out.read_text(encoding="utf-8")
+    assert_self_contained(page_text)
+    data = embedded_json(page_text, "hypoid-report")["operating_map"]
+    assert len(data["loads"]) == 5 and data["frequencies"] == 26
+    assert 2.7 < data["critical_load"] < 2.73  # the exact Tp* at zeta 0.04
+
+    page = browser.new_page(viewport={"width": 1300, "height": 900})
+    errors, requests = [], []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("request", lambda r: requests.append(r.url))
+    page.goto(out.as_uri())
+    page.wait_for_function("() => window.Bokeh && Bokeh.documents.length === 1 && "
+                           "Bokeh.documents[0].get_model_by_name('map-cells')", timeout=60000)
+    shown = page.evaluate(JS)
+    page.close()
+    assert errors == [] and all(u.startswith(("file://", "data:")) for u in requests), (errors, requests)
+    assert shown["drawn"] and len(shown["cells"]["x"]) == 5 * 26
+    assert shown["load"]["y"] == [2.01, 2.01]
+    assert shown["fold"]["xs"] and len(shown["cusps"]["x"]) >= 1 and shown["critical"]["y"][0] == data["critical_load"]
+    # one row of cells against a sweep computed here
+    tp = np.array(shown["cells"]["tp"])
+    load = sorted(set(shown["cells"]["tp"]))[2]
+    r = hypoid.sweep(hypoid.LoadCase.from_table(load), hypoid.frequency_grid(0.7, 1.2, 0.02))
+    worst = [plots.impact_label(hypoid.ImpactType(int(c))) for c in r.dataset["impact"].values.max(axis=0)]
+    labels = np.array(shown["cells"]["label"])[tp == load]
+    st = r.dataset["status"].values.max(axis=0)
+    assert [lab for lab, s in zip(labels, st) if s == 0] == [lab for lab, s in zip(worst, st) if s == 0]
