@@ -2,12 +2,14 @@
 
 Exact: :func:`hypoid.analysis.exact_boundary.critical_loads` over ``--zetas`` (default 0.01..0.1, 19
 values): the cusp of the fold curves located once and continued in zeta, plus the grazing load
-Tp_g per zeta.  Bisection: :func:`hypoid.analysis.boundary_map.refine_critical_load` -- up/down sweeps with
+Tp_g and the back-side grazing load Tp_b per zeta; timed once with everything and once for Tp*
+alone (``grazing=False, back_grazing=False``).  Bisection: :func:`hypoid.analysis.boundary_map.refine_critical_load` -- up/down sweeps with
 jump detection, bisecting Tp in the table's range [0.99, 3.27] to a bracket of ``--tol`` (1e-3)
 -- at every ``--bisect-every``-th zeta (all by default with ``--bisect-every 1``); its time per
 zeta is projected to the whole series for the ratio.
 
-Printed: wall and CPU seconds of both, the ratio per zeta, and Tp* of both side by side.  The
+Printed: wall and CPU seconds of both, the ratios (wall and CPU, same run), and Tp* of both side
+by side.  The
 machine is shared: the load average is printed with the results; ``busy = cpu / wall`` below 1
 shows the process waiting for a core.
 
@@ -44,9 +46,15 @@ def main(argv=None) -> int:
     hypoid.sweep(hypoid.LoadCase.from_table(2.01), [1.0, 1.01], parallel=False)
 
     w0, c0 = _clock()
+    star_only = xb.critical_loads(zetas, grazing=False, back_grazing=False)
+    w1, c1 = _clock()
+    t_star, cpu_star = w1 - w0, c1 - c0
+    w0, c0 = _clock()
     exact = xb.critical_loads(zetas)
     w1, c1 = _clock()
     t_exact, cpu_exact = w1 - w0, c1 - c0
+    same = all(a.tp_star == b.tp_star or not (np.isfinite(a.tp_star) or np.isfinite(b.tp_star))
+               for a, b in zip(star_only, exact))
 
     rows = []
     t_bis, cpu_bis, n_bis = 0.0, 0.0, 0
@@ -68,25 +76,30 @@ def main(argv=None) -> int:
 
     per_zeta_bis = t_bis / max(n_bis, 1)
     projected = per_zeta_bis * zetas.size
+    projected_cpu = cpu_bis / max(n_bis, 1) * zetas.size
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"Tp* only: {zetas.size} zetas in {t_star:.2f} s wall, {cpu_star:.2f} s CPU "
+          f"(busy {cpu_star / t_star:.2f}); the same Tp* as with Tp_g, Tp_b: {same}")
     print(f"exact   : {zetas.size} zetas in {t_exact:.2f} s wall, {cpu_exact:.2f} s CPU "
-          f"(busy {cpu_exact / t_exact:.2f}); {t_exact / zetas.size:.3f} s per zeta")
+          f"(busy {cpu_exact / t_exact:.2f}); {t_exact / zetas.size:.3f} s per zeta (Tp*, Tp_g, Tp_b)")
     print(f"bisect  : {n_bis} zetas in {t_bis:.2f} s wall, {cpu_bis:.2f} s CPU "
           f"(busy {cpu_bis / max(t_bis, 1e-9):.2f}); {per_zeta_bis:.2f} s per zeta, "
           f"{projected:.1f} s projected for all {zetas.size}")
-    print(f"ratio   : bisection / exact = {projected / t_exact:.1f}x (wall, same run)")
-    print(f"{'zeta':>6} {'Tp* exact':>10} {'w_cusp':>8} {'Tp_g':>8} {'bisect lo':>10} {'bisect hi':>10} "
+    print(f"ratio   : bisection / exact = {projected / t_exact:.1f}x wall, {projected_cpu / cpu_exact:.1f}x CPU; "
+          f"bisection / Tp* only = {projected / t_star:.1f}x wall, {projected_cpu / cpu_star:.1f}x CPU (same run)")
+    print(f"{'zeta':>6} {'Tp* exact':>10} {'w_cusp':>8} {'Tp_g':>8} {'Tp_b':>8} {'bisect lo':>10} {'bisect hi':>10} "
           f"{'exact-mid':>10}")
     for r, b, _ in rows:
         star = "n/a" if not np.isfinite(r.tp_star) else f"{r.tp_star:.5f}"
         wc = "n/a" if not np.isfinite(r.w_cusp) else f"{r.w_cusp:.5f}"
         tg = "n/a" if not np.isfinite(r.tp_grazing) else f"{r.tp_grazing:.4f}"
+        tb = "n/a" if not np.isfinite(r.tp_back_grazing) else f"{r.tp_back_grazing:.4f}"
         if b is None:
-            print(f"{r.zeta:6.3f} {star:>10} {wc:>8} {tg:>8}")
+            print(f"{r.zeta:6.3f} {star:>10} {wc:>8} {tg:>8} {tb:>8}")
         else:
             mid = 0.5 * (b[0] + b[1])
             d = r.tp_star - mid if np.isfinite(r.tp_star) else np.nan
-            print(f"{r.zeta:6.3f} {star:>10} {wc:>8} {tg:>8} {b[0]:10.5f} {b[1]:10.5f} {d:10.5f}")
+            print(f"{r.zeta:6.3f} {star:>10} {wc:>8} {tg:>8} {tb:>8} {b[0]:10.5f} {b[1]:10.5f} {d:10.5f}")
     return 0
 
 

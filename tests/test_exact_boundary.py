@@ -76,12 +76,49 @@ def test_cusp_ends_the_hysteresis_at_zeta_004():
     assert _hysteresis(r.tp_star + 0.004, 0.04, w - 0.002, w + 0.003) < 1e-4
 
 
+def test_the_bisection_bracket_of_tp_star_lies_above_the_cusp():
+    """Issue #16 gave Tp*(0.04) in [2.7225, 2.7263], from bisection over sweeps.  The cusp is at
+    2.7165: between the two the hysteresis is gone, and the bisection's jump detector flags the
+    steep flank of the single-valued response instead.  Real sweeps, up against down, on a 5e-5
+    grid with long transients: a hysteresis loop at Tp 2.70, none at 2.72."""
+    from hypoid.analysis.boundary_map import boundary_cell
+
+    r = series()[0.04]
+    assert r.tp_star == pytest.approx(2.7165, abs=1e-4) and r.w_cusp == pytest.approx(0.9824, abs=1e-4)
+    assert r.tp_grazing == pytest.approx(2.8961, abs=1e-4)
+    assert _hysteresis(2.70, 0.04, 0.977, 0.985) > 0.1
+    assert _hysteresis(2.72, 0.04, 0.977, 0.987) < 1e-4
+    # the bisection's own test (boundary_cell on the default grid) still calls 2.72 a jump: the
+    # bracket measures the detector's resolution on the steep flank, not the end of hysteresis
+    cell = boundary_cell(hypoid.LoadCase.from_table(2.72, zeta=0.04), hypoid.frequency_grid(), resolve_settings())
+    assert cell["n_jumps"] > 0 and cell["n_hysteresis"] == 0
+
+
 def test_cusp_continued_in_zeta_matches_sweeps():
     r = series()[0.06]
     assert 2.2 < r.tp_star < 2.3
     w = r.w_cusp
     assert _hysteresis(r.tp_star - 0.015, 0.06, w - 0.005, w + 0.001) > 0.05
     assert _hysteresis(r.tp_star + 0.005, 0.06, w - 0.003, w + 0.003) < 1e-4
+
+
+@pytest.mark.parametrize("zeta", [0.04, 0.06])
+def test_back_side_grazing_load_separates_double_sided_impacts_from_single_sided(zeta):
+    """Below the top Tp_b of the back-side grazing curve the sweeps near its frequency reach the
+    back flank (p_min < -1, double-sided impacts D); above it no sweep point does, anywhere.
+    The orbit there is the resonant (upper) one: the down sweep reaches it from above the
+    hysteresis loop, so the fine grid starts 0.05 above the top's frequency."""
+    r = series()[zeta]
+    assert 0.99 < r.tp_back_grazing < r.tp_grazing and abs(r.w_back_grazing - r.w_cusp) < 0.06
+    w = r.w_back_grazing
+    window = np.arange(w - 0.006, w + 0.05, 5e-4)
+    below = hypoid.sweep(hypoid.LoadCase.from_table(r.tp_back_grazing - 0.01, zeta=zeta), window).dataset
+    down = below.sel(direction="down")
+    assert float(down.p_min.min()) < -1.0 and int(ImpactType.D) in set(down.impact.values)
+    for grid in (window, None):
+        case = hypoid.LoadCase.from_table(r.tp_back_grazing + 0.01, zeta=zeta)
+        above = (hypoid.sweep(case) if grid is None else hypoid.sweep(case, grid)).dataset
+        assert float(above.p_min.min()) > -1.0 and int(ImpactType.D) not in set(above.impact.values.ravel())
 
 
 @pytest.mark.parametrize("zeta", [0.04, 0.06])
@@ -112,17 +149,52 @@ def test_fold_curve_through_both_folds_of_tp_201():
     assert bc.critical == pytest.approx(series()[0.04].tp_star, abs=1e-6)
     assert set(f.label) == {"jump"}
     assert "tp* = 2.716" in bc.summary().lower()
+    # the back-side grazing curve through the branch's stable touch of p = -1 (w ~0.971): its
+    # top is the critical_loads' Tp_b (the cusp-like continuation in zeta, another route)
+    b = max(bc.back_grazing, key=lambda c: c.value.max())
+    assert bc.back_grazing_value == pytest.approx(series()[0.04].tp_back_grazing, abs=1e-6)
+    assert b.value.max() <= bc.back_grazing_value + 1e-9 and "stable" in set(b.label)
+    # where the curve crosses Tp 2.01: its points there, corrected onto the curve at Tp = 2.01
+    system = xb.OrbitCurveSystem(xb.ParameterPath(case, "tp"), "back_grazing", 256)
+    d = b.value - 2.01
+    cross = []
+    for i in (i for i in range(len(d) - 1) if d[i] * d[i + 1] < 0):
+        f = d[i] / (d[i] - d[i + 1])
+        u = np.array([b.p0[i], b.v0[i], b.w[i], b.value[i]]) * (1 - f) + np.array(
+            [b.p0[i + 1], b.v0[i + 1], b.w[i + 1], b.value[i + 1]]) * f
+        u[3] = 2.01
+        z = xb.Arclength(system, np.ones(4)).correct(u, None, (np.eye(4)[3], u))[0]
+        cross.append(float(z[2]))
+    cross = [c for c in sorted(cross) if c > 0.96]
+    assert len(cross) == 1 and cross[0] < 0.98
+    # independent: a fine sweep at Tp 2.01 loses the back-side contact where the curve says
+    # (p_min interpolated between the two grid points around its crossing of -1)
+    ds = hypoid.sweep(case, np.arange(cross[0] - 0.004, cross[0] + 0.004, 2.5e-4)).dataset
+    for direction in ("up", "down"):
+        pm = ds.p_min.sel(direction=direction).values
+        imp = ds.impact.sel(direction=direction).values
+        w = ds.frequency.values
+        assert np.all(imp[pm < -1.0] == int(ImpactType.D)) and np.all(imp[pm > -1.0] == int(ImpactType.S1))
+        (k,) = np.where(np.diff(np.sign(pm + 1.0)) != 0)[0]
+        w_sweep = w[k] + (pm[k] + 1.0) / (pm[k] - pm[k + 1]) * (w[k + 1] - w[k])
+        assert w_sweep == pytest.approx(cross[0], abs=2e-5)
+    data = bc.to_dataset()
+    assert "back_grazing" in set(data["kind"].values) and data.attrs["back_grazing_value"] == bc.back_grazing_value
 
 
 def test_boundary_curves_save_and_load(tmp_path):
     case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
     bc = xb.boundary_curves(case, 0.86, 1.0, value_range=(2.0, 2.2), grazing=False, period_doubling=False,
                             max_points=30)
+    kinds = [c.kind for c in bc.curves]
+    assert kinds[0] == "fold" and "back_grazing" in kinds
     for suffix in (".json", ".nc"):
         bc.save(tmp_path / f"b{suffix}")
         back = xb.BoundaryCurves.load(tmp_path / f"b{suffix}")
-        assert len(back.curves) == len(bc.curves)
-        assert np.allclose(back.curves[0].w, bc.curves[0].w)
+        assert [c.kind for c in back.curves] == [c.kind for c in bc.curves]
+        for c, c0 in zip(back.curves, bc.curves):
+            assert np.allclose(c.w, c0.w) and np.allclose(c.p0, c0.p0) and list(c.label) == list(c0.label)
+        assert back.back_grazing_value == bc.back_grazing_value or not np.isfinite(bc.back_grazing_value)
     with pytest.raises(hypoid.ValidationError, match="path"):
         bc.save(tmp_path / "b.csv")
 
@@ -136,7 +208,9 @@ def test_cli_boundary_json(tmp_path, capsys):
     row = doc["critical_loads"][0]
     assert row["tp_star"] == pytest.approx(series()[0.04].tp_star, abs=1e-8)
     assert {"zeta", "tp_star", "w_cusp", "tp_grazing", "tp_star_nm", "w_cusp_hz", "w_cusp_rpm"} <= set(row)
-    assert [c["kind"] for c in doc["curves"]] == ["cusp", "grazing_envelope"]
+    assert row["tp_back_grazing"] == pytest.approx(series()[0.04].tp_back_grazing, abs=1e-8)
+    assert {"w_back_grazing", "tp_back_grazing_nm", "w_back_grazing_hz"} <= set(row)
+    assert [c["kind"] for c in doc["curves"]] == ["cusp", "grazing_envelope", "back_grazing_envelope"]
 
 
 @pytest.mark.parametrize("argv, field", [

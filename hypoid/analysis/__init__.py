@@ -5,5 +5,5 @@ boundary_map   maps of the STD > Fs boundary and the impact regime over (Tp, zet
 orbits         periodic orbits by shooting, Floquet multipliers
 continuation   pseudo-arclength branches, folds, period doublings
 coexistence    stable responses that neither sweep reaches
-exact_boundary grazing and fold curves, the cusp: Tp*(zeta), Tp_g(zeta), critical damping
+exact_boundary grazing (both flanks) and fold curves, the cusp: Tp*(zeta), Tp_g(zeta), Tp_b(zeta), critical damping
 """

@@ -5,6 +5,8 @@
   above it) over the damping ratios;
 * ``hypoid boundary --load 2.01 --parameter zeta --output z.json`` -- zeta*, the damping at which
   this load stops jumping, and zeta_g;
+* with both, the back-side grazing value (Tp_b, zeta_b): the top of the curve where the stable
+  orbits first touch the back flank (p_min = -1): above it no double-sided impacts;
 * ``--fixed-mesh``: the case's own mesh (the table's at ``--load``) held fixed while Tp varies,
   instead of the table's load-dependent mesh; ``--units physical``: torques in N·m, mesh
   frequencies in Hz and pinion rpm as well.
@@ -54,17 +56,17 @@ def _physical(row: dict, system) -> dict:
     def rpm(w):
         return None if w is None else float(system.pinion_rpm(w))
 
-    for key in ("tp_star", "tp_grazing", "tp"):
+    for key in ("tp_star", "tp_grazing", "tp_back_grazing", "tp"):
         if key in out:
             out[f"{key}_nm"] = torque(out[key])
-    for key in ("w_cusp", "w_grazing"):
+    for key in ("w_cusp", "w_grazing", "w_back_grazing"):
         if key in out:
             out[f"{key}_hz"] = hz(out[key])
             out[f"{key}_rpm"] = rpm(out[key])
     return out
 
 
-def _series_curves(rows: list, key_star: str, key_g: str, axis: str) -> list:
+def _series_curves(rows: list, key_star: str, key_g: str, key_b: str, axis: str) -> list:
     """The critical values as curves over the series axis (JSON ``curves``)."""
     def col(k):
         return [r.get(k) for r in rows]
@@ -72,7 +74,10 @@ def _series_curves(rows: list, key_star: str, key_g: str, axis: str) -> list:
     return [{"kind": "cusp", "parameter": axis, axis: col(axis), "value": col(key_star), "w": col("w_cusp"),
              "label": "jumps end (the two folds of the hysteresis loop meet)"},
             {"kind": "grazing_envelope", "parameter": axis, axis: col(axis), "value": col(key_g),
-             "w": col("w_grazing"), "label": "linear at every frequency above (p_min = 1 of the contact orbit)"}]
+             "w": col("w_grazing"), "label": "linear at every frequency above (p_min = 1 of the contact orbit)"},
+            {"kind": "back_grazing_envelope", "parameter": axis, axis: col(axis), "value": col(key_b),
+             "w": col("w_back_grazing"),
+             "label": "no back-side contact (double-sided impacts) above (top of p_min = -1 on the stable orbits)"}]
 
 
 def _write(path: str, doc: dict, rows: list, axis: str) -> None:
@@ -126,11 +131,12 @@ def cmd_boundary(args) -> int:
                                 settings=settings)
         rows = [_physical(r.to_dict(), system)]
         doc = dict(base, parameter="zeta", critical_damping=rows,
-                   curves=_series_curves(rows, "zeta_star", "zeta_grazing", "tp"))
+                   curves=_series_curves(rows, "zeta_star", "zeta_grazing", "zeta_back_grazing", "tp"))
         _write(args.output, doc, rows, "tp")
         z = rows[0]
         print(f"Tp {args.load:g}: jumps end at zeta* = {_fmt(z['zeta_star'])} (cusp w = {_fmt(z['w_cusp'])}); "
-              f"linear at every frequency above zeta_g = {_fmt(z['zeta_grazing'])}"
+              f"linear at every frequency above zeta_g = {_fmt(z['zeta_grazing'])}; "
+              f"back-side contact only below zeta_b = {_fmt(z['zeta_back_grazing'])}"
               + (f" [{z['reason']}]" if z["reason"] else ""), file=sys.stderr)
         return 0
     seed = 2.01 if args.load is None else args.load
@@ -140,11 +146,12 @@ def cmd_boundary(args) -> int:
                             extrapolate=args.extrapolate, w_min=args.w_min, w_max=args.w_max, settings=settings)
     rows = [_physical(r.to_dict(), system) for r in res]
     doc = dict(base, parameter="tp", tp_seed=seed, critical_loads=rows,
-               curves=_series_curves(rows, "tp_star", "tp_grazing", "zeta"))
+               curves=_series_curves(rows, "tp_star", "tp_grazing", "tp_back_grazing", "zeta"))
     _write(args.output, doc, rows, "zeta")
     for z in rows:
         print(f"zeta {z['zeta']:.4g}: Tp* = {_fmt(z['tp_star'])} (cusp w = {_fmt(z['w_cusp'])}), "
-              f"Tp_g = {_fmt(z['tp_grazing'])}" + (f" [{z['reason']}]" if z["reason"] else ""), file=sys.stderr)
+              f"Tp_g = {_fmt(z['tp_grazing'])}, Tp_b = {_fmt(z['tp_back_grazing'])}"
+              + (f" [{z['reason']}]" if z["reason"] else ""), file=sys.stderr)
     return 0
 
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.floquet import period_jacobian
-from hypoid.numerics.kernels import build_affine_maps, hermite_extrema, tabulate  # noqa: F401  (re-exported)
+from hypoid.numerics.kernels import (NPS, PS_PMAX, PS_PMIN, build_affine_maps,  # noqa: F401  (re-exported)
+                                     hermite_extrema, rk4_period, tabulate)
 from hypoid.numerics.steady import affine_period_map, steps_per_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 
@@ -90,22 +90,28 @@ def contact_pmin_scan(prm, ws, n_min, out):
 
 
 @njit(cache=True, nogil=True)
-def map_points(X, prm, w, n_steps, out_x, out_J):
-    """One period of the RK4 map with its exact Jacobian (:func:`hypoid.numerics.floquet.period_jacobian`)
-    from each start state ``X[k]``, all at the same ``(prm, w)``: the coefficient table and the
-    affine step maps are built once and shared, which is most of a period's cost.  Used for the
-    finite differences in the state of the fold/period-doubling systems."""
+def map_points(X, prm, w, n_steps, out_x, out_J, out_p):
+    """One period of the RK4 map with its exact Jacobian from each start state ``X[k]``, all at
+    the same ``(prm, w)``: the coefficient table and the affine step maps are built once and
+    shared, which is most of a period's cost.  ``out_p[k]`` = (p_min, p_max) over that period,
+    the in-step (Hermite) extrema of :func:`hypoid.numerics.kernels.rk4_period`'s own record.
+    Used for the finite differences in the state of the fold / period-doubling / back-grazing
+    systems.  The loop is :func:`~hypoid.numerics.kernels.rk4_period` itself with its Jacobian
+    option on (as :func:`hypoid.numerics.floquet.period_jacobian`)."""
     h = 2.0 * np.pi / w / n_steps
     table = tabulate(w, prm, n_steps)
     maps = np.zeros((3, n_steps, 6))
     built = np.zeros(3, dtype=np.int64)
-    sw = np.zeros(1)
+    ps = np.empty(NPS)
+    no_record = np.zeros((0, 3))
     for k in range(X.shape[0]):
         x = X[k].copy()
         J = np.eye(2)
-        period_jacobian(x, prm, w, h, table, maps, built, RK4_A, RK4_B, RK4_C, J, sw)
+        rk4_period(x, prm, w, h, table, maps, built, 0.0, RK4_A, RK4_B, RK4_C, ps, no_record, 0, J)
         out_x[k, 0] = x[0]
         out_x[k, 1] = x[1]
+        out_p[k, 0] = ps[PS_PMIN]
+        out_p[k, 1] = ps[PS_PMAX]
         for i in range(2):
             for j in range(2):
                 out_J[k, i, j] = J[i, j]

@@ -15,14 +15,17 @@ from hypoid.model.errors import ValidationError
 
 @dataclass
 class BoundaryCurve:
-    """One curve in (w, lambda): ``kind`` is ``grazing``, ``fold`` or ``period_doubling``.
+    """One curve in (w, lambda): ``kind`` is ``grazing``, ``back_grazing``, ``fold`` or
+    ``period_doubling``.
 
-    Per point: ``w``, ``value`` (lambda), the orbit's phase-0 state ``p0``, ``v0`` (folds/PD),
-    ``other_multiplier`` (folds/PD: the multiplier that is not +-1; grazing: the touching time
-    within the period, ``t_touch`` in JSON), and ``label``: for a fold, ``jump`` when the other
-    multiplier is inside the unit circle (the fold joins a stable orbit and a saddle: a jump the
-    sweeps see) or ``unstable`` (between unstable orbits: no jump); for a period doubling,
-    ``stable`` / ``unstable`` likewise; for grazing ``drive`` (p_min = 1 of the contact orbit).
+    Per point: ``w``, ``value`` (lambda), the orbit's phase-0 state ``p0``, ``v0`` (folds/PD/back
+    grazing), ``other_multiplier`` (folds/PD: the multiplier that is not +-1; back grazing: the
+    orbit's largest multiplier modulus; grazing: the touching time within the period, ``t_touch``
+    in JSON), and ``label``: for a fold, ``jump`` when the other multiplier is inside the unit
+    circle (the fold joins a stable orbit and a saddle: a jump the sweeps see) or ``unstable``
+    (between unstable orbits: no jump); for a period doubling, ``stable`` / ``unstable``
+    likewise; for grazing ``drive`` (p_min = 1 of the contact orbit); for back grazing (p_min =
+    -1 of the impacting orbit: the back-side contact begins) ``stable`` / ``unstable`` by the orbit.
     ``stop_reason`` says why each end of the curve ends.
     """
 
@@ -79,7 +82,10 @@ class BoundaryCurves:
 
     ``critical`` is the largest lambda of an observable cusp (above it no jump: Tp* for
     ``tp``, zeta* for ``zeta``); ``grazing_value`` the grazing envelope lambda_g (above it the
-    response is linear at every frequency of the range) with its frequency ``grazing_w``.
+    response is linear at every frequency of the range) with its frequency ``grazing_w``;
+    ``back_grazing_value`` the largest lambda at which a stable orbit of the continued
+    back-grazing curves still touches the back flank (the top of the curve: above it no
+    double-sided impacts on those orbits), at ``back_grazing_w``.
     """
 
     parameter: str
@@ -92,6 +98,8 @@ class BoundaryCurves:
     grazing_value: float = math.nan
     grazing_w: float = math.nan
     notes: list = field(default_factory=list)
+    back_grazing_value: float = math.nan
+    back_grazing_w: float = math.nan
 
     @property
     def critical(self) -> float:
@@ -118,11 +126,17 @@ class BoundaryCurves:
     def period_doublings(self) -> list:
         return self.of_kind("period_doubling")
 
+    @property
+    def back_grazing(self) -> list:
+        return self.of_kind("back_grazing")
+
     def to_dict(self) -> dict:
         return {"parameter": self.parameter, "mode": self.mode, "case": self.case.to_dict(),
                 "w_min": float(self.w_min), "w_max": float(self.w_max),
                 "critical": json_number(self.critical), "critical_w": json_number(self.critical_w),
                 "grazing_value": json_number(self.grazing_value), "grazing_w": json_number(self.grazing_w),
+                "back_grazing_value": json_number(self.back_grazing_value),
+                "back_grazing_w": json_number(self.back_grazing_w),
                 "cusps": [c.to_dict() for c in self.cusps],
                 "curves": [c.to_dict() for c in self.curves], "notes": list(self.notes)}
 
@@ -131,7 +145,9 @@ class BoundaryCurves:
         return cls(parameter=d["parameter"], mode=d["mode"], case=LoadCase.from_dict(d["case"]),
                    w_min=d["w_min"], w_max=d["w_max"], curves=[BoundaryCurve.from_dict(c) for c in d["curves"]],
                    cusps=[Cusp(**c) for c in d["cusps"]], grazing_value=number_or_nan(d["grazing_value"]),
-                   grazing_w=number_or_nan(d["grazing_w"]), notes=list(d.get("notes", [])))
+                   grazing_w=number_or_nan(d["grazing_w"]), notes=list(d.get("notes", [])),
+                   back_grazing_value=number_or_nan(d.get("back_grazing_value")),
+                   back_grazing_w=number_or_nan(d.get("back_grazing_w")))
 
     def to_dataset(self):
         """xarray Dataset: the points of all curves along ``point`` (``curve`` index, kind and
@@ -162,6 +178,8 @@ class BoundaryCurves:
                          "mode": self.mode, "w_min": float(self.w_min), "w_max": float(self.w_max),
                          "critical": float(self.critical), "critical_w": float(self.critical_w),
                          "grazing_value": float(self.grazing_value), "grazing_w": float(self.grazing_w),
+                         "back_grazing_value": float(self.back_grazing_value),
+                         "back_grazing_w": float(self.back_grazing_w),
                          "case_json": json.dumps(self.case.to_dict()), "notes": "; ".join(self.notes)})
         return ds
 
@@ -203,6 +221,8 @@ class BoundaryCurves:
                        case=LoadCase.from_dict(json.loads(ds.attrs["case_json"])), w_min=ds.attrs["w_min"],
                        w_max=ds.attrs["w_max"], curves=curves, cusps=cusps,
                        grazing_value=float(ds.attrs["grazing_value"]), grazing_w=float(ds.attrs["grazing_w"]),
+                       back_grazing_value=float(ds.attrs.get("back_grazing_value", math.nan)),
+                       back_grazing_w=float(ds.attrs.get("back_grazing_w", math.nan)),
                        notes=notes)
         raise ValidationError("path", f"unknown file type {path.suffix!r}; use .json or .nc")
 
@@ -217,6 +237,9 @@ class BoundaryCurves:
         if math.isfinite(self.grazing_value):
             lines.append(f"  linear at every frequency above {name}_g = {self.grazing_value:.6g} "
                          f"(grazing at w = {self.grazing_w:.6g})")
+        if math.isfinite(self.back_grazing_value):
+            lines.append(f"  back-side contact (double-sided impacts) only below {name}_b = "
+                         f"{self.back_grazing_value:.6g} (touching at w = {self.back_grazing_w:.6g})")
         for c in self.curves:
             lines.append(f"  {c.kind:16s} {len(c.w):4d} points, w {np.min(c.w):.4f}..{np.max(c.w):.4f}, "
                          f"{name} {np.min(c.value):.4f}..{np.max(c.value):.4f} ({c.stop_reason})")
