@@ -49,17 +49,32 @@ def project_modules() -> list[str]:
     return names
 
 
-def loaded_by(modules: list[str]) -> dict:
-    """Import ``modules`` in a fresh interpreter; report the project and UI modules now loaded."""
-    code = (
+def _import_code(modules: list[str]) -> str:
+    return (
         "import importlib, json, sys\n"
         f"for m in {modules!r}: importlib.import_module(m)\n"
         "print(json.dumps(sorted(k for k in sys.modules if k == 'hypoid' or k.startswith('hypoid.')"
         " or k.split('.')[0] in ('panel', 'bokeh', 'holoviews', 'numba', 'components'))))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr
-    return set(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def loaded_by_each(groups: list[list[str]]) -> list[set]:
+    """Import each group of ``modules`` in its own fresh interpreter, all interpreters at once (an
+    import is single-threaded: they share the cores); per group, the project and UI modules then
+    loaded."""
+    procs = [subprocess.Popen([sys.executable, "-c", _import_code(modules)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for modules in groups]
+    found = []
+    for proc in procs:
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+        found.append(set(json.loads(out.strip().splitlines()[-1])))
+    return found
+
+
+def loaded_by(modules: list[str]) -> set:
+    """Import ``modules`` in a fresh interpreter; report the project and UI modules now loaded."""
+    return loaded_by_each([modules])[0]
 
 
 def layer_of(module: str) -> str | None:
@@ -70,7 +85,7 @@ def layer_of(module: str) -> str | None:
 @pytest.fixture(scope="module")
 def by_layer() -> dict:
     mods = project_modules()
-    return {layer: loaded_by([m for m in mods if layer_of(m) == layer]) for layer in LAYERS}
+    return dict(zip(LAYERS, loaded_by_each([[m for m in mods if layer_of(m) == layer] for layer in LAYERS])))
 
 
 def test_every_module_belongs_to_a_layer():
@@ -125,7 +140,7 @@ def test_import_hypoid_alone_loads_no_layer():
 
 def test_the_cli_parser_loads_no_ui_library():
     # ``hypoid --help`` builds every subcommand's parser, ``serve`` included
-    mods = loaded_by(["hypoid.cli.main"]) | loaded_by(["hypoid.components.serve"])
+    mods = set().union(*loaded_by_each([["hypoid.cli.main"], ["hypoid.components.serve"]]))
     code = "from hypoid.cli.main import build_parser; build_parser()"
     out = subprocess.run([sys.executable, "-c", code + "; import sys; print(sorted(k for k in sys.modules if "
                           "k.split('.')[0] in ('panel', 'bokeh', 'holoviews')))"], capture_output=True, text=True,
