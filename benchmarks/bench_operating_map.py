@@ -62,7 +62,7 @@ def browser_figures() -> dict:
         page.set_default_timeout(300_000)
         page.goto(url)
         wait_for_spectra(page, timeout=300)
-        tab = page.get_by_role("tab", name="Operating map")
+        tab = page.locator(".bk-tab:has-text('Operating map')").first
         page.evaluate(JS_ARM)
         tab.click()
         times = wait_until(lambda: page.evaluate("() => window.__map.fine !== undefined && window.__map"),
@@ -99,7 +99,7 @@ def main(argv=None) -> int:
     out = {"engine": engine_figures()}
     e = out["engine"]
     print(f"operating map {e['loads']} loads x {e['frequencies']} frequencies x 2 directions on {e['cores']} cores: "
-          f"{e['cold_s']:.2f} s from an empty row cache (goal <= 10 s), {e['cached_s']:.3f} s from the cache")
+          f"{e['cold_s']:.2f} s from an empty row cache (goal <= 10 s), {e['cached_s']:.3f} s from the cache", flush=True)
     if not args.skip_browser:
         out["browser"] = b = browser_figures()
         print(f"dashboard: first coarse map (12 loads) {b['coarse_s']:.2f} s after opening the tab (goal <= 3 s), "

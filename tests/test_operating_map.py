@@ -141,3 +141,19 @@ def test_attached_boundary_encloses_the_maps_hysteresis_cells(om):
         assert len(edges) >= 2 and hyst.size > 0
         step = 0.01 + 1e-9
         assert min(edges) - step <= hyst.min() and hyst.max() <= max(edges) + step
+
+
+def test_notebook_overlay_draws_the_cells_of_the_map(om):
+    import holoviews as hv
+
+    import hypoid.reporting.map_figure  # noqa: F401  (registers ds.hypoid)
+
+    overlay = om.hypoid.plot(view="up")
+    rects = overlay.get(0)
+    assert isinstance(rects, hv.Rectangles) and len(rects) == om.sizes["tp"] * om.sizes["frequency"]
+    r = hypoid.sweep(hypoid.LoadCase.from_table(2.9, zeta=0.04), W)
+    labels = rects.dframe()
+    row = labels[np.isclose(labels["y"], 2.9)]
+    assert [lab.split(":")[0] for lab in row["label"]] == [hypoid.ImpactType(int(c)).name
+                                                          for c in r.dataset["impact"].values[0]]
+    hv.renderer("bokeh").get_plot(overlay)  # it renders

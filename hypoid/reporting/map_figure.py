@@ -202,7 +202,9 @@ def map_overlay(ds, view: str = "worst", units: DisplayUnits = DIMENSIONLESS, tp
     import holoviews as hv
 
     from hypoid.analysis.operating_map import boundary_of
+    from hypoid.reporting.offline import ensure_holoviews
 
+    ensure_holoviews()  # the options below are the Bokeh backend's
     cells = mc.cell_columns(ds, view, units)
     colors = dict(zip(mc.CELL_LABELS, mc.CELL_COLORS))
     kd = ["left", "bottom", "right", "top"]
