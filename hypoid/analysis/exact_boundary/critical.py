@@ -192,8 +192,24 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
         if top is None:
             backs = dict.fromkeys(map(float, zetas), (math.nan, math.nan, why))
         else:
+            def reseed(z, last):
+                # the top found afresh: a sweep below the last top's load, where the back-side
+                # contact is present (Tp_b falls by ~25 per unit of zeta here), and its
+                # back-grazing curve up to the top
+                path = make_path(z)
+                for drop in (0.1, 0.3, 0.6):
+                    seed_case = path.case_at(max(path.bounds[0], last.value - drop))
+                    seed_path = ParameterPath(seed_case, "tp", fixed_mesh=not path.table_mesh, table=table,
+                                              extrapolate=extrapolate)
+                    res = sweep(seed_case, frequency_grid(max(w_min, last.w - 0.1), min(w_max, last.w + 0.1), 0.005),
+                                direction="both", settings=settings, parallel=False)
+                    found = _back_top_of(seed_path, res, w_min, w_max, n_min)[0]
+                    if found is not None:
+                        return found
+                return None
+
             backs = _track_series(TurnTracker(make_path, n_min, kind="back_grazing"), z0, top, zetas,
-                                  "the back-side grazing top")
+                                  "the back-side grazing top", reseed=reseed)
     grazes = {}
     if grazing:
         # the same outward order as the cusp: each Newton solve starts from its neighbour's
@@ -225,24 +241,33 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
     return out
 
 
-def _track_series(tracker: TurnTracker, z0: float, top, zetas, what: str) -> dict:
+def _track_series(tracker: TurnTracker, z0: float, top, zetas, what: str, reseed=None) -> dict:
     """``{zeta: (value, w, reason)}``: the turning point ``top`` found at ``z0`` continued up and
     down in zeta through the requested values (NaN with a reason past where it fails or leaves
-    the range).  A turning point reached on an unstable orbit says so in the reason."""
+    the range).  A turning point reached on an unstable orbit says so in the reason.
+    ``reseed(zeta, last)``: where the continuation fails, a turning point found afresh at that
+    zeta (``last``: the previous one), from which the tracking goes on; None if there is none."""
     tracker.start(z0, top)
     out = {}
     if np.any(np.isclose(zetas, z0, rtol=0, atol=1e-14)):
         out[z0] = (top.value, top.w, "")
     for side in (np.sort(zetas[zetas > z0]), np.sort(zetas[zetas < z0])[::-1]):
-        tracker.history = tracker.history[:1]
+        tracker.start(z0, top)
+        last = top
         for k, z in enumerate(side):
             res = track_to(tracker, float(z))
+            if res is None and reseed is not None:
+                fresh = reseed(float(z), last)
+                if fresh is not None:
+                    tracker.start(float(z), fresh)
+                    res = fresh, "stable"
             if res is None or isinstance(res, str):
                 why = (f"left_table_range: {what} leaves the table's load range" if res == "left_range"
                        else f"{what}: continuation failed")
                 out.update(dict.fromkeys(map(float, side[k:]), (math.nan, math.nan, why)))
                 break
             cusp, label = res
+            last = cusp
             note = "" if label in ("jump", "stable") else f"{what} is on an unstable orbit"
             out[float(z)] = (cusp.value, cusp.w, note)
     return out
