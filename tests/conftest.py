@@ -1,5 +1,22 @@
-"""Shared fixtures: full default sweeps of the paper's five loads, computed once per session; one
-headless Chromium per browser-test module."""
+"""Shared fixtures, and where the suite's time goes (keep the whole suite under 20 minutes on 2 cores).
+
+Fixtures here: ``sweeps`` (the paper's five default sweeps, once per session), ``dashboard`` (a
+server-less :class:`Dashboard`, Panel's state reset after), ``browser`` (one headless Chromium
+per browser-test module; a test opens its own context or page on it).
+
+Results that several modules need are computed once per test process by the cached functions
+of ``tests/helpers.py`` -- use them instead of computing the same thing again in a new module:
+
+* ``paper_sweep(tp, zeta=0.04, method="rk4")`` -- the paper's full sweep of one case;
+* ``paper_jumps(tp, zeta=0.04)`` -- its refined ``find_jumps``;
+* ``paper_branches(tp, w_min, w_max, zeta=0.04, **options)`` -- ``compute_branches`` of a paper
+  case (Tp 2.01 over 0.8..1.1 and Tp 0.99 over 1.6..2.1 are used by several modules).
+
+They are shared objects: read them, never modify them.  Costly set-ups belong in module- or
+session-scoped fixtures (a served dashboard, a Jupyter server, a dask cluster: see
+``tests/test_ui.py``, ``tests/test_notebook_ui.py``, ``tests/test_study.py``); ``--durations=25``
+(pyproject's addopts) lists the heaviest tests at the end of every run.
+"""
 from __future__ import annotations
 
 import sys

@@ -110,11 +110,23 @@ REFERENCE_POINTS = [  # (Tp, w): single stable responses of every impact kind th
 ]
 
 
+def swept_up_to(tp: float, w: float, method: str):
+    """The up sweep's steady state at ``w`` (continued from w = 0.1 on the paper's grid).  The
+    rk4 sweeps and Tp 2.01's dopri5 sweep are the shared full ones (``paper_sweep``); another
+    load's adaptive dopri5 sweep runs up to ``w`` only: the up branch to there is the same
+    continuation, the frequencies above ``w`` would be work no test reads."""
+    if method == "rk4" or tp == 2.01:
+        return paper_sweep(tp, method=method).point("up", w)
+    grid = hypoid.frequency_grid(0.1, w, 0.01)
+    assert np.array_equal(grid, hypoid.frequency_grid()[:grid.size])  # a prefix of the paper's grid
+    return hypoid.sweep(hypoid.LoadCase.from_table(tp), grid, direction="up", method=method).point("up", w)
+
+
 @pytest.mark.parametrize("method", ["rk4", "dopri5"])
 @pytest.mark.parametrize("tp, w", REFERENCE_POINTS)
 def test_steady_fd_std_and_mean_agree_with_dop853_reference(tp, w, method):
     """Spec: 1e-4 relative at the defaults. Measured: ~1e-8; asserted with a 10x margin to spec."""
-    pt = paper_sweep(tp, method=method).point("up", w)
+    pt = swept_up_to(tp, w, method)
     case = hypoid.LoadCase.from_table(tp)
     mean, std, _, _ = steady_reference(case, w, (pt["end_p"], pt["end_v"]))
     assert abs(pt["fd_std"] - std) / std < 1e-5

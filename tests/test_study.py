@@ -157,15 +157,22 @@ def test_worker_killed_mid_study_completes_and_equals_local(study, local_ds, cli
     assert killed["pid"] not in new.values()
 
 
-def test_task_the_scheduler_gives_up_on_is_resubmitted(study, local_ds, tmp_path):
-    # allowed-failures = 0: the first worker death marks its tasks KilledWorker at once (the
-    # scheduler's own rescheduling exhausted), so only the backend's resubmission can finish.
-    import dask
-    from distributed import Client, LocalCluster
+def _allowed_failures(n=None, dask_scheduler=None) -> int:
+    """On the scheduler: its ``allowed_failures`` before, set to ``n`` unless None."""
+    before = dask_scheduler.allowed_failures
+    if n is not None:
+        dask_scheduler.allowed_failures = n
+    return before
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
-            LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
-            Client(cluster) as c:
+
+def test_task_the_scheduler_gives_up_on_is_resubmitted(study, local_ds, client, tmp_path):
+    # allowed-failures = 0 (on the module's scheduler, for this test only): the first worker death
+    # marks its tasks KilledWorker at once (the scheduler's own rescheduling exhausted), so only
+    # the backend's resubmission can finish.
+    c = _ready(client)
+    before = c.run_on_scheduler(_allowed_failures, 0)
+    try:
+        assert c.run_on_scheduler(_allowed_failures) == 0
         pids = c.run(os.getpid)
         backend = DaskBackend(client=c)
         killed = []
@@ -177,6 +184,8 @@ def test_task_the_scheduler_gives_up_on_is_resubmitted(study, local_ds, tmp_path
                     killed.append(addr)
 
         run = run_study(study, tmp_path / "store", backend=backend, on_cell=kill_once)
+    finally:
+        c.run_on_scheduler(_allowed_failures, before)
     assert killed and backend.resubmitted >= 1
     assert_bitwise_equal(run.dataset, local_ds)
 
