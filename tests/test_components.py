@@ -295,13 +295,16 @@ def test_dashboard_displays_in_a_jupyter_cell(tmp_path):
 
 
 def test_serve_cli_rejects_bad_input():
-    for args, needle in ((["--port", "abc"], "--port"), (["--port", "70000"], "outside"),
-                         (["--allow-websocket-origin", "bad origin"], "origin")):
-        r = subprocess.run([sys.executable, "-c", "import sys; from hypoid.cli import main; sys.exit(main())",
-                            "serve", *args], capture_output=True, text=True,
-                           timeout=60)
-        assert r.returncode == 2, r.stderr
-        assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr
+    cases = ((["--port", "abc"], "--port"), (["--port", "70000"], "outside"),
+             (["--allow-websocket-origin", "bad origin"], "origin"))
+    # the three interpreters start at once (each start is single-threaded: they share the cores)
+    procs = [subprocess.Popen([sys.executable, "-c", "import sys; from hypoid.cli import main; sys.exit(main())",
+                               "serve", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for args, _ in cases]
+    for proc, (_, needle) in zip(procs, cases):
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 2, err
+        assert len(err.strip().splitlines()) == 1 and needle in err
 
 
 def test_serve_cli_serves_the_dashboard():
