@@ -55,18 +55,15 @@ def coefficients(t, w, prm):
     ``F = Tp lambda_p + eta Tp lambda_g - e''``, mesh stiffness ``k`` and its rate ``dk``, and the
     radius factor ``L`` with its rate ``dL``.
     """
-    eta = prm[ETA]
-    tp = prm[TP]
     nh = int(prm[NHARM])
     stride = 2 * nh  # the four quantities' harmonics follow each other (hypoid.model.layout)
     lp, dlp, _ = harmonic_series(prm, HEADER, nh, w, t, 1.0)
     lg, dlg, _ = harmonic_series(prm, HEADER + stride, nh, w, t, 1.0)
     k, dk, _ = harmonic_series(prm, HEADER + 2 * stride, nh, w, t, 1.0)
     _, _, e_dd_neg = harmonic_series(prm, HEADER + 3 * stride, nh, w, t, 0.0)
-    L = (lp * lp + eta * lg * lg) / (1.0 + eta)
-    dL = 2.0 * (lp * dlp + eta * lg * dlg) / (1.0 + eta)
-    F = tp * lp + eta * tp * lg + e_dd_neg
-    return L * k, F, k, dk, L, dL
+    return combine_coefficients(lp, dlp, lg, dlg, k, dk, e_dd_neg, prm)
+
+
 
 
 @njit(cache=True, nogil=True)
@@ -137,6 +134,86 @@ def coefficient_row(t, w, prm, out):
     out[COEF_DK] = dk
     out[COEF_L] = L
     out[COEF_DL] = dL
+
+
+@njit(cache=True, nogil=True)
+def combine_coefficients(lp, dlp, lg, dlg, k, dk, e_dd_neg, prm):
+    """The equation's coefficients ``(c, F, k, dk, L, dL)`` from the mesh quantities' values and
+    rates (``e_dd_neg = -e''``): shared by the direct evaluation and the tabulated grid."""
+    eta = prm[ETA]
+    tp = prm[TP]
+    L = (lp * lp + eta * lg * lg) / (1.0 + eta)
+    dL = 2.0 * (lp * dlp + eta * lg * dlg) / (1.0 + eta)
+    F = tp * lp + eta * tp * lg + e_dd_neg
+    return L * k, F, k, dk, L, dL
+
+
+@njit(cache=True, nogil=True)
+def grid_phases(n_steps):
+    """``cos`` and ``sin`` of ``pi q / N`` for ``q = 0 .. 2N - 1``, shape ``(2N, 2)``.
+
+    On the tabulated grid ``t_j = j h / 2`` (``h = T / N``) the phase of harmonic ``n`` is
+    ``n w t_j = pi (n j) / N`` whatever ``w`` is, so every harmonic at every grid point is an
+    entry of this one table (index ``n j mod 2N``, exact integer reduction): the coefficient
+    table of a frequency needs no trigonometric call, and a sweep computes this once per ``N``.
+    """
+    out = np.empty((2 * n_steps, 2))
+    for q in range(2 * n_steps):
+        a = np.pi * q / n_steps
+        out[q, 0] = np.cos(a)
+        out[q, 1] = np.sin(a)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def harmonic_phasors(prm):
+    """``(a_n cos phi_n, a_n sin phi_n)`` of every harmonic of the four mesh quantities, shape
+    ``(4, H, 2)`` in the parameter layout's order (lambda_p, lambda_g, k, e)."""
+    nh = int(prm[NHARM])
+    out = np.empty((4, nh, 2))
+    for q in range(4):
+        for n in range(nh):
+            i = HEADER + 2 * nh * q + 2 * n
+            out[q, n, 0] = prm[i] * np.cos(prm[i + 1])
+            out[q, n, 1] = prm[i] * np.sin(prm[i + 1])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def tabulated_series(phasors, w, j, phases, mean):
+    """:func:`harmonic_series` at grid point ``t_j`` from :func:`grid_phases` and one quantity's
+    :func:`harmonic_phasors` (angle addition: ``a cos(x + phi) = a cos phi cos x - a sin phi
+    sin x``)."""
+    v = mean
+    dv = 0.0
+    dd_neg = 0.0
+    period = phases.shape[0]
+    for n in range(1, phasors.shape[0] + 1):
+        ac = phasors[n - 1, 0]
+        a_s = phasors[n - 1, 1]
+        if ac != 0.0 or a_s != 0.0:
+            nw = n * w
+            q = (n * j) % period
+            c = ac * phases[q, 0] - a_s * phases[q, 1]
+            s = a_s * phases[q, 0] + ac * phases[q, 1]
+            v += c
+            dv -= nw * s
+            dd_neg += nw * nw * c
+    return v, dv, dd_neg
+
+
+@njit(cache=True, nogil=True)
+def coefficient_table(w, prm, phases, out):
+    """:func:`coefficients` at the ``2N + 1`` step and half-step times ``t_j = j T / (2N)`` of one
+    mesh period into ``out[j, 0:6]``; ``phases = grid_phases(N)``."""
+    ph = harmonic_phasors(prm)
+    for j in range(out.shape[0]):
+        lp, dlp, _ = tabulated_series(ph[0], w, j, phases, 1.0)
+        lg, dlg, _ = tabulated_series(ph[1], w, j, phases, 1.0)
+        k, dk, _ = tabulated_series(ph[2], w, j, phases, 1.0)
+        _, _, e_dd_neg = tabulated_series(ph[3], w, j, phases, 0.0)
+        (out[j, COEF_C], out[j, COEF_F], out[j, COEF_K], out[j, COEF_DK], out[j, COEF_L],
+         out[j, COEF_DL]) = combine_coefficients(lp, dlp, lg, dlg, k, dk, e_dd_neg, prm)
 
 
 @njit(cache=True, nogil=True)

@@ -22,8 +22,10 @@ from hypoid.numerics.equation import (
     NSTATE,
     acceleration,
     coefficient_row,
+    coefficient_table,
     coefficients,
     derivatives,
+    grid_phases,
     mesh_force,
     mesh_force_rate,
     regime_of,
@@ -215,48 +217,92 @@ def step_derivatives(t0, s, p, v, r, w, prm, A, B, C, out):
 @njit(cache=True, nogil=True)
 def tabulate(w, prm, n_steps):
     """Coefficient rows at the 2N+1 step and half-step times of one mesh period."""
-    period = 2.0 * np.pi / w
-    h = period / n_steps
     table = np.empty((2 * n_steps + 1, NCOEF))
-    for j in range(2 * n_steps + 1):
-        coefficient_row(0.5 * h * j, w, prm, table[j])
+    coefficient_table(w, prm, grid_phases(n_steps), table)
     return table
+
+
+@njit(cache=True, nogil=True)
+def linear_fields(table, r, prm, out):
+    """``f(t_j, y) = A_j y + b_j`` for ``(p, v)`` at every table row in regime ``r``:
+    ``out[j] = (A00, A01, A10, A11, b0, b1)``.
+
+    Within one regime the equation is linear in ``(p, v)``; its matrix and offset are read off
+    :func:`~hypoid.numerics.equation.derivatives` at the origin and the two unit vectors (exact:
+    the right-hand side is affine there), so the equation is still written in one place.
+    """
+    y = np.zeros(NSTATE)
+    f0 = np.empty(NSTATE)
+    f = np.empty(NSTATE)
+    for j in range(out.shape[0]):
+        cf = table[j]
+        y[0] = 0.0
+        y[1] = 0.0
+        derivatives(cf, y, r, prm, 0.0, f0)
+        y[0] = 1.0
+        derivatives(cf, y, r, prm, 0.0, f)
+        out[j, 0] = f[0] - f0[0]
+        out[j, 2] = f[1] - f0[1]
+        y[0] = 0.0
+        y[1] = 1.0
+        derivatives(cf, y, r, prm, 0.0, f)
+        out[j, 1] = f[0] - f0[0]
+        out[j, 3] = f[1] - f0[1]
+        out[j, 4] = f0[0]
+        out[j, 5] = f0[1]
 
 
 @njit(cache=True, nogil=True)
 def build_affine_maps(table, h, r, prm, A, B, C, maps):
     """Affine maps ``x_{n+1} = M_n x_n + d_n`` of one RK4 step in regime ``r``.
 
-    Within one regime the equation is linear in ``(p, v)``, so the generic RK step applied to
-    the origin and the two unit vectors gives the map exactly (``maps[n] = (M00, M01, M10, M11,
+    Within one regime the equation is linear in ``(p, v)``, ``f = A(t) y + b(t)``
+    (:func:`linear_fields`), so the generic RK step is affine and its map follows from the
+    stages carried as affine functions of the start state: ``K_i = A(t_i) Y_i + b(t_i)`` with
+    ``Y_i = y + h sum_j A[i, j] K_j``, all 2x2 matrix algebra (``maps[n] = (M00, M01, M10, M11,
     d0, d1)``); stepping is then a 2x2 multiply-add, with no coefficient evaluation.
     """
     s = C.shape[0]
-    stage_cf, K, ytmp, y = stage_workspace(s)
-    out0 = np.empty(NSTATE)
-    out = np.empty(NSTATE)
+    lin = np.empty((table.shape[0], 6))
+    linear_fields(table, r, prm, lin)
+    KM = np.empty((s, 4))  # stage i as an affine function of y: K_i = KM[i] y + Kd[i]
+    Kd = np.empty((s, 2))
     for n in range(maps.shape[0]):
         for i in range(s):
-            idx = 2 * n + int(round(2.0 * C[i]))
-            for q in range(NCOEF):
-                stage_cf[i, q] = table[idx, q]
-        y[0] = 0.0
-        y[1] = 0.0
-        rk_stages(y, h, r, prm, 0.0, A, stage_cf, K, ytmp)
-        rk_combine(y, h, B, K, out0)
-        y[0] = 1.0
-        rk_stages(y, h, r, prm, 0.0, A, stage_cf, K, ytmp)
-        rk_combine(y, h, B, K, out)
-        maps[n, 0] = out[0] - out0[0]
-        maps[n, 2] = out[1] - out0[1]
-        y[0] = 0.0
-        y[1] = 1.0
-        rk_stages(y, h, r, prm, 0.0, A, stage_cf, K, ytmp)
-        rk_combine(y, h, B, K, out)
-        maps[n, 1] = out[0] - out0[0]
-        maps[n, 3] = out[1] - out0[1]
-        maps[n, 4] = out0[0]
-        maps[n, 5] = out0[1]
+            # Y_i = y + h sum_m A[i, m] K_m: matrix part YM, offset Yd
+            y00, y01, y10, y11, yd0, yd1 = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
+            for m in range(i):
+                a = A[i, m]
+                if a != 0.0:
+                    ha = h * a
+                    y00 += ha * KM[m, 0]
+                    y01 += ha * KM[m, 1]
+                    y10 += ha * KM[m, 2]
+                    y11 += ha * KM[m, 3]
+                    yd0 += ha * Kd[m, 0]
+                    yd1 += ha * Kd[m, 1]
+            f = lin[2 * n + int(round(2.0 * C[i]))]
+            KM[i, 0] = f[0] * y00 + f[1] * y10
+            KM[i, 1] = f[0] * y01 + f[1] * y11
+            KM[i, 2] = f[2] * y00 + f[3] * y10
+            KM[i, 3] = f[2] * y01 + f[3] * y11
+            Kd[i, 0] = f[0] * yd0 + f[1] * yd1 + f[4]
+            Kd[i, 1] = f[2] * yd0 + f[3] * yd1 + f[5]
+        m00, m01, m10, m11, d0, d1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        for i in range(s):
+            bi = B[i]
+            m00 += bi * KM[i, 0]
+            m01 += bi * KM[i, 1]
+            m10 += bi * KM[i, 2]
+            m11 += bi * KM[i, 3]
+            d0 += bi * Kd[i, 0]
+            d1 += bi * Kd[i, 1]
+        maps[n, 0] = 1.0 + h * m00
+        maps[n, 1] = h * m01
+        maps[n, 2] = h * m10
+        maps[n, 3] = 1.0 + h * m11
+        maps[n, 4] = h * d0
+        maps[n, 5] = h * d1
 
 
 @njit(cache=True, nogil=True)
@@ -356,13 +402,39 @@ def hermite_extrema(p0, d0, p1, d1):
     return lo, tlo, hi, thi
 
 
+#: Largest |weight| of an end slope in the cubic Hermite basis: max of theta (1 - theta)^2 on [0, 1].
+HERMITE_SLOPE_WEIGHT = 4.0 / 27.0
+
+
 @njit(cache=True, nogil=True)
 def observe_step(ps, p0, v0, p1, v1, s, r):
     """Fold the in-step extrema of p over a (sub-)step of length ``s`` in regime ``r`` into the
     period record: p_min / p_max from the Hermite interpolant, and the regime bit of a grazing
     excursion that leaves the regime and comes back inside the step (the step's ends, all the
-    kernel checks, stay in ``r``).  Observation only: the step itself is unchanged."""
-    lo, _, hi, _ = hermite_extrema(p0, v0 * s, p1, v1 * s)
+    kernel checks, stay in ``r``).  Observation only: the step itself is unchanged.
+
+    Most steps cannot change the record: the interpolant lies within ``(4/27)(|d0| + |d1|)`` of
+    its end values' range (the Hermite slope weights peak at 4/27), so when that envelope, widened
+    by a rounding margin far above the cubic's evaluation error, stays inside the running p range
+    and on the step's side of every contact boundary not yet flagged, the extrema are not solved
+    for (the record is then exactly what solving would have left).
+    """
+    d0 = v0 * s
+    d1 = v1 * s
+    spread = HERMITE_SLOPE_WEIGHT * (abs(d0) + abs(d1)) + 1e-13 * (abs(p0) + abs(p1) + abs(d0) + abs(d1))
+    lb = min(p0, p1) - spread
+    ub = max(p0, p1) + spread
+    if lb >= ps[PS_PMIN] and ub <= ps[PS_PMAX]:
+        m = int(ps[PS_MASK])
+        if r > 0:
+            quiet = lb >= 1.0 or (m & BIT_GAP) != 0
+        elif r < 0:
+            quiet = ub <= -1.0 or (m & BIT_GAP) != 0
+        else:
+            quiet = (ub < 1.0 or (m & BIT_DRIVE) != 0) and (lb > -1.0 or (m & BIT_BACK) != 0)
+        if quiet:
+            return
+    lo, _, hi, _ = hermite_extrema(p0, d0, p1, d1)
     if lo < ps[PS_PMIN]:
         ps[PS_PMIN] = lo
     if hi > ps[PS_PMAX]:

@@ -34,7 +34,9 @@ from hypoid.numerics.kernels import (
     PS_MASK,
     PS_PMAX,
     PS_PMIN,
+    build_affine_maps,
     dp5_period,
+    regime_bit,
     rk4_period,
     tabulate,
     window_statistics,
@@ -263,6 +265,45 @@ def widest_deviation(J, e0, e1):
 
 
 @njit(cache=True, nogil=True)
+def contact_fixed_point(x, r, prm, w, h, table, maps, built, shift, tol, ps, xs, phi):
+    """The periodic orbit of contact regime ``r`` (+-1), if iterating from ``x`` provably reaches it.
+
+    In one regime the period map is affine, ``x -> Phi x + c``; its fixed point ``xs`` (returned
+    in ``xs`` after one verifying period, whose record is ``ps``) is the orbit.  It is what the
+    stroboscopic loop would converge to from ``x`` when the orbit stays in regime ``r`` over the
+    whole period (``ps``'s mask) with a margin larger than the transient's largest excursion in
+    p, ``max_j |Phi^j e| * max_n |row 0 of the partial maps|`` (``e = x - xs``): then every
+    period of the transient is in regime ``r`` too.  Returns the verifying period's closing
+    error (relative), or ``inf`` when the test fails; ``phi`` (2x2) receives ``Phi``, the
+    orbit's monodromy.
+    """
+    if built[r + 1] == 0:
+        build_affine_maps(table, h, r, prm, RK4_A, RK4_B, RK4_C, maps[r + 1])
+        built[r + 1] = 1
+    a00, a01, a10, a11, c0, c1, row0 = affine_period_map(maps[r + 1])
+    det = (1.0 - a00) * (1.0 - a11) - a01 * a10
+    if not abs(det) > 1e-12:
+        return np.inf
+    phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1] = a00, a01, a10, a11
+    xs0 = ((1.0 - a11) * c0 + a01 * c1) / det
+    xs1 = (a10 * c0 + (1.0 - a00) * c1) / det
+    bound = row0 * transient_excursion(a00, a01, a10, a11, x[0] - xs0, x[1] - xs1)
+    xs[0] = xs0
+    xs[1] = xs1
+    rk4_period(xs, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, np.zeros((0, 3)), 0,
+               np.zeros((0, 2)))
+    if r == 1:
+        margin = ps[PS_PMIN] - 1.0
+    else:
+        margin = -1.0 - ps[PS_PMAX]
+    scale = 1.0 + max(abs(xs0), abs(xs1))
+    dev = max(abs(xs[0] - xs0), abs(xs[1] - xs1)) / scale
+    if int(ps[PS_MASK]) == regime_bit(r) and margin > bound and dev <= tol:
+        return dev
+    return np.inf
+
+
+@njit(cache=True, nogil=True)
 def solve_frequency(prm, w, x0, settings, n_record):
     """Steady response at frequency ``w`` from start state ``x0``.
 
@@ -353,7 +394,28 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
     Jt = np.eye(2)
     vt = np.full(2, np.sqrt(0.5))
     rho_orbit = np.nan  # spectral radius of the steady orbit's monodromy, where a path has it
-    while k < max_periods:
+    Jp = np.empty((2, 2))  # the contact regime's period map (affine part) where it is solved
+    r0 = regime_of(x[0])
+    if shortcut and r0 != 0:
+        # Starting in contact (a sweep continuing along an in-contact branch): the transient from
+        # x stays in contact whenever the fixed point's margin covers its whole excursion, which
+        # the test includes from its very first period, so no period needs integrating first.
+        # If the test fails, the loop below runs (and tests again after one period) as always.
+        dev = contact_fixed_point(x, r0, prm, w, h, table, maps, built, shift, tol, pstats[0], xv, Jp)
+        if dev <= tol:
+            Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = Jp[0, 0], Jp[0, 1], Jp[1, 0], Jp[1, 1]
+            rho_orbit = spectral_radius(Jt)
+            x[0] = xv[0]
+            x[1] = xv[1]
+            orbit[0, 0] = xv[0]
+            orbit[0, 1] = xv[1]
+            residual = dev
+            order = 1
+            win_lo = 0
+            win_hi = 1
+            status = STATUS_OK
+            stats[ST_TRANSIENT] = 0
+    while k < max_periods and status != STATUS_OK:
         if method == METHOD_RK4:
             tangent = k >= tan_start
             rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0,
@@ -374,37 +436,22 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
         mask = int(pstats[k - 1, PS_MASK])
         if shortcut and k - last_try >= 16 and (mask == 1 or mask == 4):
             last_try = k
-            r = 1 if mask == 1 else -1
-            a00, a01, a10, a11, c0, c1, row0 = affine_period_map(maps[r + 1])
-            det = (1.0 - a00) * (1.0 - a11) - a01 * a10
-            if abs(det) > 1e-12:
-                xs0 = ((1.0 - a11) * c0 + a01 * c1) / det
-                xs1 = (a10 * c0 + (1.0 - a00) * c1) / det
-                bound = row0 * transient_excursion(a00, a01, a10, a11, x[0] - xs0, x[1] - xs1)
-                xv[0] = xs0
-                xv[1] = xs1
-                rk4_period(xv, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C,
-                           pstats[k], empty, 0, nojac)
-                if r == 1:
-                    margin = pstats[k, PS_PMIN] - 1.0
-                else:
-                    margin = -1.0 - pstats[k, PS_PMAX]
-                scale = 1.0 + max(abs(xs0), abs(xs1))
-                dev = max(abs(xv[0] - xs0), abs(xv[1] - xs1)) / scale
-                if int(pstats[k, PS_MASK]) == mask and margin > bound and dev <= tol:
-                    Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = a00, a01, a10, a11
-                    rho_orbit = spectral_radius(Jt)
-                    x[0] = xv[0]
-                    x[1] = xv[1]
-                    orbit[0, 0] = xv[0]
-                    orbit[0, 1] = xv[1]
-                    residual = dev
-                    order = 1
-                    win_lo = k
-                    win_hi = k + 1
-                    status = STATUS_OK
-                    stats[ST_TRANSIENT] = k
-                    break
+            dev = contact_fixed_point(x, 1 if mask == 1 else -1, prm, w, h, table, maps, built, shift,
+                                      tol, pstats[k], xv, Jp)
+            if dev <= tol:
+                Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = Jp[0, 0], Jp[0, 1], Jp[1, 0], Jp[1, 1]
+                rho_orbit = spectral_radius(Jt)
+                x[0] = xv[0]
+                x[1] = xv[1]
+                orbit[0, 0] = xv[0]
+                orbit[0, 1] = xv[1]
+                residual = dev
+                order = 1
+                win_lo = k
+                win_hi = k + 1
+                status = STATUS_OK
+                stats[ST_TRANSIENT] = k
+                break
         if accelerate and n_try < len(NEWTON_TRIES) and k >= NEWTON_TRIES[n_try]:
             k_before = k
             while n_try < len(NEWTON_TRIES) and NEWTON_TRIES[n_try] <= k:
