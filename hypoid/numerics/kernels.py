@@ -173,6 +173,18 @@ def rk_step_complex(t0, s, p, v, r, w, prm, A, B, C):
     derivatives.  Same tableau and stage order as the engine's ``direct_step``.
     """
     ns = C.shape[0]
+    cf = np.empty((ns, 2), dtype=np.complex128)
+    for i in range(ns):
+        c, F, k, dk, L, dL = coefficients(t0 + C[i] * s + 0j, w, prm)
+        cf[i, 0] = c
+        cf[i, 1] = F
+    return rk_step_on(cf, s, p, v, r, prm, A, B)
+
+
+@njit(cache=True, nogil=True)
+def rk_step_on(cf, s, p, v, r, prm, A, B):
+    """:func:`rk_step_complex` with the stage coefficients ``cf[i] = (c, F)`` given."""
+    ns = B.shape[0]
     kp = np.zeros(ns, dtype=np.complex128)
     kv = np.zeros(ns, dtype=np.complex128)
     for i in range(ns):
@@ -183,9 +195,8 @@ def rk_step_complex(t0, s, p, v, r, w, prm, A, B, C):
             if a != 0.0:
                 yp += s * a * kp[m]
                 yv += s * a * kv[m]
-        c, F, k, dk, L, dL = coefficients(t0 + C[i] * s + 0j, w, prm)
         kp[i] = yv
-        kv[i] = acceleration(yp, yv, r, c, F, prm)
+        kv[i] = acceleration(yp, yv, r, cf[i, 0], cf[i, 1], prm)
     ap = 0j
     av = 0j
     for i in range(ns):
@@ -197,14 +208,24 @@ def rk_step_complex(t0, s, p, v, r, w, prm, A, B, C):
 @njit(cache=True, nogil=True)
 def step_derivatives(t0, s, p, v, r, w, prm, A, B, C, out):
     """Derivatives of one RK step's end state: ``out[:, 0:2]`` d/d(p, v), ``out[:, 2]`` d/dt0,
-    ``out[:, 3]`` d/ds (rows: p, v), by complex steps of size :data:`CSTEP`."""
+    ``out[:, 3]`` d/ds (rows: p, v), by complex steps of size :data:`CSTEP`.
+
+    The state derivatives leave the stage times real, so their two steps share one set of
+    real stage coefficients; only the time derivatives evaluate coefficients at complex times.
+    """
     e = CSTEP * 1j
+    ns = C.shape[0]
+    cf = np.empty((ns, 2), dtype=np.complex128)
+    for i in range(ns):
+        c, F, k, dk, L, dL = coefficients(t0 + C[i] * s, w, prm)
+        cf[i, 0] = c
+        cf[i, 1] = F
     for q in range(4):
-        tq = t0 + (e if q == 2 else 0j)
-        sq = s + (e if q == 3 else 0j)
-        pq = p + (e if q == 0 else 0j)
-        vq = v + (e if q == 1 else 0j)
-        p1, v1 = rk_step_complex(tq, sq, pq, vq, r, w, prm, A, B, C)
+        if q < 2:
+            p1, v1 = rk_step_on(cf, s + 0j, p + (e if q == 0 else 0j), v + (e if q == 1 else 0j), r, prm, A, B)
+        else:
+            p1, v1 = rk_step_complex(t0 + (e if q == 2 else 0j), s + (e if q == 3 else 0j), p + 0j, v + 0j,
+                                     r, w, prm, A, B, C)
         out[0, q] = p1.imag / CSTEP
         out[1, q] = v1.imag / CSTEP
 

@@ -25,7 +25,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.equation import ETA, TP, coefficients, mesh_force, regime_of
+from hypoid.numerics.equation import (ETA, NCOEF, TP, coefficient_table, coefficients, grid_phases, mesh_force,
+                                      regime_of)
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP, impact_from_mask
 from hypoid.numerics.kernels import (
     controller,
@@ -38,7 +39,6 @@ from hypoid.numerics.kernels import (
     dp5_period,
     regime_bit,
     rk4_period,
-    tabulate,
     window_statistics,
 )
 from hypoid.numerics.tangent import (
@@ -310,7 +310,7 @@ def solve_frequency(prm, w, x0, settings, n_record):
     Returns ``(stats, x_end, record)``; ``record`` holds ``(p, v, Fd)`` on the uniform grid of
     ``n_record`` further steady periods (``n_record * N + 1`` rows).
     """
-    return solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)))
+    return solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)), np.empty((0, 2)))
 
 
 @njit(cache=True, nogil=True)
@@ -325,10 +325,12 @@ def fill_samples(samples, orbit, m):
 
 
 @njit(cache=True, nogil=True)
-def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
+def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
     """:func:`solve_frequency` that also fills ``samples`` (``(K, 2)``, K >= 0): the state
     ``(p, p')`` at the ends of the last K mesh periods of the steady window, oldest first, the
-    last row the end state.
+    last row the end state.  ``phases`` is :func:`~hypoid.numerics.equation.grid_phases` of this
+    frequency's step count when the caller has it (a sweep keeps it while N stays the same), or
+    any array of another length to have it computed here.
 
     At a converged point of period m the window is the orbit itself, so the samples are its m
     stroboscopic points continued periodically (no extra integration: the test that declared
@@ -351,7 +353,10 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples):
     hmax = min(period, 2.0 * np.pi) / settings[S_HMAX_DIV]
 
     if method == METHOD_RK4:
-        table = tabulate(w, prm, n_steps)
+        if phases.shape[0] != 2 * n_steps:
+            phases = grid_phases(n_steps)
+        table = np.empty((2 * n_steps + 1, NCOEF))
+        coefficient_table(w, prm, phases, table)
     else:
         table = np.zeros((1, 6))
     maps = np.zeros((3, n_steps if method == METHOD_RK4 else 1, 6))
@@ -656,8 +661,12 @@ def sweep_branch(prm, frequencies, x0, settings):
     ends = np.empty((n, 2))
     samples = np.empty((n, int(settings[S_SAMPLES]), 2))
     x = x0.copy()
+    phases = np.empty((0, 2))  # grid_phases of the current step count, shared while it holds
     for i in range(n):
-        st, xe, _ = solve_frequency_sampled(prm, frequencies[i], x, settings, 0, samples[i])
+        n_steps = steps_per_period(frequencies[i], settings[S_STEPS])
+        if settings[S_METHOD] == METHOD_RK4 and phases.shape[0] != 2 * n_steps:
+            phases = grid_phases(n_steps)
+        st, xe, _ = solve_frequency_sampled(prm, frequencies[i], x, settings, 0, samples[i], phases)
         out[i] = st
         ends[i, 0] = xe[0]
         ends[i, 1] = xe[1]

@@ -1,0 +1,121 @@
+"""The fixed-step kernel's per-frequency set-up equals the direct evaluation it replaces (#15).
+
+The coefficient table comes from one phase table per step count (no cosine per frequency), the
+affine step maps from 2x2 stage algebra, and in-step extrema are solved for only where they can
+change the period record.  Each is checked here against the slow, direct path: the coefficients
+evaluated at the grid times, the generic RK4 step applied to the origin and the unit vectors with
+coefficients evaluated at the stage times, and the Hermite extrema solved at every step.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hypoid
+from hypoid.model.layout import DAMPING_MODEL, HEADER, NHARM, VISCOUS
+from hypoid.numerics import kernels as kk
+from hypoid.numerics import steady as sk
+from hypoid.numerics.equation import coefficient_row
+from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP
+from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
+
+
+def three_harmonic_case(viscous: bool = False) -> np.ndarray:
+    """Table 2's Tp 2.01 case with three harmonics per mesh quantity (random amplitudes, phases)."""
+    base = hypoid.LoadCase.from_table(2.01).to_array()
+    rng = np.random.default_rng(7)
+    nh = 3
+    prm = np.concatenate([base[:HEADER], np.zeros(4 * 2 * nh)])
+    prm[NHARM] = nh
+    for q in range(4):
+        for n in range(nh):
+            i = HEADER + 2 * nh * q + 2 * n
+            prm[i] = rng.uniform(0.005, 0.3) / (n + 1)
+            prm[i + 1] = rng.uniform(-np.pi, np.pi)
+    if viscous:
+        prm[DAMPING_MODEL] = VISCOUS
+    return prm
+
+
+CASES = {"table2": hypoid.LoadCase.from_table(0.99).to_array(), "three_harmonics": three_harmonic_case(),
+         "viscous": three_harmonic_case(viscous=True)}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("w", [0.13, 0.71, 1.0, 2.37])
+def test_coefficient_table_equals_direct_evaluation_at_the_grid_times(name, w):
+    prm = CASES[name]
+    n = sk.steps_per_period(w, 256)
+    h = 2 * np.pi / w / n
+    table = kk.tabulate(w, prm, n)
+    direct = np.empty_like(table)
+    for j in range(table.shape[0]):
+        coefficient_row(0.5 * h * j, w, prm, direct[j])
+    scale = np.max(np.abs(direct), axis=0)
+    assert np.max(np.abs(table - direct) / scale) < 1e-13
+
+
+@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("regime", [1, 0, -1])
+def test_affine_maps_equal_the_generic_rk4_step_of_the_origin_and_unit_vectors(name, regime):
+    prm = CASES[name]
+    w = 0.83
+    n = sk.steps_per_period(w, 256)
+    h = 2 * np.pi / w / n
+    maps = np.zeros((n, 6))
+    kk.build_affine_maps(kk.tabulate(w, prm, n), h, regime, prm, RK4_A, RK4_B, RK4_C, maps)
+    stage_cf, K, ytmp, _ = kk.stage_workspace(4)
+    out = np.empty(5)
+    worst = 0.0
+    for step in range(0, n, 37):
+        ends = []
+        for start in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)):
+            y = np.zeros(5)
+            y[:2] = start
+            kk.direct_step(step * h, y, h, regime, w, prm, 0.0, RK4_A, RK4_B, RK4_C, stage_cf, K, ytmp, out)
+            ends.append(out[:2].copy())
+        o, e1, e2 = ends
+        expected = np.array([e1[0] - o[0], e2[0] - o[0], e1[1] - o[1], e2[1] - o[1], o[0], o[1]])
+        worst = max(worst, float(np.max(np.abs(maps[step] - expected))))
+    assert worst < 1e-13
+
+
+def record_solving_every_step(ps, p0, v0, p1, v1, s, r):
+    """The period record after one step with the Hermite extrema always solved for."""
+    ps = ps.copy()
+    lo, _, hi, _ = kk.hermite_extrema(p0, v0 * s, p1, v1 * s)
+    ps[kk.PS_PMIN] = min(ps[kk.PS_PMIN], lo)
+    ps[kk.PS_PMAX] = max(ps[kk.PS_PMAX], hi)
+    m = int(ps[kk.PS_MASK])
+    if r > 0 and lo < 1.0 or r < 0 and hi > -1.0:
+        m |= BIT_GAP
+    if r == 0 and hi >= 1.0:
+        m |= BIT_DRIVE
+    if r == 0 and lo <= -1.0:
+        m |= BIT_BACK
+    ps[kk.PS_MASK] = m
+    return ps
+
+
+def test_in_step_extrema_skipped_only_where_solving_would_not_change_the_record():
+    rng = np.random.default_rng(3)
+    skipped = 0
+    for trial in range(20000):
+        r = int(rng.integers(-1, 2))
+        centre = {1: 1.0 + rng.exponential(0.05), 0: rng.uniform(-1, 1), -1: -1.0 - rng.exponential(0.05)}[r]
+        p0 = centre + rng.normal(0, 0.02)
+        p1 = p0 + rng.normal(0, 0.02)
+        v0, v1 = rng.normal(0, 1.0, 2)
+        s = 10 ** rng.uniform(-3, -1)
+        ps = np.zeros(kk.NPS)
+        kk.reset_period_stats(ps)
+        ps[kk.PS_PMIN] = min(p0, p1) - abs(rng.normal(0, 0.01))
+        ps[kk.PS_PMAX] = max(p0, p1) + abs(rng.normal(0, 0.01))
+        ps[kk.PS_MASK] = float(rng.integers(0, 8))
+        expected = record_solving_every_step(ps, p0, v0, p1, v1, s, r)
+        got = ps.copy()
+        kk.observe_step(got, p0, v0, p1, v1, s, r)
+        assert np.array_equal(got, expected), (trial, r, p0, v0, p1, v1, s)
+        lo, _, hi, _ = kk.hermite_extrema(p0, v0 * s, p1, v1 * s)
+        skipped += lo >= ps[kk.PS_PMIN] and hi <= ps[kk.PS_PMAX]
+    assert skipped > 1000  # the cases the guard is for occur in the sample
