@@ -14,8 +14,11 @@ Measured per tree (warm: every worker first runs each task once):
 * ``map_cell``: boundary-map cells (one sweep up and down + refined jumps, one core), at a few
   (Tp, zeta) of the 30 x 20 map; the full map's time on 2 cores is extrapolated from them.
 
-Also checked: the current tree with ``SolverSettings(accelerate=False)`` reproduces the previous
-release's sweeps bit for bit, and the accelerated sweeps agree with them to 1e-7.
+Also checked: the current tree's sweeps (``accelerate=False`` and the default) against the
+previous release's -- the same impact types, periods and status, and the worst relative
+difference in Fd STD / mean (rounding level since #15's tabulation; bit for bit before).
+
+Wall times and process CPU times are both printed (CPU is steadier on a shared machine).
 
 Run: ``python benchmarks/bench_release.py --base 77cac78 [--rounds 3]``.
 """
@@ -51,19 +54,25 @@ plain = {}
 if "accelerate" in SolverSettings.param:
     plain = {"settings": SolverSettings(accelerate=False)}
 
-def best(f, n=3):
+cpu = {}
+
+def best(f, n=3, key=None):
+    """Best wall time of n warm runs; the best process CPU time goes to cpu[key]."""
     f()
-    b = float("inf")
+    b = c = float("inf")
     for _ in range(n):
-        t = time.perf_counter(); f(); b = min(b, time.perf_counter() - t)
+        t, u = time.perf_counter(), time.process_time(); f()
+        b, c = min(b, time.perf_counter() - t), min(c, time.process_time() - u)
+    if key:
+        cpu[key + "_cpu"] = c
     return b
 
 res = {}
 if "sweeps" in tasks:
-    res["work_unit"] = best(lambda: hypoid.sweep(c201))
-    res["tp099"] = best(lambda: hypoid.sweep(c099))
+    res["work_unit"] = best(lambda: hypoid.sweep(c201), key="work_unit")
+    res["tp099"] = best(lambda: hypoid.sweep(c099), key="tp099")
     r = hypoid.sweep(c201)
-    res["jumps"] = best(lambda: find_jumps(r, refine=True), 2)
+    res["jumps"] = best(lambda: find_jumps(r, refine=True), 2, key="jumps")
     res["jump_w"] = [j.w for j in find_jumps(r, refine=True).jumps]
     arrays = {}
     for name, case in (("tp201", c201), ("tp099", c099)):
@@ -74,11 +83,14 @@ if "sweeps" in tasks:
     np.savez(out_npz, **arrays)
 if "map" in tasks:
     cells = json.loads(sys.argv[3])
-    ts = []
+    ts, cs = [], []
     for tp, z in cells:
         case = hypoid.LoadCase.from_table(tp, zeta=z)
-        ts.append(best(lambda: boundary_cell(case, g, SolverSettings(), refine=True), 1))
+        ts.append(best(lambda: boundary_cell(case, g, SolverSettings(), refine=True), 1, key="cell"))
+        cs.append(cpu["cell_cpu"])
     res["map_cell"] = float(np.mean(ts))
+    res["map_cell_cpu"] = float(np.mean(cs))
+res.update({k: v for k, v in cpu.items() if k != "cell_cpu"})
 print(json.dumps(res))
 '''
 
@@ -97,6 +109,30 @@ def run_worker(tree: Path, tasks: str, npz: Path) -> dict:
     out = subprocess.run([sys.executable, "-c", WORKER, str(npz), tasks, json.dumps(MAP_CELLS)],
                          env=env, capture_output=True, text=True, check=True, cwd=str(tree))
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def compare(prev, cur, tag: str) -> tuple[bool, float]:
+    """The current tree's ``tag`` sweeps against the previous release's: equal impact types,
+    periods and status, and the worst relative difference in Fd STD / mean at converged points."""
+    worst = 0.0
+    flags_equal = True
+    for name in ("tp201", "tp099"):
+        ok = prev[f"{name}_default_status"] == 0
+        for col in ("fd_std", "fd_mean"):
+            a, b = prev[f"{name}_default_{col}"][ok], cur[f"{name}_{tag}_{col}"][ok]
+            worst = max(worst, float(np.max(np.abs(a - b) / np.abs(a))))
+        for col in ("impact", "period", "status"):
+            flags_equal &= bool(np.array_equal(prev[f"{name}_default_{col}"], cur[f"{name}_{tag}_{col}"]))
+    return flags_equal, worst
+
+
+def cpu_ratio(p: dict, c: dict, key: str) -> str:
+    """Process CPU times (both threads of a two-branch sweep) and their ratio, where measured:
+    on a machine shared with other jobs they are steadier than the wall times."""
+    k = key + "_cpu"
+    if k not in p or k not in c:
+        return "n/a"
+    return f"{p[k] * 1e3:.1f} -> {c[k] * 1e3:.1f} ms, {p[k] / c[k]:.2f}x"
 
 
 def main(argv=None) -> None:
@@ -121,15 +157,7 @@ def main(argv=None) -> None:
         prev, cur = (np.load(npz[k]) for k in ("previous", "current"))
         bitwise = all(np.array_equal(prev[k.replace("plain", "default")], cur[k], equal_nan=True)
                       for k in cur.files if "_plain_" in k)
-        worst = 0.0
-        flags_equal = True
-        for name in ("tp201", "tp099"):
-            ok = prev[f"{name}_default_status"] == 0
-            for col in ("fd_std", "fd_mean"):
-                a, b = prev[f"{name}_default_{col}"][ok], cur[f"{name}_default_{col}"][ok]
-                worst = max(worst, float(np.max(np.abs(a - b) / np.abs(a))))
-            for col in ("impact", "period", "status"):
-                flags_equal &= bool(np.array_equal(prev[f"{name}_default_{col}"], cur[f"{name}_default_{col}"]))
+        agreement = {tag: compare(prev, cur, tag) for tag in ("plain", "default")}
 
     p, c = best["previous"], best["current"]
     print(f"previous release: {args.base} (git worktree {trees['previous'].name}); current: {ROOT.name}")
@@ -137,19 +165,22 @@ def main(argv=None) -> None:
     rows = [("work unit Tp 2.01 (482 points)", "work_unit"), ("Tp 0.99 sweep (482 points)", "tp099"),
             ("find_jumps on the Tp 2.01 sweep", "jumps")]
     for label, key in rows:
-        print(f"{label:34s}{p[key] * 1e3:9.1f}ms{c[key] * 1e3:9.1f}ms{p[key] / c[key]:9.2f}x")
+        print(f"{label:34s}{p[key] * 1e3:9.1f}ms{c[key] * 1e3:9.1f}ms{p[key] / c[key]:9.2f}x"
+              f"   (CPU: {cpu_ratio(p, c, key)})")
     dash_p, dash_c = p["work_unit"] + p["jumps"], c["work_unit"] + c["jumps"]
     print(f"{'dashboard default: sweep + jumps':34s}{dash_p * 1e3:9.1f}ms{dash_c * 1e3:9.1f}ms{dash_p / dash_c:9.2f}x")
     if "map_cell" in p:
         n_cells = 30 * 20
         print(f"{'boundary-map cell (mean of %d)' % len(MAP_CELLS):34s}{p['map_cell'] * 1e3:9.1f}ms"
-              f"{c['map_cell'] * 1e3:9.1f}ms{p['map_cell'] / c['map_cell']:9.2f}x")
+              f"{c['map_cell'] * 1e3:9.1f}ms{p['map_cell'] / c['map_cell']:9.2f}x   (CPU: {cpu_ratio(p, c, 'map_cell')})")
         print(f"{'30 x 20 map on 2 cores (extrap.)':34s}{p['map_cell'] * n_cells / 2:10.1f}s"
               f"{c['map_cell'] * n_cells / 2:10.1f}s")
     print(f"located jumps (Tp 2.01): previous {p['jump_w']}, current {c['jump_w']}")
     print(f"accelerate=False equals the previous release bit for bit: {bitwise}")
-    print(f"accelerated vs previous: same impact/period/status {flags_equal}, "
-          f"worst relative difference in Fd STD/mean {worst:.1e}")
+    for tag, label in (("plain", "accelerate=False"), ("default", "accelerated")):
+        flags_equal, worst = agreement[tag]
+        print(f"{label} vs previous: same impact/period/status {flags_equal}, "
+              f"worst relative difference in Fd STD/mean {worst:.1e}")
 
 
 if __name__ == "__main__":
