@@ -50,7 +50,7 @@ def main(argv=None) -> int:
     w1, c1 = _clock()
     t_star, cpu_star = w1 - w0, c1 - c0
     w0, c0 = _clock()
-    exact = xb.critical_loads(zetas)
+    exact = xb.critical_loads(zetas, back_grazing=True)
     w1, c1 = _clock()
     t_exact, cpu_exact = w1 - w0, c1 - c0
     same = all(a.tp_star == b.tp_star or not (np.isfinite(a.tp_star) or np.isfinite(b.tp_star))

@@ -26,7 +26,7 @@ LONG = resolve_settings(max_periods=5000)
 @functools.lru_cache(maxsize=None)
 def series():
     """Tp*(zeta) and Tp_g(zeta) at zeta 0.04 and 0.06 (the cusp continued in zeta)."""
-    return {r.zeta: r for r in xb.critical_loads([0.04, 0.06])}
+    return {r.zeta: r for r in xb.critical_loads([0.04, 0.06], back_grazing=True)}
 
 
 def _hysteresis(tp, zeta, lo, hi, step=5e-5, case=None):

@@ -143,7 +143,8 @@ def cmd_boundary(args) -> int:
     case = LoadCase.from_table(seed, zeta=float(args.zeta[np.argmin(np.abs(args.zeta - 0.04))]), table=table,
                                extrapolate=args.extrapolate)
     res = xb.critical_loads(args.zeta, case=case, tp_seed=seed, fixed_mesh=args.fixed_mesh, table=table,
-                            extrapolate=args.extrapolate, w_min=args.w_min, w_max=args.w_max, settings=settings)
+                            extrapolate=args.extrapolate, w_min=args.w_min, w_max=args.w_max, settings=settings,
+                            back_grazing=True)
     rows = [_physical(r.to_dict(), system) for r in res]
     doc = dict(base, parameter="tp", tp_seed=seed, critical_loads=rows,
                curves=_series_curves(rows, "tp_star", "tp_grazing", "tp_back_grazing", "zeta"))

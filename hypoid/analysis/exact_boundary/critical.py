@@ -139,7 +139,7 @@ def _cusps_of(path, kind_case, windows, w_min, w_max, settings, n_min, lam_range
 
 def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01, fixed_mesh: bool = False,
                    table=None, extrapolate: bool = False, w_min: float = 0.1, w_max: float = 2.5,
-                   settings=None, grazing: bool = True, back_grazing: bool = True) -> list:
+                   settings=None, grazing: bool = True, back_grazing: bool = False) -> list:
     """Tp*(zeta), Tp_g(zeta) and the back-side grazing load Tp_b(zeta) over the damping ratios ``zetas``.
 
     The cusp is located once (folds of the hysteresis loops at the case's load and damping --
@@ -149,7 +149,8 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
     ``fixed_mesh`` the mesh of ``case`` (default: the table's at ``tp_seed``) stays fixed while
     Tp varies; otherwise the table's load-dependent mesh is used.  With ``back_grazing`` the
     top of the back-side grazing curve (seeded where the seed case's sweep first reaches p = -1)
-    is continued in zeta the same way.
+    is continued in zeta the same way (off by default: where that continuation fails the top
+    is found afresh from a sweep, which can make a long series several times slower).
     """
     zetas = np.asarray(zetas, float).ravel()
     if zetas.size == 0 or not np.all(np.isfinite(zetas)) or np.any(zetas <= 0) or np.any(zetas > 1):
