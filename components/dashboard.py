@@ -16,6 +16,7 @@ from panel.viewable import Viewer
 from .compute import SweepRunner
 from .controls import Controls
 from .downloads import DownloadsView
+from .bifurcation import BifurcationView
 from .gallery import GalleryView
 from .inspector import InspectorView
 from .lifecycle import SessionBusyIndicator, release_links, serve_resources_locally, track
@@ -38,7 +39,7 @@ THREADS = 4
 URL_PARAMS = {n: n for n in ("tp", "zeta", *HARMONIC_PARAMS, "w_min", "w_max", "w_step", "method")}
 URL_SELECTION = {"branch": "branch", "w": "w"}
 #: The tabs, by the name the URL gives them (``tab=map``), and the map's view (``map_view=up``).
-TABS = ("spectra", "map", "gallery")
+TABS = ("spectra", "map", "gallery", "bifurcation")
 URL_MAP = {"tab": "tab", "view": "map_view"}
 
 # HoloViews' Bokeh backend; in a notebook also BokehJS and Panel with every script and stylesheet
@@ -107,6 +108,7 @@ class Dashboard(Viewer):
         self.spectra = SpectrumView(runner=self.runner, selection=self.selection, display=self.display)
         self.inspector = InspectorView(runner=self.runner, selection=self.selection, display=self.display)
         self.gallery = GalleryView(runner=self.runner, display=self.display)
+        self.bifurcation = BifurcationView(runner=self.runner, display=self.display)
         self.verdict = VerdictView(runner=self.runner, display=self.display)
         self.downloads = DownloadsView(runner=self.runner, display=self.display)
         self.map_view = OperatingMapView(runner=self.map_runner, params=self.params, selection=self.selection,
@@ -125,7 +127,8 @@ class Dashboard(Viewer):
                                        sizing_mode="stretch_width")
         self.tabs = pn.Tabs(("Spectra & inspector", pn.Column(self.spectra, self.inspector,
                                                                sizing_mode="stretch_width")),
-                            ("Operating map", self.map_view), ("Impact gallery", self.gallery), dynamic=True,
+                            ("Operating map", self.map_view), ("Impact gallery", self.gallery),
+                            ("Bifurcation diagram", self.bifurcation), dynamic=True,
                             active=TABS.index(self.map_state.tab), sizing_mode="stretch_width")
         self.tabs.param.watch(self._on_tab, ["active"])
         self.map_state.param.watch(self._on_tab_state, ["tab"])

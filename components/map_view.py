@@ -34,7 +34,8 @@ HELP = ("Each cell is one point of the up or down sweep at that load (a row = on
 class MapState(param.Parameterized):
     """What the tab shows (URL-synced with the tab itself)."""
 
-    tab = param.Selector(default="spectra", objects=["spectra", "map", "gallery"], doc="The dashboard's tab")
+    tab = param.Selector(default="spectra", objects=["spectra", "map", "gallery", "bifurcation"],
+                         doc="The dashboard's tab")
     view = param.Selector(default="worst", objects=list(VIEWS), label="Cells show")
 
 

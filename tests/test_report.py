@@ -110,7 +110,7 @@ def test_case_report_contents_match_the_analysis(default_report):
     # one time history + phase plane (+ Fd) per impact type present
     present = {ImpactType(int(c)).name for c in set(result.dataset["impact"].values.ravel())}
     assert {r["type"] for r in data["representatives"]} == present == {"N1", "S1", "D"}
-    assert roots(page) == 2 + 3 * len(present)
+    assert roots(page) == 3 + 3 * len(present)  # spectra, bifurcation diagram, the gallery
     for t in present:
         assert f"<h3>{t}: {ImpactType[t].family}</h3>" in page
     # provenance
@@ -129,7 +129,7 @@ def test_case_report_from_a_case_runs_the_sweep_it_describes():
     assert data["settings"]["steps_per_period"] == 128
     assert data["frequency"] == {"min": 0.5, "max": 1.5, "points": 21}
     assert data["jumps"]["jumps"] == [] and "No jump in this sweep." in page
-    assert data["impact_counts"]["up"]["N1"] == 21 and roots(page) == 2 + 3
+    assert data["impact_counts"]["up"]["N1"] == 21 and roots(page) == 3 + 3
     with pytest.raises(hypoid.ValidationError):
         case_report("not a case")
 
@@ -241,8 +241,11 @@ def test_paper_report_is_self_contained_and_has_every_figure(paper_report):
     for fig in ("Figure 2 (a–e)", "Figure 2 (f–j) and Figure 3", "Figure 4 (a–d)", "Figure 4 (e–h) and Figure 5",
                 "Figure 7", "Figure 8", "Figure 9"):
         assert f">{fig}" in page, fig
-    # 5 loads and 4 damping ratios x (STD, mean), Fig. 7, 11 time points x (p, Fd)
-    assert roots(page) == 2 * 5 + 2 * 4 + 1 + 2 * 11
+    # 5 loads and 4 damping ratios x (STD, mean), Fig. 7, 11 time points x (p, Fd), and a
+    # bifurcation diagram per load whose sweep leaves period 1 (Tp 0.99 at least)
+    diagrams = page.count('id="bifurcation-tp')
+    assert diagrams >= 1 and 'id="bifurcation-tp0.99"' in page
+    assert roots(page) == 2 * 5 + 2 * 4 + 1 + 2 * 11 + diagrams
 
 
 @pytest.mark.slow

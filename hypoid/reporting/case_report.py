@@ -32,9 +32,11 @@ from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 from hypoid.model.errors import ValidationError
 from hypoid.model.units import TABLE1_ASSUMPTIONS, PhysicalSystem
 from hypoid.numerics.impact import ImpactType
+from hypoid.numerics.tangent import MOTION_NAMES
 from hypoid.reporting import plots
 from hypoid.reporting.gallery import representatives
 from hypoid.reporting.offline import OfflineDocument, ensure_holoviews
+from hypoid.reporting.bifurcation_figure import BifurcationFigure
 from hypoid.reporting.spectrum_figure import SpectrumFigure
 from hypoid.solve.settings import SolverSettings
 from hypoid.solve.sweep import SweepResult, simulate, sweep
@@ -113,6 +115,34 @@ def spectrum_pair(doc: OfflineDocument, result: SweepResult, jumps, title: str =
     doc.plot(std)
     doc.plot(mean)
     return [std, mean]
+
+
+def add_bifurcation_diagram(doc: OfflineDocument, result: SweepResult, units: DisplayUnits = DIMENSIONLESS,
+                            title: str = "", name_suffix: str = "") -> None:
+    """The bifurcation diagram (:mod:`hypoid.reporting.bifurcation_figure`, the dashboard's) and a
+    count of the kinds of motion, where the sweep kept stroboscopic samples."""
+    if "sample_p" not in result.dataset:
+        return
+    doc.heading(f"{title}Bifurcation diagram", level=3, anchor=f"bifurcation{name_suffix}")
+    doc.text("Stroboscopic samples of p (t = kT, the last periods of each point's steady window): a "
+             "period-m response shows m dots, a non-periodic one a cloud; hollow markers are points "
+             "that are not periodic (magenta chaotic, purple quasi-periodic, grey not converged).", css="note")
+    bf = BifurcationFigure(units=units)
+    bf.update(result)
+    bf.figure.name += name_suffix
+    for src in bf.sources.values():
+        src.name += name_suffix
+    doc.plot(bf.figure)
+    motion = result.dataset["motion"].values.astype(int)
+    lam = result.dataset["lyapunov"].values
+    rows = []
+    for code, name in enumerate(MOTION_NAMES):
+        n = int((motion == code).sum())
+        if n:
+            vals = lam[(motion == code) & np.isfinite(lam)]
+            rows.append([name.replace("_", "-"), n, fmt(float(vals.max()), 5) if vals.size else "–"])
+    doc.table(["motion", "points", "largest λ max"], rows,
+              caption="Kinds of motion from the largest Lyapunov exponent λ (per unit dimensionless time)")
 
 
 def parameter_rows(case: LoadCase) -> tuple[list, list]:
@@ -304,6 +334,8 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
     if flagged:
         doc.table(["branch", "ω/ωn", "status", "Fd STD", "Fd mean"], flagged,
                   caption=f"Flagged points ({len(flagged)}): hollow grey markers above; not a steady response")
+
+    add_bifurcation_diagram(doc, result, display)
 
     doc.heading("Boundary verdict and jumps", anchor="jumps")
     doc.table(["criterion", "value"], [

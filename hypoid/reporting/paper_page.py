@@ -13,7 +13,8 @@ from pathlib import Path
 
 from hypoid.reporting.offline import OfflineDocument
 from hypoid.reporting.paper import CLOSE_UP_LOAD, FIGURE3_BANDS, FIGURE8_UP, FIGURE9_DOWN, Reproduction, reproduce
-from hypoid.reporting.case_report import PAPER_REFERENCE, history_plots, provenance_rows, spectrum_figure
+from hypoid.reporting.case_report import (PAPER_REFERENCE, add_bifurcation_diagram, history_plots, provenance_rows,
+                                          spectrum_figure)
 
 GRID_HEIGHT = 300
 LETTERS = "abcdefghijklmnop"
@@ -115,6 +116,13 @@ def render(rep: Reproduction, path=None) -> str:
                        xlim=(0.75, 1.25), tag="fig7", marks=sorted(set(FIGURE8_UP) | set(FIGURE9_DOWN))))
     _time_domain(doc, rep, "8", "up", FIGURE8_UP, rep.up)
     _time_domain(doc, rep, "9", "down", FIGURE9_DOWN, rep.down)
+
+    # beyond the paper: the loads whose sweeps leave period 1 (period doubling, other motion)
+    doc.heading("Beyond the paper: bifurcation diagrams", anchor="bifurcation")
+    for tp, study in rep.loads.items():
+        ds = study.result.dataset
+        if "sample_p" in ds and bool(((ds["period"] != 1) | (ds["motion"] != 1)).any()):
+            add_bifurcation_diagram(doc, study.result, title=f"Tp {tp}: ", name_suffix=f"-tp{tp:g}")
 
     from hypoid.reporting.boundary import add_exact_section
 

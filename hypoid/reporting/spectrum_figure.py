@@ -16,6 +16,7 @@ from bokeh.transform import factor_cmap, factor_mark
 
 from hypoid import ImpactType
 from hypoid.model.display import DIMENSIONLESS, DisplayUnits
+from hypoid.numerics.tangent import MOTION_NAMES
 
 from hypoid.reporting import plots
 
@@ -24,6 +25,9 @@ _MARKERS = ["circle", "triangle"]
 #: Sweep point status (``SweepResult.dataset["status"]``) as shown in the hover and legend.
 STATUS_NAMES = {0: "ok", 1: "not converged", 2: "diverged"}
 FLAG_COLOR = "#616161"
+#: A point that is not periodic but whose Lyapunov exponent settled is labelled by its motion
+#: (``SweepResult`` variable ``motion``), in a colour of its own: chaos stands out.
+MOTION_LABELS = {"chaotic": ("chaotic (λ > 0)", "#c2185b"), "quasi_periodic": ("quasi-periodic (λ ≈ 0)", "#6a1b9a")}
 
 
 def _scaled(cols: dict, units: DisplayUnits, x: tuple = (), y: tuple = ()) -> dict:
@@ -44,7 +48,7 @@ def marker_columns(result, var: str, units: DisplayUnits = DIMENSIONLESS) -> dic
     """Columns of the marker source: one row per point and branch, in ``units`` (``w`` keeps
     the model frequency ω/ωn, ``rpm`` is the pinion speed in physical units)."""
     cols = {k: [] for k in ("frequency", "value", "fd_std", "fd_mean", "w", "rpm", "branch", "type", "label",
-                            "status", "fill", "edge")}
+                            "status", "fill", "edge", "motion", "lyapunov")}
     if result is None:
         return cols
     df = plots.points_frame(result)
@@ -53,13 +57,23 @@ def marker_columns(result, var: str, units: DisplayUnits = DIMENSIONLESS) -> dic
     status = np.concatenate([result.branch(d)["status"].values for d in result.directions]).astype(int)
     flags = [STATUS_NAMES.get(int(c), "not converged") for c in status]
     labels = [plots.impact_label(ImpactType[n]) if n != "UNKNOWN" else "unknown" for n in names]
+    ds = result.dataset
+    if "motion" in ds:
+        motion = [MOTION_NAMES[int(c)] for d in result.directions for c in ds["motion"].sel(direction=d).values]
+        lam = np.concatenate([ds["lyapunov"].sel(direction=d).values for d in result.directions])
+    else:  # a sweep file written before the exponents existed
+        motion, lam = ["–"] * len(names), np.full(len(names), np.nan)
+    flags = [MOTION_LABELS[m][0] if m in MOTION_LABELS else f for m, f in zip(motion, flags)]
     w = df["frequency"].to_numpy()
     cols = {"frequency": w, "value": df[var].to_numpy(),
             "fd_std": df["fd_std"].to_numpy(), "fd_mean": df["fd_mean"].to_numpy(), "w": w,
             "rpm": units.speed.to_display(w) if units.speed else np.full(w.size, np.nan),
             "branch": df["branch"].tolist(), "type": names,
             "label": [lab if c == 0 else f for lab, c, f in zip(labels, status, flags)], "status": flags,
-            "fill": np.where(status == 0, 1.0, 0.0), "edge": np.where(status == 0, "white", FLAG_COLOR).tolist()}
+            "fill": np.where(status == 0, 1.0, 0.0),
+            "edge": [("white" if c == 0 else MOTION_LABELS[m][1] if m in MOTION_LABELS else FLAG_COLOR)
+                     for c, m in zip(status, motion)],
+            "motion": [m.replace("_", "-") for m in motion], "lyapunov": lam}
     return _scaled(cols, units, x=("frequency",), y=("value", "fd_std", "fd_mean"))
 
 
@@ -76,7 +90,8 @@ def marker_tooltips(units: DisplayUnits) -> list:
     speed = [(units.speed.short, f"@rpm{{{units.speed.fmt}}}"), ("ω/ωn", "@w{0.000}")] if units.speed else []
     return [(f.short, f"@frequency{{{f.fmt}}}"), *speed, ("branch", "@branch"),
             (units.fd_std.short, f"@fd_std{{{force.fmt}}}"), (units.fd_mean.short, f"@fd_mean{{{force.fmt}}}"),
-            ("impact type", "@label"), ("status", "@status")]
+            ("impact type", "@label"), ("status", "@status"), ("motion", "@motion"),
+            ("λ max", "@lyapunov{0.00000}")]
 
 
 def orbit_tooltips(units: DisplayUnits) -> tuple[list, list]:
@@ -197,9 +212,10 @@ class SpectrumFigure:
                            line_width=1.5)
         legend.append(LegendItem(label="Fs = (1 + η) Tp", renderers=[fs_line]))
         self.markers = ColumnDataSource(marker_columns(None, var), name=f"markers-{var}")
-        labels = [plots.impact_label(t) for t in plots.IMPACTS] + ["unknown", "not converged", "diverged"]
+        labels = [plots.impact_label(t) for t in plots.IMPACTS] + ["unknown", "not converged", "diverged"] \
+            + [lab for lab, _ in MOTION_LABELS.values()]
         colors = [plots.IMPACT_COLORS[t] for t in plots.IMPACTS] + [plots.IMPACT_COLORS[ImpactType.UNKNOWN]] \
-            + [FLAG_COLOR] * 2
+            + [FLAG_COLOR] * 2 + [c for _, c in MOTION_LABELS.values()]
         self.marker_renderer = fig.scatter(
             "frequency", "value", source=self.markers, size=7, line_color="edge", line_width=0.5,
             fill_alpha="fill",

@@ -1,0 +1,81 @@
+"""The bifurcation diagram (#18): the figure shared by the dashboard and the reports, the spectra's
+marking of the kind of motion, and the dashboard tab in Chromium."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hypoid
+from hypoid.reporting.bifurcation_figure import BifurcationFigure
+from hypoid.reporting.spectrum_figure import marker_columns
+
+from dashboard_browser import browser_page, chromium_path, served_dashboard, wait_for_spectra
+from dashboard_browser import wait_until
+from helpers import assert_self_contained
+
+TP099 = hypoid.LoadCase.from_table(0.99)
+
+
+@pytest.fixture(scope="module")
+def result():
+    return hypoid.sweep(TP099, hypoid.frequency_grid(1.70, 2.20, 0.01))
+
+
+def test_diagram_shows_each_points_distinct_samples_and_m_dots_for_period_m(result):
+    fig = BifurcationFigure()
+    fig.update(result)
+    shown = fig.plotted()
+    ds = result.dataset
+    for d in result.directions:
+        b = ds.sel(direction=d)
+        for i, w in enumerate(result.frequency):
+            dots = np.sort(shown[d]["value"][shown[d]["frequency"] == w])
+            np.testing.assert_array_equal(dots, np.unique(b.sample_p.values[i]))  # the engine's samples
+            if int(b.converged[i]):
+                assert dots.size == int(b.period[i]), (d, w)
+    assert {1, 2} <= set(int(p) for p in ds.period.values.ravel())
+
+
+def test_spectra_hover_carries_the_motion_and_the_exponent(result):
+    cols = marker_columns(result, "fd_std")
+    lam = np.concatenate([result.branch(d)["lyapunov"].values for d in result.directions])
+    np.testing.assert_array_equal(np.asarray(cols["lyapunov"]), lam)
+    assert set(cols["motion"]) >= {"periodic"}
+
+
+def test_case_report_has_the_diagram_offline(tmp_path):
+    path = tmp_path / "r.html"
+    hypoid.case_report(TP099, hypoid.frequency_grid(1.80, 2.00, 0.02), path=path)
+    page = path.read_text()
+    assert 'id="bifurcation"' in page and "bifurcation-diagram" in page
+    assert_self_contained(page)
+
+
+@pytest.mark.ui
+@pytest.mark.skipif(chromium_path() is None, reason="needs Debian's chromium")
+def test_dashboard_tab_draws_the_engines_samples_offline():
+    pytest.importorskip("playwright")
+    js = """() => { for (const doc of Bokeh.documents) { const m = doc.get_model_by_name('bifurcation-up');
+                     if (!m) continue; const d = m.data instanceof Map ? Object.fromEntries(m.data) : m.data;
+                     return {frequency: Array.from(d.frequency), value: Array.from(d.value)}; } return null; }"""
+    with served_dashboard() as (url, sessions), browser_page() as page:
+        external = []
+
+        def route(r):
+            if r.request.url.startswith(url) or r.request.url.startswith(("data:", "blob:")):
+                r.continue_()
+            else:
+                external.append(r.request.url)
+                r.abort()
+
+        page.route("**/*", route)
+        page.goto(url, timeout=300_000)  # the first sweep of a session (minutes on a busy machine)
+        wait_for_spectra(page, timeout=300)
+        page.locator(".bk-tab:has-text('Bifurcation diagram')").click()
+        shown = wait_until(lambda: (v := page.evaluate(js)) and len(v["value"]) > 0 and v, what="diagram data", timeout=120)
+        res = sessions[-1].runner.run.result
+        b = res.branch("up")
+        expected = np.concatenate([np.unique(b.sample_p.values[i]) for i in range(res.frequency.size)])
+        np.testing.assert_allclose(np.sort(shown["value"]), np.sort(expected))
+        wait_until(lambda: page.locator(".bifurcation-view canvas").count() >= 2, what="diagram drawn")
+        assert page.errors == [] and external == []
