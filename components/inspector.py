@@ -15,6 +15,8 @@ from .text import markdown_literal
 from .views import SweepView
 
 PERIODS = 8
+#: Stroboscopic points of the Poincaré section computed on request.
+SECTION_POINTS = 300
 #: Delay of the inspector's redraw after a new sweep on a server (see ``InspectorView._on_run``).
 FLUSH_DELAY_MS = 60
 
@@ -68,6 +70,7 @@ class InspectorView(SweepView):
 
     selection = param.ClassSelector(class_=PointSelection)
     sim = param.Parameter(default=None, doc="hypoid.Simulation of the selected point")
+    section = param.Parameter(default=None, doc="Poincaré section of the selected point ((n, 2) p, p'), on request")
     message = param.String(default="")
 
     def __init__(self, **kw):
@@ -87,10 +90,20 @@ class InspectorView(SweepView):
         grid = pn.GridBox(*[pn.pane.HoloViews(d.opts(*opts) if i < 3 else d.opts(framewise=True),
                                               sizing_mode="stretch_width", linked_axes=False)
                             for i, d in enumerate(figs)], ncols=2, sizing_mode="stretch_width")
+        # the Poincaré section: computed on request (a few hundred periods), beside the phase plane
+        self.section_button = pn.widgets.Button(label=f"Poincaré section ({SECTION_POINTS} periods)",
+                                                width=240, css_classes=["poincare-button"])
+        self.section_button.on_click(lambda e: self.compute_section())
+        self.section_dmap = hv.DynamicMap(pn.bind(plots.poincare_plot, self.param.section, units=units,
+                                                  title="Poincaré section (t = kT)"))
+        self.section_pane = pn.pane.HoloViews(self.section_dmap.opts(hv.opts.Scatter(framewise=True),
+                                                                     hv.opts.Overlay(framewise=True)),
+                                              sizing_mode="stretch_width", linked_axes=False,
+                                              css_classes=["poincare-section"])
         self._layout = pn.Column(
             pn.Row(pn.pane.Markdown("**Inspect a point** (click a spectrum, or pick):", margin=(12, 5)),
-                   self.w_input, self.branch_input),
-            self.text, grid, sizing_mode="stretch_width")
+                   self.w_input, self.branch_input, self.section_button),
+            self.text, grid, self.section_pane, sizing_mode="stretch_width")
         self.selection.param.watch(self._update, ["branch", "w"])
         self.runner.param.watch(self._on_run, ["run"])
         self.display.param.watch(self._update, ["current"])  # the plots follow through their bind
@@ -131,6 +144,20 @@ class InspectorView(SweepView):
             return
         self.text.object = flag + describe(sim, branch, self.display.current)
         self.sim = sim
+        self.section = None  # a new point: its section is computed on request
+
+    def compute_section(self) -> None:
+        """The selected point's stroboscopic states over :data:`SECTION_POINTS` periods from its
+        end state (the engine's samples)."""
+        run = self.runner.run
+        if run is None or self.selection.branch not in run.result.directions:
+            return
+        pt = run.result.point(self.selection.branch, self.selection.w)
+        if int(pt.get("status", 0)) == 2:
+            self.section = None
+            return
+        self.section = hypoid.poincare_section(run.result.case, pt["frequency"], x0=(pt["end_p"], pt["end_v"]),
+                                               points=SECTION_POINTS, settings=run.result.settings)
 
     def __panel__(self):
         return self._layout

@@ -32,6 +32,7 @@ _PUBLIC = {
     "Simulation": ("hypoid.solve.results", "Simulation"),
     "frequency_grid": ("hypoid.solve.sweep", "frequency_grid"),
     "simulate": ("hypoid.solve.sweep", "simulate"),
+    "poincare_section": ("hypoid.solve.sweep", "poincare_section"),
     "sweep": ("hypoid.solve.sweep", "sweep"),
     "sweep_many": ("hypoid.solve.sweep", "sweep_many"),
     "find_jumps": ("hypoid.analysis.jumps", "find_jumps"),

@@ -43,6 +43,21 @@ def test_spectra_hover_carries_the_motion_and_the_exponent(result):
     assert set(cols["motion"]) >= {"periodic"}
 
 
+def test_poincare_section_of_a_period_two_point_is_its_two_stroboscopic_points(result):
+    b = result.branch("down")
+    i = int(np.nonzero((b.period.values == 2) & (b.converged.values == 1))[0][0])
+    w = float(result.frequency[i])
+    pts = hypoid.poincare_section(TP099, w, x0=(float(b.end_p[i]), float(b.end_v[i])), points=60)
+    assert pts.shape == (60, 2)
+    distinct = np.unique(np.round(pts / (1e-6 * (1 + np.abs(pts).max())))).size
+    assert distinct <= 4  # two (p, p') points: at most 2 distinct p and 2 distinct p' values
+    orbit = np.stack([b.sample_p.values[i][-2:], b.sample_v.values[i][-2:]], axis=1)
+    for x in pts[-2:]:  # the same orbit as the sweep's samples
+        assert min(np.max(np.abs(x - o)) for o in orbit) < 1e-6 * (1 + np.abs(orbit).max())
+    with pytest.raises(hypoid.ValidationError, match="points"):
+        hypoid.poincare_section(TP099, w, points=0)
+
+
 def test_case_report_has_the_diagram_offline(tmp_path):
     path = tmp_path / "r.html"
     hypoid.case_report(TP099, hypoid.frequency_grid(1.80, 2.00, 0.02), path=path)
@@ -78,4 +93,15 @@ def test_dashboard_tab_draws_the_engines_samples_offline():
         expected = np.concatenate([np.unique(b.sample_p.values[i]) for i in range(res.frequency.size)])
         np.testing.assert_allclose(np.sort(shown["value"]), np.sort(expected))
         wait_until(lambda: page.locator(".bifurcation-view canvas").count() >= 2, what="diagram drawn")
+        # the inspector's Poincaré section, on request, beside its phase plane
+        page.locator(".bk-tab:has-text('Spectra')").click()
+        page.locator(".poincare-button button").click()
+        d = sessions[-1]
+        (section,) = wait_until(lambda: (d.inspector.section,) if d.inspector.section is not None else None,
+                                what="section", timeout=120)
+        pt = res.point(d.selection.branch, d.selection.w)
+        expected = hypoid.poincare_section(res.case, pt["frequency"], x0=(pt["end_p"], pt["end_v"]), points=300,
+                                           settings=res.settings)
+        np.testing.assert_array_equal(section, expected)
+        wait_until(lambda: page.locator(".poincare-section canvas").count() >= 2, what="section drawn")
         assert page.errors == [] and external == []

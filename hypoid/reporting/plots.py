@@ -137,3 +137,17 @@ def fd_spectrum(sim, max_order: float = 6.0, title: str = "", units: DisplayUnit
                      hv.Dimension("amplitude", label=units.amplitude.title)).opts(
         color="#00695c", line_width=2, responsive=True, height=240, show_grid=True, title=title,
         xlim=(0, max_order))
+
+
+def poincare_plot(points, title: str = "", units: DisplayUnits = DIMENSIONLESS) -> hv.Overlay:
+    """Stroboscopic points (p, p') at t = kT (``(n, 2)``, model units; None: empty) with the
+    backlash lines p = ±b: a period-m orbit shows m dots, a non-periodic response a cloud."""
+    d = time_dims(units)
+    pts = np.zeros((0, 2)) if points is None else np.asarray(points, float)
+    p, v = units.displacement.to_display(pts[:, 0]), units.velocity.to_display(pts[:, 1])
+    b = units.displacement.scale
+    lines = hv.VLine(-b, kdims=[d["p"], d["dp"]]).opts(color="#555555", line_dash="dashed", line_width=1) * \
+        hv.VLine(b, kdims=[d["p"], d["dp"]]).opts(color="#555555", line_dash="dashed", line_width=1)
+    dots = hv.Scatter((p, v), d["p"], d["dp"]).opts(color="#4a148c", size=4)
+    return (lines * dots).opts(title=title, responsive=True, height=240, show_grid=True,
+                               xlabel=d["p"].label, ylabel=d["dp"].label)

@@ -174,3 +174,25 @@ def simulate(case: LoadCase, w: float, *, from_w: float | None = None, w_step: f
     t = np.linspace(0.0, periods * 2 * np.pi / w, n)
     return Simulation(case=case, w=w, t=t, p=rec[:, 0].copy(), dp=rec[:, 1].copy(), fd=rec[:, 2].copy(),
                       stats=sd, path=path)
+
+
+def poincare_section(case: LoadCase, w: float, x0: Sequence[float] | None = None, points: int = 400,
+                     settings: SolverSettings | None = None, **overrides) -> np.ndarray:
+    """``(points, 2)`` stroboscopic states (p, p') of the steady response at ``w`` from ``x0``
+    (default: the static deflection): the state at t = kT for ``points`` successive mesh periods
+    after the transient (the engine's samples, :func:`hypoid.numerics.steady.solve_frequency_sampled`).
+    A period-m orbit gives its m points (repeated); a response that does not settle within
+    ``max_periods`` (raised to at least ``points``) a cloud."""
+    if not isinstance(case, LoadCase):
+        raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
+    w = check_range("w", w, 1e-3, 100.0)
+    points = int(check_range("points", points, 1, 4096))
+    st = resolve_settings(settings, **overrides)
+    st = st.copy(samples=points, max_periods=max(st.max_periods, points + st.min_periods))
+    prm = case.to_array()
+    x = static_state(prm) if x0 is None else np.asarray(x0, dtype=float)
+    if x.shape != (2,) or not np.all(np.isfinite(x)):
+        raise ValidationError("x0", "expected a finite (p, p') pair")
+    out = np.empty((points, 2))
+    sk.solve_frequency_sampled(prm, w, x, st.to_array(), 0, out, np.empty((0, 2)))  # phases: computed inside
+    return out
