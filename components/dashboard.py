@@ -110,7 +110,7 @@ class Dashboard(Viewer):
         self.gallery = GalleryView(runner=self.runner, display=self.display)
         self.bifurcation = BifurcationView(runner=self.runner, display=self.display)
         self.verdict = VerdictView(runner=self.runner, display=self.display)
-        self.downloads = DownloadsView(runner=self.runner, display=self.display)
+        self.downloads = DownloadsView(runner=self.runner, display=self.display, map_runner=self.map_runner)
         self.map_view = OperatingMapView(runner=self.map_runner, params=self.params, selection=self.selection,
                                          display=self.display, state=self.map_state)
         # Always shown; only its value changes during a run.  Toggling ``visible`` (or a loading

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 
+import numpy as np
 import panel as pn
 import param
 from panel.viewable import Viewer
@@ -19,6 +20,7 @@ from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 from hypoid.reporting.case_report import report_file, report_filename
 
 from .compute import SweepRunner
+from .map_runner import MapRunner
 from .parameters import table_of
 from .units_controls import DisplaySettings
 
@@ -58,6 +60,7 @@ class DownloadsView(Viewer):
 
     runner = param.ClassSelector(class_=SweepRunner)
     display = param.ClassSelector(class_=DisplaySettings, doc="The units switch (None: dimensionless files)")
+    map_runner = param.ClassSelector(class_=MapRunner, default=None, doc="The operating map (for the report)")
 
     def __init__(self, **kw):
         super().__init__(**kw)
@@ -100,7 +103,18 @@ class DownloadsView(Viewer):
         # jumps already located
         run, units = self.runner.run, self.units()
         return report_file(run.result, self.runner.jumps, units=units.kind, system=units.system,
-                           mesh_table=table_of(run.key).describe())
+                           mesh_table=table_of(run.key).describe(), operating_map=self._shown_map(run))
+
+    def _shown_map(self, run):
+        """The operating map the tab shows, if it is this run's (same damping, grid and table):
+        the report then includes it as drawn, with its curves (else no map: computing one here
+        would hold the download for a minute)."""
+        ds = None if self.map_runner is None else self.map_runner.dataset
+        if ds is None:
+            return False
+        same = (float(ds["zeta"]) == run.result.case.zeta and ds.attrs.get("mesh_table") == table_of(run.key).describe()
+                and np.array_equal(ds["frequency"].values, run.result.frequency))
+        return ds if same else False
 
     def __panel__(self):
         return self._layout

@@ -56,3 +56,16 @@ def test_case_report_has_the_operating_map_offline(tmp_path, browser):
     labels = np.array(shown["cells"]["label"])[tp == load]
     st = r.dataset["status"].values.max(axis=0)
     assert [lab for lab, s in zip(labels, st) if s == 0] == [lab for lab, s in zip(worst, st) if s == 0]
+
+
+def test_the_dashboards_exported_report_holds_the_map_it_shows(dashboard):
+    d = dashboard
+    d.params.param.update(w_min=0.9, w_max=1.0, w_step=0.05)
+    assert d.downloads._shown_map(d.runner.run) is False  # the tab was never opened: no map
+    d.map_state.tab = "map"  # inline here: 12, 24, 48 loads, then the curves
+    page = d.downloads._report().getvalue().decode("utf-8")
+    data = embedded_json(page, "hypoid-report")["operating_map"]
+    assert data["loads"] == [float(x) for x in d.map_runner.dataset["tp"].values] and len(data["loads"]) == 48
+    assert data["critical_load"] == d.map_runner.dataset.attrs["critical_load"]
+    d.params.zeta = 0.05  # a new map for the new damping, then exported with it
+    assert float(d.downloads._shown_map(d.runner.run)["zeta"]) == 0.05

@@ -397,12 +397,12 @@ def case_report(case: LoadCase | None = None, frequencies=None, settings: Solver
 
 
 def report_file(result: SweepResult, jumps=None, units=None, system=None,
-                mesh_table: str | None = None) -> io.BytesIO:
+                mesh_table: str | None = None, operating_map=False) -> io.BytesIO:
     """The case report of a finished sweep as an in-memory file (a ``FileDownload`` callback);
-    ``jumps`` (the dashboard's refined analysis) is reused when given; ``units`` / ``system`` as
-    for :func:`case_report`."""
+    ``jumps`` (the dashboard's refined analysis) and ``operating_map`` (its map dataset) are reused
+    when given; ``units`` / ``system`` as for :func:`case_report`."""
     return io.BytesIO(case_report(result=result, jumps=jumps, units=units, system=system,
-                                  mesh_table=mesh_table).encode("utf-8"))
+                                  mesh_table=mesh_table, operating_map=operating_map).encode("utf-8"))
 
 
 def report_filename(result: SweepResult) -> str:
