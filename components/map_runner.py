@@ -25,7 +25,6 @@ import threading
 import time
 from collections import OrderedDict
 
-import numpy as np
 import param
 
 import hypoid
@@ -244,10 +243,5 @@ class MapRunner(param.Parameterized):
         """The map shown, as netCDF (what ``hypoid map --regime`` writes, plus the case and curves)."""
         if self.dataset is None:
             raise hypoid.ValidationError("map", "no map computed yet")
-        ds = self.dataset
-        ds.attrs["mesh_table"] = table_of(self.key).describe() if self.key else ds.attrs.get("mesh_table", "")
-        return bytes(ds.to_netcdf(engine="netcdf4"))  # diskless NETCDF4: its bytes, no file written
+        return bytes(self.dataset.to_netcdf(engine="netcdf4"))  # diskless NETCDF4: its bytes, no file written
 
-
-def loads_of(ds) -> np.ndarray:
-    return np.zeros(0) if ds is None else ds["tp"].values
