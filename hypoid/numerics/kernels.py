@@ -274,6 +274,13 @@ def linear_fields(table, r, prm, out):
 
 
 @njit(cache=True, nogil=True)
+def _add_scaled(acc, c, row):
+    """acc += c * row over the six entries of an affine 2x2 map (matrix row-major, then offset)."""
+    for j in range(6):
+        acc[j] += c * row[j]
+
+
+@njit(cache=True, nogil=True)
 def build_affine_maps(table, h, r, prm, A, B, C, maps):
     """Affine maps ``x_{n+1} = M_n x_n + d_n`` of one RK4 step in regime ``r``.
 
@@ -286,38 +293,29 @@ def build_affine_maps(table, h, r, prm, A, B, C, maps):
     s = C.shape[0]
     lin = np.empty((table.shape[0], 6))
     linear_fields(table, r, prm, lin)
-    KM = np.empty((s, 4))  # stage i as an affine function of y: K_i = KM[i] y + Kd[i]
-    Kd = np.empty((s, 2))
+    # stage i as an affine function of y: K_i = [[K[i,0], K[i,1]], [K[i,2], K[i,3]]] y + K[i,4:6];
+    # Y likewise for the stage argument y + h sum_m A[i, m] K_m (and for the weighted sum of stages)
+    K = np.empty((s, 6))
+    Y = np.empty(6)
     for n in range(maps.shape[0]):
         for i in range(s):
             # Y_i = y + h sum_m A[i, m] K_m: matrix part YM, offset Yd
-            y00, y01, y10, y11, yd0, yd1 = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
+            Y[0], Y[1], Y[2], Y[3], Y[4], Y[5] = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
             for m in range(i):
-                a = A[i, m]
-                if a != 0.0:
-                    ha = h * a
-                    y00 += ha * KM[m, 0]
-                    y01 += ha * KM[m, 1]
-                    y10 += ha * KM[m, 2]
-                    y11 += ha * KM[m, 3]
-                    yd0 += ha * Kd[m, 0]
-                    yd1 += ha * Kd[m, 1]
+                if A[i, m] != 0.0:
+                    _add_scaled(Y, h * A[i, m], K[m])
+            y00, y01, y10, y11, yd0, yd1 = Y[0], Y[1], Y[2], Y[3], Y[4], Y[5]
             f = lin[2 * n + int(round(2.0 * C[i]))]
-            KM[i, 0] = f[0] * y00 + f[1] * y10
-            KM[i, 1] = f[0] * y01 + f[1] * y11
-            KM[i, 2] = f[2] * y00 + f[3] * y10
-            KM[i, 3] = f[2] * y01 + f[3] * y11
-            Kd[i, 0] = f[0] * yd0 + f[1] * yd1 + f[4]
-            Kd[i, 1] = f[2] * yd0 + f[3] * yd1 + f[5]
-        m00, m01, m10, m11, d0, d1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            K[i, 0] = f[0] * y00 + f[1] * y10
+            K[i, 1] = f[0] * y01 + f[1] * y11
+            K[i, 2] = f[2] * y00 + f[3] * y10
+            K[i, 3] = f[2] * y01 + f[3] * y11
+            K[i, 4] = f[0] * yd0 + f[1] * yd1 + f[4]
+            K[i, 5] = f[2] * yd0 + f[3] * yd1 + f[5]
+        Y[:] = 0.0
         for i in range(s):
-            bi = B[i]
-            m00 += bi * KM[i, 0]
-            m01 += bi * KM[i, 1]
-            m10 += bi * KM[i, 2]
-            m11 += bi * KM[i, 3]
-            d0 += bi * Kd[i, 0]
-            d1 += bi * Kd[i, 1]
+            _add_scaled(Y, B[i], K[i])
+        m00, m01, m10, m11, d0, d1 = Y[0], Y[1], Y[2], Y[3], Y[4], Y[5]
         maps[n, 0] = 1.0 + h * m00
         maps[n, 1] = h * m01
         maps[n, 2] = h * m10

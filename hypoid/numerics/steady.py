@@ -304,6 +304,19 @@ def contact_fixed_point(x, r, prm, w, h, table, maps, built, shift, tol, ps, xs,
 
 
 @njit(cache=True, nogil=True)
+def adopt_contact_fixed_point(phi, xs, x, orbit, Jt):
+    """Take the contact regime's fixed point ``xs`` (from :func:`contact_fixed_point`, its period
+    map's linear part ``phi``) as the steady orbit: the state, the orbit's one point and the
+    monodromy; returns the monodromy's spectral radius."""
+    Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1]
+    x[0] = xs[0]
+    x[1] = xs[1]
+    orbit[0, 0] = xs[0]
+    orbit[0, 1] = xs[1]
+    return spectral_radius(Jt)
+
+
+@njit(cache=True, nogil=True)
 def solve_frequency(prm, w, x0, settings, n_record):
     """Steady response at frequency ``w`` from start state ``x0``.
 
@@ -408,18 +421,10 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
         # If the test fails, the loop below runs (and tests again after one period) as always.
         dev = contact_fixed_point(x, r0, prm, w, h, table, maps, built, shift, tol, pstats[0], xv, Jp)
         if dev <= tol:
-            Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = Jp[0, 0], Jp[0, 1], Jp[1, 0], Jp[1, 1]
-            rho_orbit = spectral_radius(Jt)
-            x[0] = xv[0]
-            x[1] = xv[1]
-            orbit[0, 0] = xv[0]
-            orbit[0, 1] = xv[1]
-            residual = dev
-            order = 1
-            win_lo = 0
-            win_hi = 1
-            status = STATUS_OK
-            stats[ST_TRANSIENT] = 0
+            rho_orbit = adopt_contact_fixed_point(Jp, xv, x, orbit, Jt)
+            residual, order, status = dev, 1, STATUS_OK
+            win_lo, win_hi = k, k + 1
+            stats[ST_TRANSIENT] = k
     while k < max_periods and status != STATUS_OK:
         if method == METHOD_RK4:
             tangent = k >= tan_start
@@ -444,17 +449,9 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
             dev = contact_fixed_point(x, 1 if mask == 1 else -1, prm, w, h, table, maps, built, shift,
                                       tol, pstats[k], xv, Jp)
             if dev <= tol:
-                Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = Jp[0, 0], Jp[0, 1], Jp[1, 0], Jp[1, 1]
-                rho_orbit = spectral_radius(Jt)
-                x[0] = xv[0]
-                x[1] = xv[1]
-                orbit[0, 0] = xv[0]
-                orbit[0, 1] = xv[1]
-                residual = dev
-                order = 1
-                win_lo = k
-                win_hi = k + 1
-                status = STATUS_OK
+                rho_orbit = adopt_contact_fixed_point(Jp, xv, x, orbit, Jt)
+                residual, order, status = dev, 1, STATUS_OK
+                win_lo, win_hi = k, k + 1
                 stats[ST_TRANSIENT] = k
                 break
         if accelerate and n_try < len(NEWTON_TRIES) and k >= NEWTON_TRIES[n_try]:
@@ -635,10 +632,10 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
     ps = np.empty(NPS)
     for j in range(n_record):
         if method == METHOD_RK4:
-            r = rk4_period(xr, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, rec, j * n_steps, nojac)
+            rk4_period(xr, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, rec, j * n_steps, nojac)
         else:
-            r = dp5_period(xr, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P, DP_CTRL,
-                           ps, rec, j * n_steps, n_steps)
+            dp5_period(xr, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P, DP_CTRL,
+                       ps, rec, j * n_steps, n_steps)
     c, F, kk, dk, L, dL = coefficients(0.0, w, prm)
     rr = regime_of(xr[0])
     rec[n_record * n_steps, 0] = xr[0]
