@@ -1,5 +1,7 @@
-"""Screenshot of the dashboard's default view (Tp 2.01, zeta 0.04) in headless Chromium, for
-the README: ``python scripts/dashboard_screenshot.py [assets/dashboard.png]``."""
+"""Screenshots of the dashboard on the paper's default case (Tp 2.01, zeta 0.04) in headless
+Chromium, for the README: ``python scripts/dashboard_screenshot.py [assets/dashboard.png]`` (the
+spectra and inspector) and ``python scripts/dashboard_screenshot.py --map [assets/operating_map.png]``
+(the Operating map tab, once refined to its finest level and its boundary curves)."""
 from __future__ import annotations
 
 import sys
@@ -15,7 +17,7 @@ from dashboard_browser import browser_page, served_dashboard, wait_for_spectra  
 
 def main(out: str = str(ROOT / "assets" / "dashboard.png")) -> int:
     with served_dashboard() as (url, sessions), browser_page(viewport=(1400, 1850)) as page:
-        page.goto(url)
+        page.goto(url, timeout=240_000)  # a fresh server compiles the kernels first when the cache is cold
         wait_for_spectra(page)
         d = sessions[-1]
         # wait for the jump shading, the verdict and the inspector's four plots
@@ -30,5 +32,26 @@ def main(out: str = str(ROOT / "assets" / "dashboard.png")) -> int:
     return 0
 
 
+def operating_map(out: str = str(ROOT / "assets" / "operating_map.png")) -> int:
+    with served_dashboard() as (url, sessions), browser_page(viewport=(1400, 1300)) as page:
+        page.goto(url + "?tab=map", timeout=240_000)
+        end = time.monotonic() + 600
+        while time.monotonic() < end:
+            m = sessions[-1].map_runner if sessions else None
+            if m is not None and m.boundary is not None and not m.busy and m.dataset is not None:
+                break
+            time.sleep(0.5)
+        else:
+            print("the map did not finish within 600 s", file=sys.stderr)
+            return 1
+        time.sleep(2.0)  # last paints
+        page.screenshot(path=out, full_page=True)
+        if page.errors:
+            print(f"console errors: {page.errors}", file=sys.stderr)
+    print(out)
+    return 0
+
+
 if __name__ == "__main__":
-    sys.exit(main(*sys.argv[1:]))
+    args = sys.argv[1:]
+    sys.exit(operating_map(*args[1:]) if args[:1] == ["--map"] else main(*args))
