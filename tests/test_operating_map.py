@@ -157,3 +157,36 @@ def test_notebook_overlay_draws_the_cells_of_the_map(om):
     assert [lab.split(":")[0] for lab in row["label"]] == [hypoid.ImpactType(int(c)).name
                                                           for c in r.dataset["impact"].values[0]]
     hv.renderer("bokeh").get_plot(overlay)  # it renders
+
+
+@pytest.mark.slow
+def test_the_dashboard_map_runs_its_rows_on_the_scheduler_hypoid_scheduler_names(monkeypatch):
+    """``HYPOID_SCHEDULER`` (what ``hypoid serve --scheduler`` sets) sends the dashboard map's rows
+    to that dask scheduler: the scheduler runs tasks, the map says where it ran, and its cells equal
+    a local operating_map of the same loads bit for bit."""
+    from distributed import Client, LocalCluster
+
+    from hypoid.components import map_runner
+    from hypoid.components.parameters import SweepParameters, case_from_key, table_of
+
+    key = SweepParameters(w_min=0.8, w_max=1.1, w_step=0.02).key()
+    monkeypatch.setattr(map_runner, "ROWS", map_runner.BoundedCache(map_runner.ROW_CACHE_ITEMS))  # none cached
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as probe:
+        monkeypatch.setenv(map_runner.ENV_SCHEDULER, cluster.scheduler_address)
+        runner = map_runner.MapRunner()
+        try:
+            runner.request(key, threaded=False)
+            transitions = probe.run_on_scheduler(lambda dask_scheduler: dask_scheduler.transition_counter)
+        finally:
+            for client in map_runner._clients.values():
+                client.close()
+            map_runner._clients.clear()
+    assert runner.error == ""
+    assert runner.where.startswith(f"the dask cluster at {cluster.scheduler_address}"), runner.where
+    assert transitions > 0
+    ds = runner.dataset
+    assert ds.sizes["tp"] == 48
+    local = operating_map(case_from_key(key), loads=ds["tp"].values, frequencies=W, table=table_of(key))
+    for name in ("impact", "fd_std", "worst_impact", "hysteresis"):
+        np.testing.assert_array_equal(ds[name].values, local[name].values, err_msg=name)
