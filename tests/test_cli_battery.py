@@ -186,6 +186,7 @@ CASES = [
     ("serve-tiny-session-check", ["serve", "--check-unused-sessions", "5"], "--check-unused-sessions"),
     ("serve-bad-session-lifetime", ["serve", "--unused-session-lifetime", "soon"], "--unused-session-lifetime"),
     ("serve-text-max-message-size", ["serve", "--max-message-size", "lots"], "--max-message-size"),
+    ("serve-bad-scheduler", ["serve", "--scheduler", "host:8786"], "--scheduler"),
     ("serve-tiny-max-message-size", ["serve", "--max-message-size", "1MB"], "--max-message-size"),
 ]
 
