@@ -124,6 +124,7 @@ JS_INSPECTOR_RANGES = """() => {
               ext[ax][0] = Math.min(ext[ax][0], v); ext[ax][1] = Math.max(ext[ax][1], v); }
           }
       }
+      if (!Number.isFinite(ext.x[0])) continue;  // the Poincaré section, empty until requested
       out.push({ylabel: p.left.length ? p.left[0].axis_label : null,
                 x: [p.x_range.start, p.x_range.end], y: [p.y_range.start, p.y_range.end],
                 data_x: ext.x, data_y: ext.y});
