@@ -134,10 +134,10 @@ def test_units_switch_relabels_and_rescales(app):
     page, d, _ = app
     before = wait_for_map(page, 48)
     page.locator(".units-switch button:has-text('physical')").first.click()
-    units = d.display.current
     try:
         after = wait_until(lambda: (m := map_data(page)) and "N·m" in m["ylabel"] and m, "physical axes")
-        assert "Hz" in after["xlabel"]
+        units = d.display.current  # read once the server has applied the click (the page shows it)
+        assert "Hz" in after["xlabel"] and units.frequency.scale != 1.0
         np.testing.assert_allclose(after["x"], np.array(before["x"]) * units.frequency.scale, rtol=1e-12)
         np.testing.assert_allclose(after["y"], np.array(before["tp"]) * units.load.scale, rtol=1e-12)
     finally:
