@@ -174,8 +174,9 @@ def tolerate_detached_connections() -> None:
     Under load a tab's websocket can outlive its session: the unused-session reaper detaches the
     session from the connection (``ServerConnection.detach_session``), then the tab closes and
     Bokeh's ``WSHandler.on_close`` asserts that the connection still has a session, logging an
-    "Uncaught exception" traceback.  For such a connection only the client bookkeeping is left
-    to do; every other close goes through Bokeh's own handler.
+    "Uncaught exception" traceback; a message the tab sends meanwhile (a PATCH-DOC) hits the same
+    assertion in the protocol handler.  For such a connection only the client bookkeeping is left
+    to do on close, and its messages are dropped; everything else goes through Bokeh's handlers.
     """
     from bokeh.server.views.ws import WSHandler
 
@@ -191,8 +192,18 @@ def tolerate_detached_connections() -> None:
             return
         bokeh_on_close(self)
 
+    async def _handle(self, message):
+        # a message that arrives after its session was detached has no document to apply to;
+        # Bokeh's handlers would assert on ``connection.session`` and log a traceback
+        connection = getattr(self, "connection", None)
+        if connection is not None and getattr(connection, "_session", True) is None:
+            return None
+        return await bokeh_handle(self, message)
+
+    bokeh_handle = WSHandler._handle
     on_close._hypoid_tolerant = True
     WSHandler.on_close = on_close
+    WSHandler._handle = _handle
 
 
 def cmd_serve(args) -> int:

@@ -46,7 +46,8 @@ def test_a_websocket_closing_after_its_session_was_discarded_logs_no_traceback(m
 
     from hypoid.components.serve import tolerate_detached_connections
 
-    monkeypatch.setattr(WSHandler, "on_close", WSHandler.on_close)  # restored after the test
+    monkeypatch.setattr(WSHandler, "on_close", WSHandler.on_close)  # both restored after the test
+    monkeypatch.setattr(WSHandler, "_handle", WSHandler._handle)
     session = SimpleNamespace(subscribe=lambda c: None, unsubscribe=lambda c: None,
                               notify_connection_lost=lambda: None)
     connection = ServerConnection(None, None, None, session)
@@ -66,3 +67,39 @@ def test_a_websocket_closing_after_its_session_was_discarded_logs_no_traceback(m
     handler.connection = live
     WSHandler.on_close(handler)
     assert notified == [1] and lost == [connection, live]
+
+
+def test_a_message_on_a_detached_connection_is_dropped_not_a_traceback(monkeypatch):
+    """A PATCH-DOC that a tab sends after the reaper detached its session: Bokeh's handlers read
+    ``connection.session`` and assert (the traceback a full run logged); the tolerant handler drops
+    the message, and a live connection's messages still reach Bokeh's handler."""
+    import asyncio
+    from types import SimpleNamespace
+
+    from bokeh.server.connection import ServerConnection
+    from bokeh.server.views.ws import WSHandler
+
+    from hypoid.components.serve import tolerate_detached_connections
+
+    monkeypatch.setattr(WSHandler, "on_close", WSHandler.on_close)  # both restored after the test
+    monkeypatch.setattr(WSHandler, "_handle", WSHandler._handle)
+    seen = []
+
+    async def handle(message, connection):  # as Bokeh's message handlers do
+        seen.append((message, connection.session))
+        return None
+
+    def session():
+        return SimpleNamespace(subscribe=lambda c: None, unsubscribe=lambda c: None)
+
+    detached = ServerConnection(None, None, None, session())
+    detached.detach_session()
+    ws = SimpleNamespace(connection=detached, handler=SimpleNamespace(handle=handle))
+    with pytest.raises(AssertionError):  # Bokeh's own path
+        asyncio.run(WSHandler._handle(ws, "patch"))
+    tolerate_detached_connections()
+    assert asyncio.run(WSHandler._handle(ws, "patch")) is None and seen == []
+    live_session = session()
+    ws.connection = ServerConnection(None, None, None, live_session)
+    asyncio.run(WSHandler._handle(ws, "patch"))
+    assert seen == [("patch", live_session)]
