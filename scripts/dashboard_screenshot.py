@@ -15,6 +15,13 @@ sys.path.insert(0, str(ROOT))
 from dashboard_browser import browser_page, served_dashboard, wait_for_spectra  # noqa: E402
 
 
+def _capture(page, out: str) -> None:
+    time.sleep(2.0)  # last paints: nothing in the page signals them
+    page.screenshot(path=out, full_page=True)
+    if page.errors:
+        print(f"console errors: {page.errors}", file=sys.stderr)
+
+
 def main(out: str = str(ROOT / "assets" / "dashboard.png")) -> int:
     with served_dashboard() as (url, sessions), browser_page(viewport=(1400, 1850)) as page:
         page.goto(url, timeout=240_000)  # a fresh server compiles the kernels first when the cache is cold
@@ -24,10 +31,7 @@ def main(out: str = str(ROOT / "assets" / "dashboard.png")) -> int:
         end = time.monotonic() + 60
         while (d.runner.jumps is None or page.locator("canvas").count() < 12) and time.monotonic() < end:
             time.sleep(0.2)
-        time.sleep(2.0)  # last paints
-        page.screenshot(path=out, full_page=True)
-        if page.errors:
-            print(f"console errors: {page.errors}", file=sys.stderr)
+        _capture(page, out)
     print(out)
     return 0
 
@@ -44,10 +48,7 @@ def operating_map(out: str = str(ROOT / "assets" / "operating_map.png")) -> int:
         else:
             print("the map did not finish within 600 s", file=sys.stderr)
             return 1
-        time.sleep(2.0)  # last paints
-        page.screenshot(path=out, full_page=True)
-        if page.errors:
-            print(f"console errors: {page.errors}", file=sys.stderr)
+        _capture(page, out)
     print(out)
     return 0
 
