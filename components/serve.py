@@ -212,16 +212,19 @@ def cmd_serve(args) -> int:
     lifetime_ms = _milliseconds("--unused-session-lifetime", args.unused_session_lifetime)
     max_work = _max_work(args)
     max_message = _bytes("--max-message-size", args.max_message_size)
+    # every argument is checked before any module state changes: a refused invocation (run
+    # in-process, as the tests do) must leave the work limit and the scheduler as they were
+    scheduler = None if args.scheduler is None else _scheduler(args.scheduler)
     import panel as pn
 
     from hypoid.components import compute
     from hypoid.components.dashboard import THREADS, Dashboard, ensure_thread_pool
 
     compute.MAX_WORK = max_work
-    if args.scheduler is not None:
+    if scheduler is not None:
         from hypoid.components import map_runner
 
-        map_runner.SCHEDULER = _scheduler(args.scheduler)
+        map_runner.SCHEDULER = scheduler
     ensure_thread_pool(THREADS)
     tolerate_detached_connections()
     logging.getLogger("asyncio").addFilter(ClosedTabFilter())

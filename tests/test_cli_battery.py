@@ -265,7 +265,10 @@ def test_bad_invocation_exits_2_with_one_line(argv, needle, scratch, capsys):
 
 
 def test_bad_max_work_in_the_environment_is_one_line(monkeypatch, capsys):
+    from hypoid.components import compute
+
     monkeypatch.setenv("HYPOID_MAX_WORK", "plenty")
+    assert compute.MAX_WORK is None  # no earlier in-process invocation left a limit behind
     assert main(["serve"]) == 2
     out, err = capsys.readouterr()
     _check_one_line(2, out, err, "HYPOID_MAX_WORK")
