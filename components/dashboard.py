@@ -205,8 +205,28 @@ class Dashboard(Viewer):
             raw_css=[(ASSETS / "style.css").read_text()])
         with param.edit_constant(tmpl):  # (as a constructor argument it would read as a reference)
             tmpl.busy_indicator = SessionBusyIndicator(width=20, height=20)  # never set on a destroyed session
+        tmpl.server_doc = _building_frozen(tmpl.server_doc)
         return tmpl
 
     def servable(self, title: str | None = None, location: bool = True, area: str = "main", target=None):
         """Serve in the template (``panel serve app.py``)."""
         return self.template().servable(title=title or "hypoid dashboard", location=location)
+
+
+def _building_frozen(server_doc):
+    """``server_doc`` building the page with the document's model graph frozen.
+
+    Panel attaches each editable slider's JS callback with ``js_on_change``, and every such change
+    makes Bokeh recompute the whole document's model graph (~860 models here): eight sliders cost
+    ~1.2 s of the ~2.7 s a new session takes to build.  Frozen, the graph is recomputed once, when
+    the page is complete; the document is the same.
+    """
+    from panel.io.document import init_doc
+
+    def build(doc=None, title=None, location=True):
+        doc = init_doc(doc)
+        with doc.models.freeze():
+            return server_doc(doc, title, location)
+
+    return build
+

@@ -12,4 +12,6 @@ if ! command -v chromium >/dev/null 2>&1; then
 fi
 . scripts/venv.sh
 python -m pip install -q --disable-pip-version-check -e ".[test]"
-exec python -m pytest "$@"
+# two workers (this machine's cores; HYPOID_TEST_WORKERS to change, 0 for none): the real-client
+# modules run on one of them, one after another (tests/conftest.py)
+exec python -m pytest -n "${HYPOID_TEST_WORKERS:-2}" --dist loadgroup "$@"

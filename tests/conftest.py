@@ -16,6 +16,11 @@ They are shared objects: read them, never modify them.  Costly set-ups belong in
 session-scoped fixtures (a served dashboard, a Jupyter server, a dask cluster: see
 ``tests/test_ui.py``, ``tests/test_notebook_ui.py``, ``tests/test_study.py``); ``--durations=25``
 (pyproject's addopts) lists the heaviest tests at the end of every run.
+
+``scripts/test.sh`` runs the suite on two pytest-xdist workers (``--dist loadgroup``): the
+modules that drive a real client (Chromium, a Jupyter server, a served dashboard) form one group
+and run one after another on one worker, so that no two browser sessions compete for the two
+cores, while the numerical modules share the other worker and the gaps.
 """
 from __future__ import annotations
 
@@ -27,6 +32,22 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 
 from helpers import PAPER_LOADS, paper_sweep  # noqa: E402
+
+#: Helper modules whose functions only a real-client test uses.
+CLIENT_HELPERS = {"dashboard_browser", "jupyter_browser"}
+
+
+def drives_a_real_client(module) -> bool:
+    """Whether a test module uses Chromium, a Jupyter server or a served dashboard."""
+    return any(getattr(v, "__module__", None) in CLIENT_HELPERS for v in vars(module).values())
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if ("browser" in item.fixturenames or item.get_closest_marker("ui") is not None
+                or drives_a_real_client(item.module)):
+            item.add_marker(pytest.mark.xdist_group("real-clients"))
+
 
 @pytest.fixture(scope="session")
 def sweeps():

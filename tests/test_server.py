@@ -42,6 +42,14 @@ LOADS_AGAIN = (1.1, 1.3, 1.5, 1.7, 1.9, 2.3, 2.7, 3.1)
 RSS_MARGIN_MB = 25
 #: RSS samples (MB) of the eight-session test, for the memory test after it.
 MEASURED: dict = {}
+#: The frequency grid of the many-session tests (31 frequencies, not the default 241): what they
+#: test is sessions, threads and memory, and sixteen tabs on the default grid cost ~6 min of
+#: sweeps on two cores, here and in the reference sweeps the pages are compared with.
+GRID = {"w_min": 0.7, "w_max": 1.3, "w_step": 0.02}
+#: How long a tab may wait for its page (ms) and then for its first spectra (s) while the
+#: other tabs of a round are being built before it.
+OPEN_TIMEOUT_MS, FIRST_VIEW_TIMEOUT_S = 180_000, 180.0
+GRID_QUERY = "".join(f"&{k}={v}" for k, v in GRID.items())
 
 
 def _status(base: str) -> dict:
@@ -84,7 +92,9 @@ def _open(browser, url, wait_until="load"):
     page.on("console", lambda m: page.errors.append(m.text)
             if m.type == "error" and "ERR_NAME_NOT_RESOLVED" not in m.text else None)
     page.on("pageerror", lambda e: page.errors.append(str(e)))
-    page.goto(url, wait_until=wait_until)
+    # Bokeh builds each session's document on the server's one event loop, one at a time (~3 s
+    # of CPU each here): with eight tabs opening at once the last waits for seven builds
+    page.goto(url, wait_until=wait_until, timeout=OPEN_TIMEOUT_MS)
     return page
 
 
@@ -127,24 +137,24 @@ def _moved_load(page, tp: float) -> float:
 def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(server, browser):
     base, proc = server["base"], server["proc"]
     # warm-up: one session through the same path (first view, then a threaded sweep), closed
-    page = _open(browser, base + "?tp=2.01")
+    page = _open(browser, base + "?tp=2.01" + GRID_QUERY)
     wait_for_spectra(page)
     page.locator(".tp-slider .noUi-handle").first.focus()
     page.keyboard.press("ArrowRight")
-    _wait(lambda: _shows(page, _expected(2.02)), 60, "the warm-up sweep")
+    _wait(lambda: _shows(page, _expected(2.02, **GRID)), 60, "the warm-up sweep")
     page.close()
     _wait(lambda: _status(base)["sessions"] == 0, 30, "the warm-up session to be discarded")
     _wait(lambda: _status(base)["dashboards"] == 0, 30, "the warm-up dashboard to be collected")
     baseline = _rss_mb(proc)
 
     t0 = time.perf_counter()
-    pages = [_open(browser, base + f"?tp={tp}", wait_until="commit") for tp in LOADS]  # all loading at once
+    pages = [_open(browser, base + f"?tp={tp}{GRID_QUERY}", wait_until="commit") for tp in LOADS]  # all loading at once
     for page in pages:
-        wait_for_spectra(page)
+        wait_for_spectra(page, FIRST_VIEW_TIMEOUT_S)
     assert _status(base)["sessions"] == len(LOADS)
     for page, tp in zip(pages, LOADS):  # first views: each its own load
         assert _page_tp(page) == tp
-        _wait(lambda: _shows(page, _expected(tp)), 30, f"the first view at Tp {tp}")
+        _wait(lambda: _shows(page, _expected(tp, **GRID)), 30, f"the first view at Tp {tp}")
     opened = time.perf_counter() - t0
     rss_open = _rss_mb(proc)
 
@@ -158,7 +168,7 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
     def own_result(page, tp):  # the page's Tp now (a repeated drag may have moved it twice)
         moved[tp] = now = _page_tp(page)
         if now not in expected:
-            expected[now] = _expected(now)
+            expected[now] = _expected(now, **GRID)
         return _shows(page, expected[now]) and _shows(page, expected[now], "fd_mean")
 
     for page, tp in zip(pages, LOADS):
@@ -197,17 +207,17 @@ def test_another_round_of_sessions_leaves_the_server_memory_where_it_was(server,
     if not MEASURED:
         pytest.skip("needs the eight-session test to have run")
     base, proc = server["base"], server["proc"]
-    pages = [_open(browser, base + f"?tp={tp}", wait_until="commit") for tp in LOADS_AGAIN]
+    pages = [_open(browser, base + f"?tp={tp}{GRID_QUERY}", wait_until="commit") for tp in LOADS_AGAIN]
     for page, tp in zip(pages, LOADS_AGAIN):
-        wait_for_spectra(page)
-        _wait(lambda: _shows(page, _expected(tp)), 60, f"the first view at Tp {tp}")
+        wait_for_spectra(page, FIRST_VIEW_TIMEOUT_S)
+        _wait(lambda: _shows(page, _expected(tp, **GRID)), 60, f"the first view at Tp {tp}")
     assert _status(base)["dashboards"] == len(LOADS_AGAIN)
     for page in pages:  # each runs a threaded sweep too, as in the first round
         drag_tp(page)
     for page, tp in zip(pages, LOADS_AGAIN):
         _moved_load(page, tp)
     for page in pages:
-        _wait(lambda: _shows(page, _expected(_page_tp(page))), 90, "the sweep after the drag")
+        _wait(lambda: _shows(page, _expected(_page_tp(page), **GRID)), 90, "the sweep after the drag")
     rss_open = _rss_mb(proc)
     external = sorted({u for page in pages for u in page.external})
     for page in pages:
