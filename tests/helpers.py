@@ -123,6 +123,17 @@ def roots(page: str) -> int:
 
 
 # -- tooth-contact tables -------------------------------------------------------------------------
+def observed_page(browser, width: int = 1300, height: int = 900):
+    """A new page of a Playwright ``browser`` that records its console and page errors
+    (``page.errors``) and the URL of every request it makes (``page.requests``)."""
+    page = browser.new_page(viewport={"width": width, "height": height})
+    page.errors, page.requests = [], []
+    page.on("console", lambda m: page.errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: page.errors.append(str(e)))
+    page.on("request", lambda r: page.requests.append(r.url))
+    return page
+
+
 def tca_frame(eta=0.80):
     """Table 2 with stiffer k, a second k harmonic and another eta: a plausible TCA output."""
     f = hypoid.default_table().frame.copy()

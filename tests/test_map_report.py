@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import hypoid
-from helpers import assert_self_contained, embedded_json
+from helpers import assert_self_contained, embedded_json, observed_page
 from hypoid.cli.main import main
 from hypoid.reporting import plots
 
@@ -34,17 +34,14 @@ def test_case_report_has_the_operating_map_offline(tmp_path, browser):
     assert len(data["loads"]) == 5 and data["frequencies"] == 26
     assert 2.7 < data["critical_load"] < 2.73  # the exact Tp* at zeta 0.04
 
-    page = browser.new_page(viewport={"width": 1300, "height": 900})
-    errors, requests = [], []
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.on("request", lambda r: requests.append(r.url))
+    page = observed_page(browser)
     page.goto(out.as_uri())
     page.wait_for_function("() => window.Bokeh && Bokeh.documents.length === 1 && "
                            "Bokeh.documents[0].get_model_by_name('map-cells')", timeout=60000)
     shown = page.evaluate(JS)
     page.close()
-    assert errors == [] and all(u.startswith(("file://", "data:")) for u in requests), (errors, requests)
+    assert page.errors == [] and all(u.startswith(("file://", "data:")) for u in page.requests), \
+        (page.errors, page.requests)
     assert shown["drawn"] and len(shown["cells"]["x"]) == 5 * 26
     assert shown["load"]["y"] == [2.01, 2.01]
     assert shown["fold"]["xs"] and len(shown["cusps"]["x"]) >= 1 and shown["critical"]["y"][0] == data["critical_load"]

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import pytest
 
 import hypoid
-from helpers import assert_self_contained, embedded_json, paper_jumps, paper_sweep, parse, roots
+from helpers import assert_self_contained, embedded_json, observed_page, paper_jumps, paper_sweep, parse, roots
 from hypoid import ImpactType
 from hypoid.cli import main
 from hypoid.analysis.jumps import find_jumps
@@ -161,11 +161,7 @@ def open_offline(path, expect_roots: int, drag: bool = False, timeout_ms: int = 
     with pw.sync_playwright() as p:
         browser = p.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
         try:
-            page = browser.new_page(viewport={"width": 1300, "height": 900})
-            errors, requests = [], []
-            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.on("request", lambda r: requests.append(r.url))
+            page = observed_page(browser)
             page.goto(path.as_uri())
             # every root rendered: a view in Bokeh's index with a drawn canvas
             page.wait_for_function(
@@ -184,7 +180,7 @@ def open_offline(path, expect_roots: int, drag: bool = False, timeout_ms: int = 
                 const tools = doc.roots().map(r => (r.toolbar ? r.toolbar.tools : []).map(t => t.type));
                 return {roots: doc.roots().length, canvases, tools};
             }""")
-            info.update(errors=errors, requests=requests, zoom=_drag_spectrum(page) if drag else None)
+            info.update(errors=page.errors, requests=page.requests, zoom=_drag_spectrum(page) if drag else None)
             return info
         finally:
             browser.close()
