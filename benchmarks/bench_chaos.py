@@ -3,7 +3,9 @@
 - what the stroboscopic samples (K = 32) add to a 482-point sweep (ratio to ``samples=0``);
 - what the Lyapunov exponents add to it (seconds and ratio to ``lyapunov_periods=0``);
 - a basin of attraction at Tp 0.99, w = 1.84: the attractor search (continuation) and the grid
-  (``--grid`` per axis, local threads), with the periods integrated per second.
+  (``--grid`` per axis, local threads), with the periods integrated per second; and, on a
+  ``--compare`` grid, the checked early capture against waiting for the plain tolerance
+  (``early_capture=False``, the previous rule) in the same run, with the cells whose labels differ.
 
 Best of ``--repeat`` warm runs; the machine is shared, so the ratios are what to read.
 Run: ``python benchmarks/bench_chaos.py [--repeat 3] [--grid 200]``.
@@ -33,8 +35,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--grid", type=int, default=200)
+    ap.add_argument("--compare", type=int, default=50, help="grid of the early/plain capture comparison")
+    ap.add_argument("--skip-sweeps", action="store_true")
     args = ap.parse_args()
-    for tp in (2.01, 0.99):
+    for tp in () if args.skip_sweeps else (2.01, 0.99):
         case = hypoid.LoadCase.from_table(tp)
         plain = best(lambda: hypoid.sweep(case, samples=0, lyapunov_periods=0), args.repeat)
         samples = best(lambda: hypoid.sweep(case, samples=32, lyapunov_periods=0), args.repeat)
@@ -55,7 +59,19 @@ def main() -> None:
                           for k in range(ds.sizes["attractor"]))
     print(f"basins Tp 0.99 w 1.84: attractor search {t_att:.2f} s ({len(atts)} attractors); "
           f"{args.grid} x {args.grid} grid {t_grid:.2f} s ({periods} periods, {periods / t_grid:.0f} periods/s); "
-          f"{fractions}, other {ds.attrs['fraction_other']:.3f}")
+          f"{fractions}, other {ds.attrs['fraction_other']:.3f}; mean {periods / ds['basin'].size:.1f} "
+          f"periods per start")
+    g = args.compare
+    t0 = time.perf_counter()
+    early = basins(case, 1.84, grid=g, attractors=atts)
+    t_early = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plain = basins(case, 1.84, grid=g, attractors=atts, early_capture=False)
+    t_plain = time.perf_counter() - t0
+    differ = int((early["basin"].values != plain["basin"].values).sum())
+    print(f"{g} x {g} grid: early capture {t_early:.2f} s ({float(early['periods'].mean()):.1f} periods per "
+          f"start), plain tolerance {t_plain:.2f} s ({float(plain['periods'].mean()):.1f}): x{t_plain / t_early:.1f}; "
+          f"{differ} of {g * g} labels differ")
 
 
 if __name__ == "__main__":

@@ -69,8 +69,20 @@ def test_a_sample_of_cells_reaches_the_same_attractor_with_dopri5(coarse, attrac
     assert checked >= 2 * len(attractors) - 1
 
 
+def test_early_capture_labels_every_cell_as_the_plain_tolerance_does(coarse, attractors):
+    # The checked ellipses stop a start long before it is within the plain tolerance; the
+    # attractor each start reaches must be the same (here on every cell of a 24 x 24 grid).
+    early = basins(CASE, W, grid=24, attractors=attractors)
+    plain = basins(CASE, W, grid=24, attractors=attractors, early_capture=False)
+    np.testing.assert_array_equal(early["basin"].values, plain["basin"].values)
+    assert early["periods"].values.mean() < 0.5 * plain["periods"].values.mean()
+    # every radius is at least the plain tolerance, the large ones are well above it
+    radius = early["capture_radius"].values
+    assert np.nanmax(radius) > 100 * np.nanmin(plain["capture_radius"].values)
+
+
 @pytest.mark.slow
-@pytest.mark.timeout(3600)  # 50,000 start states: minutes on a busy 2-core machine
+@pytest.mark.timeout(900)  # 50,000 start states: well under a minute with early capture
 def test_basin_fractions_are_stable_under_grid_refinement(attractors):
     f100 = basins(CASE, W, grid=100, attractors=attractors)
     f200 = basins(CASE, W, grid=200, attractors=attractors)
@@ -111,3 +123,15 @@ def test_dask_backend_gives_the_same_basins(attractors):
     local = basins(CASE, W, grid=16, attractors=attractors)
     dask = basins(CASE, W, grid=16, attractors=attractors, runner=make_runner("dask", workers=2))
     np.testing.assert_array_equal(dask["basin"].values, local["basin"].values)
+
+
+def test_cli_reads_negative_range_values():
+    # ranges around an attractor are mostly negative on one side; a single-valued option keeps
+    # its joining (``--w -1`` -> ``--w=-1``), a two-valued one is left to argparse
+    from hypoid.cli.main import build_parser, join_negative_values, multi_value_options
+
+    parser = build_parser()
+    argv = ["basins", "--load", "0.99", "--w", "-1", "--p-range", "-24.174562245", "-1", "--v-range", "-3", "2.5",
+            "--output", "b.nc"]
+    args = parser.parse_args(join_negative_values(argv, multi_value_options(parser)))
+    assert args.p_range == [-24.174562245, -1.0] and args.v_range == [-3.0, 2.5] and args.w == -1.0

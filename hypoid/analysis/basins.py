@@ -32,13 +32,14 @@ from hypoid.analysis.orbits import ShootingError, make_orbit, newton_fixed_point
 from hypoid.model.case import LoadCase
 from hypoid.model.errors import ValidationError
 from hypoid.model.params import check_range
-from hypoid.numerics.attraction import DIVERGED, OTHER, settle_states
+from hypoid.numerics.attraction import DIVERGED, OTHER, START_RADIUS, capture_region, settle_states
 from hypoid.numerics.floquet import iterate_map
 from hypoid.numerics.steady import steps_per_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 from hypoid.solve.settings import resolve_settings
 
-#: Capture radius (relative, max norm) around an attractor's stroboscopic points.
+#: Smallest capture radius (relative to the point's size) around an attractor's stroboscopic
+#: points: the radius used where the checked ellipse (:func:`capture_region`) is not larger.
 CAPTURE = 1e-3
 #: Two orbits are one attractor when one's phase point is within this (relative) of the other's.
 SAME_ORBIT = 1e-6
@@ -87,15 +88,32 @@ def polish(prm, w, x0, n, n_min, source) -> Attractor | None:
     return Attractor(n, orbit_points(prm, w, x, n, n_min), float(orbit.fd_std), orbit.impact.name, mu, source)
 
 
+def stable_guesses(bs, w: float) -> list[tuple[int, np.ndarray]]:
+    """``(period, state)`` per stable stretch of a branch of ``bs`` that brackets ``w`` (its two
+    stable orbits interpolated linearly to ``w``): the coexisting stable responses the
+    continuation found there (before polishing at ``w``)."""
+    out = []
+    for b in bs.branches:
+        for o0, o1 in zip(b.points, b.points[1:]):
+            lo, hi = sorted((o0.w, o1.w))
+            if lo <= w <= hi and o0.stable and o1.stable:
+                lam = 0.5 if hi == lo else (w - o0.w) / (o1.w - o0.w)
+                out.append((b.n_periods, o0.x + lam * (o1.x - o0.x)))
+    return out
+
+
 def find_attractors(case: LoadCase, w: float, *, settings=None, window: float = 0.2,
-                    max_period: int = 2) -> list[Attractor]:
+                    max_period: int = 2, branches=None) -> list[Attractor]:
     """Stable periodic orbits at ``w``: continuation over ``[w - window, w + window]`` (its
     stable orbits bracketing ``w`` are interpolated and polished at ``w``) and the sweeps'
-    steady states at ``w``; each kept once, largest Fd STD first."""
+    steady states at ``w``; each kept once, largest Fd STD first.  ``branches``: a
+    :class:`~hypoid.analysis.continuation.BranchSet` of the case already computed over a range
+    containing ``w`` (the dashboard's orbit overlay), used instead of a new continuation."""
     s = resolve_settings(settings)
     n_min = steps_of(s)
     prm = param_array(case)
-    bs = compute_branches(case, max(w - window, 0.05), w + window, settings=s, max_period=max_period)
+    bs = branches if branches is not None else compute_branches(
+        case, max(w - window, 0.05), w + window, settings=s, max_period=max_period)
     found: list[Attractor] = []
 
     def add(att):
@@ -108,12 +126,8 @@ def find_attractors(case: LoadCase, w: float, *, settings=None, window: float = 
                 return
         found.append(att)
 
-    for b in bs.branches:
-        for o0, o1 in zip(b.points, b.points[1:]):
-            lo, hi = sorted((o0.w, o1.w))
-            if lo <= w <= hi and o0.stable and o1.stable:
-                lam = 0.5 if hi == lo else (w - o0.w) / (o1.w - o0.w)
-                add(polish(prm, w, o0.x + lam * (o1.x - o0.x), b.n_periods, n_min, "continuation"))
+    for n, x in stable_guesses(bs, w):
+        add(polish(prm, w, x, n, n_min, "continuation"))
     ds = bs.sweep.dataset
     i = int(np.argmin(np.abs(ds["frequency"].values - w)))
     for d in bs.sweep.directions:
@@ -148,16 +162,23 @@ def _range(name, value):
 
 
 def local_runner(max_workers=None):
-    """Threads on this machine: the kernel releases the GIL."""
+    """Threads on this machine: the kernel releases the GIL.  A ``progress`` callback that raises
+    (a cancelled request) cancels the cells not yet started."""
 
     def runner(items, task, progress=None, max_workers_=None):
         workers = max_workers or max_workers_ or os.cpu_count() or 1
         with ThreadPoolExecutor(max_workers=workers) as ex:
+            futures = [ex.submit(task, item) for item in items]
             out = []
-            for res in ex.map(task, items):
-                out.append(res)
-                if progress is not None:
-                    progress(1)
+            try:
+                for f in futures:
+                    out.append(f.result())
+                    if progress is not None:
+                        progress(1)
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
         return out
 
     return runner
@@ -173,21 +194,41 @@ class BasinCell:
     starts: np.ndarray
     att_points: np.ndarray
     att_sizes: np.ndarray
+    att_metric: np.ndarray
+    att_radius: np.ndarray
     max_periods: int
-    capture: float
 
 
 def settle_cell(cell: BasinCell):
     labels = np.empty(cell.starts.shape[0], dtype=np.int64)
     periods = np.empty(cell.starts.shape[0], dtype=np.int64)
     settle_states(cell.prm, cell.w, cell.n_min, cell.starts, cell.att_points, cell.att_sizes,
-                  cell.max_periods, cell.capture, labels, periods)
+                  cell.att_metric, cell.att_radius, cell.max_periods, labels, periods)
     return labels, periods
+
+
+def capture_regions(prm, w, n_min, atts: list[Attractor], capture: float, early: bool = True):
+    """Per attractor the checked capture ellipses (:func:`capture_region`): ``(metric, radius)``
+    arrays of shape ``(n_att, m_max, 3)`` and ``(n_att, m_max)``; ``early=False``: the radius is
+    the plain tolerance ``capture (1 + max|x*|)`` alone."""
+    m_max = max([a.n_periods for a in atts], default=1)
+    metric = np.zeros((len(atts), m_max, 3))
+    radius = np.zeros((len(atts), m_max))
+    for k, a in enumerate(atts):
+        others = [b.points for i, b in enumerate(atts) if i != k]
+        floor = capture * (1.0 + float(np.max(np.abs(a.points))))
+        met, rad = capture_region(prm, w, n_min, a.points, a.n_periods, floor,
+                                  np.concatenate(others) if others else None,
+                                  START_RADIUS if early else 0.0)
+        metric[k, :a.n_periods] = met
+        radius[k, :a.n_periods] = rad
+    return metric, radius
 
 
 def basins(case: LoadCase, w: float, *, grid: int | tuple = 200, p_range=None, v_range=None,
            attractors: list[Attractor] | None = None, max_periods: int = 2000, capture: float = CAPTURE,
-           settings=None, runner=None, progress=None, window: float = 0.2, max_period: int = 2) -> xr.Dataset:
+           settings=None, runner=None, progress=None, window: float = 0.2, max_period: int = 2,
+           early_capture: bool = True) -> xr.Dataset:
     """The basins of attraction of the stable responses at mesh frequency ``w``.
 
     ``grid`` start states per axis (or ``(n_p, n_v)``) over ``p_range`` x ``v_range`` (default:
@@ -196,7 +237,10 @@ def basins(case: LoadCase, w: float, *, grid: int | tuple = 200, p_range=None, v
     dimension, -1 other, -2 diverged), ``periods`` (periods integrated per start), per attractor
     its stroboscopic points, period, Fd STD, impact, largest multiplier, source and ``fraction``
     of the grid, and ``fraction_other`` / ``fraction_diverged``.  ``runner``: a runner of
-    :func:`hypoid.studies.backends.make_runner` (default: local threads).
+    :func:`hypoid.studies.backends.make_runner` (default: local threads).  A start is
+    captured inside the checked ellipse around an attractor point
+    (:func:`hypoid.numerics.attraction.capture_region`); ``early_capture=False`` waits until it is
+    within the plain tolerance ``capture`` (slower, for comparison).
     """
     if not isinstance(case, LoadCase):
         raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
@@ -223,19 +267,21 @@ def basins(case: LoadCase, w: float, *, grid: int | tuple = 200, p_range=None, v
     for k, a in enumerate(atts):
         att_points[k, :a.n_periods] = a.points
     att_sizes = np.array([a.n_periods for a in atts], dtype=np.int64)
+    att_metric, att_radius = capture_regions(prm, w, n_min, atts, capture, early=bool(early_capture))
     P, V = np.meshgrid(p0, v0, indexing="ij")
     starts = np.stack([P.ravel(), V.ravel()], axis=1)
     rows = ROWS_PER_CELL * n_v
-    cells = [BasinCell(prm, w, n_min, starts[i:i + rows].copy(), att_points, att_sizes, max_periods, capture)
-             for i in range(0, starts.shape[0], rows)]
+    cells = [BasinCell(prm, w, n_min, starts[i:i + rows].copy(), att_points, att_sizes, att_metric,
+                       att_radius, max_periods) for i in range(0, starts.shape[0], rows)]
     run = runner if runner is not None else local_runner()
     results = run(cells, settle_cell, progress=progress)
     labels = np.concatenate([r[0] for r in results]).reshape(n_p, n_v)
     periods = np.concatenate([r[1] for r in results]).reshape(n_p, n_v)
-    return basin_dataset(case, w, p0, v0, labels, periods, atts, s, max_periods, capture)
+    return basin_dataset(case, w, p0, v0, labels, periods, atts, s, max_periods, capture, att_radius)
 
 
-def basin_dataset(case, w, p0, v0, labels, periods, atts, settings, max_periods, capture) -> xr.Dataset:
+def basin_dataset(case, w, p0, v0, labels, periods, atts, settings, max_periods, capture,
+                  capture_radius) -> xr.Dataset:
     n = labels.size
     m_max = max([a.n_periods for a in atts], default=1)
     pts = np.full((len(atts), m_max, 2), np.nan)
@@ -252,6 +298,7 @@ def basin_dataset(case, w, p0, v0, labels, periods, atts, settings, max_periods,
             "impact": ("attractor", np.array([a.impact for a in atts], dtype=str)),
             "mu_max": ("attractor", np.array([a.mu_max for a in atts], float)),
             "source": ("attractor", np.array([a.source for a in atts], dtype=str)),
+            "capture_radius": (("attractor", "point"), np.where(np.isnan(pts[:, :, 0]), np.nan, capture_radius)),
             "fraction": ("attractor", np.array([(labels == k).sum() / n for k in range(len(atts))], float)),
         },
         coords={"p0": p0, "v0": v0, "attractor": np.arange(len(atts)), "point": np.arange(m_max)},
@@ -263,6 +310,9 @@ def basin_dataset(case, w, p0, v0, labels, periods, atts, settings, max_periods,
     ds["v0"].attrs.update(long_name="Initial relative velocity p'(0)", units="–")
     ds["periods"].attrs.update(long_name="Mesh periods integrated before the state was captured",
                                units="mesh cycles")
+    ds["capture_radius"].attrs.update(
+        long_name="Radius of the checked capture ellipses (Lyapunov form of the period map)",
+        units="half backlash b")
     ds["fraction"].attrs.update(long_name="Share of the grid in the basin of each attractor", units="1")
     ds.attrs.update(
         title="hypoid basins of attraction", hypoid_version=__version__,

@@ -6,6 +6,7 @@ dashboard package (:mod:`hypoid.components.serve`), which imports Panel only whe
 """
 from __future__ import annotations
 
+import argparse
 import importlib
 import re
 import sys
@@ -37,13 +38,30 @@ def build_parser() -> Parser:
 _NEGATIVE_VALUE = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?(pi|π)?$", re.IGNORECASE)
 
 
-def join_negative_values(argv: list[str]) -> list[str]:
-    """``--phi-k -0.9pi`` -> ``--phi-k=-0.9pi``: argparse would read ``-0.9pi`` as an option."""
+def multi_value_options(parser) -> frozenset:
+    """Option strings of every (sub)command that take more than one value (``--p-range LOW HIGH``)."""
+    out = set()
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                stack.extend(a.choices.values())
+            elif a.nargs not in (None, "?", 1):
+                out.update(a.option_strings)
+    return frozenset(out)
+
+
+def join_negative_values(argv: list[str], multi: frozenset = frozenset()) -> list[str]:
+    """``--phi-k -0.9pi`` -> ``--phi-k=-0.9pi``: argparse would read ``-0.9pi`` as an option.
+    Options in ``multi`` take several values and are left alone (``--p-range=-2`` would give
+    them one); argparse reads their plain negative numbers (``-2``, ``-24.17``) as values."""
     out = []
     i = 0
     while i < len(argv):
         a = argv[i]
-        if a.startswith("--") and "=" not in a and i + 1 < len(argv) and _NEGATIVE_VALUE.match(argv[i + 1]):
+        if (a.startswith("--") and "=" not in a and a not in multi and i + 1 < len(argv)
+                and _NEGATIVE_VALUE.match(argv[i + 1])):
             out.append(f"{a}={argv[i + 1]}")
             i += 2
             continue
@@ -55,7 +73,7 @@ def join_negative_values(argv: list[str]) -> list[str]:
 def main(argv=None) -> int:
     try:
         parser = build_parser()
-        argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
+        argv = join_negative_values(list(sys.argv[1:] if argv is None else argv), multi_value_options(parser))
         args = parser.parse_args(argv)
         if not getattr(args, "func", None):
             raise UsageError("hypoid: a command is required (try hypoid --help)")

@@ -154,9 +154,13 @@ def rk_combine(y, h, B, K, out):
 
 @njit(cache=True, nogil=True)
 def direct_step(t, y, h, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, out):
-    """One step with the coefficients evaluated at the stage times ``t + C h``."""
+    """One step with the coefficients evaluated at the stage times ``t + C h`` (once per
+    distinct time: RK4's two midpoint stages share theirs)."""
     for i in range(C.shape[0]):
-        coefficient_row(t + C[i] * h, w, prm, stage_cf[i])
+        if i > 0 and C[i] == C[i - 1]:
+            stage_cf[i, :] = stage_cf[i - 1, :]
+        else:
+            coefficient_row(t + C[i] * h, w, prm, stage_cf[i])
     rk_stages(y, h, r, prm, shift, A, stage_cf, K, ytmp)
     rk_combine(y, h, B, K, out)
 
@@ -576,6 +580,10 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     in the new regime with directly evaluated coefficients, so the discontinuous damping never
     sits inside a step and the grid stays aligned with the table.
 
+    With an empty ``ps`` (``(0,)``) no period statistics are gathered (no force evaluations, no
+    quadrature, no extrema): the trajectory is bit for bit the same, since the statistics only
+    observe it; the basins of attraction iterate the map this way.
+
     With a 2x2 ``J`` (pass a ``(0, 2)`` array for none) the same loop also carries the exact
     Jacobian of the *discrete* period map, ``J <- (d x_end / d x_start) J``.  It is one loop on
     purpose: the Newton-accelerated steady state and the Floquet analysis then differentiate
@@ -590,7 +598,10 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     n_steps = maps.shape[1]
     record = rec.shape[0] > 0
     jac = J.shape[0] > 0
-    reset_period_stats(ps)
+    stats = ps.shape[0] > 0
+    values = stats or record  # Fd at the grid points is wanted
+    if stats:
+        reset_period_stats(ps)
     s = C.shape[0]
     stage_cf, K, ytmp, y = stage_workspace(s)
     yout = np.zeros(NSTATE)
@@ -604,8 +615,11 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     if built[r + 1] == 0:
         build_affine_maps(table, h, r, prm, A, B, C, maps[r + 1])
         built[r + 1] = 1
-    fd0, dfd0, l0, dl0 = point_values(p, v, r, table[0], prm)
-    observe(ps, p, fd0, r)
+    fd0 = dfd0 = l0 = dl0 = 0.0
+    if values:
+        fd0, dfd0, l0, dl0 = point_values(p, v, r, table[0], prm)
+    if stats:
+        observe(ps, p, fd0, r)
     for n in range(n_steps):
         if record:
             rec[rec_off + n, 0] = p
@@ -616,15 +630,17 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
         v1 = m[2] * p + m[3] * v + m[5]
         cf1 = table[2 * n + 2]
         if not leaves(r, p1):
-            fd1, dfd1, l1, dl1 = point_values(p1, v1, r, cf1, prm)
-            quad_add(ps, h, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
+            if stats:
+                fd1, dfd1, l1, dl1 = point_values(p1, v1, r, cf1, prm)
+                quad_add(ps, h, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
             if jac:
                 j00 = m[0] * J[0, 0] + m[1] * J[1, 0]
                 j01 = m[0] * J[0, 1] + m[1] * J[1, 1]
                 j10 = m[2] * J[0, 0] + m[3] * J[1, 0]
                 j11 = m[2] * J[0, 1] + m[3] * J[1, 1]
                 J[0, 0], J[0, 1], J[1, 0], J[1, 1] = j00, j01, j10, j11
-            observe_step(ps, p, v, p1, v1, h, r)
+            if stats:
+                observe_step(ps, p, v, p1, v1, h, r)
         else:
             t_n = n * h
             tau = 0.0
@@ -643,8 +659,9 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
             while True:
                 rem = h - tau
                 if n_switch >= MAX_SWITCHES_PER_STEP or not leaves(ra, pb) or rem <= 1e-13 * h:
-                    fd1, dfd1, l1, dl1 = point_values(pb, vb, ra, cf1, prm)
-                    quad_add(ps, rem, fda, dfda, la, dla, fd1, dfd1, l1, dl1, shift)
+                    if stats:
+                        fd1, dfd1, l1, dl1 = point_values(pb, vb, ra, cf1, prm)
+                        quad_add(ps, rem, fda, dfda, la, dla, fd1, dfd1, l1, dl1, shift)
                     if jac:
                         if n_switch == 0:
                             # the full affine step was accepted as is
@@ -663,7 +680,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                             for i in range(2):
                                 for j in range(2):
                                     J[i, j] = Ja[i, j]
-                    if rem > 1e-13 * h:
+                    if stats and rem > 1e-13 * h:
                         observe_step(ps, pa, va, pb, vb, rem, ra)
                     p1 = pb
                     v1 = vb
@@ -689,15 +706,17 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                     Ja[1, 1] = tot11 + D[1, 3] * ds1
                     g[0] += ds0
                     g[1] += ds1
-                t_e = t_n + tau + theta * rem
-                coefficient_row(t_e, w, prm, cfe)
-                fde, dfde, le, dle = point_values(b, ve, ra, cfe, prm)
-                quad_add(ps, theta * rem, fda, dfda, la, dla, fde, dfde, le, dle, shift)
-                observe(ps, b, fde, ra)
+                if stats:
+                    t_e = t_n + tau + theta * rem
+                    coefficient_row(t_e, w, prm, cfe)
+                    fde, dfde, le, dle = point_values(b, ve, ra, cfe, prm)
+                    quad_add(ps, theta * rem, fda, dfda, la, dla, fde, dfde, le, dle, shift)
+                    observe(ps, b, fde, ra)
                 ra = regime_after(ra, b)
-                ps[PS_EVENTS] += 1.0
-                fda, dfda, la, dla = point_values(b, ve, ra, cfe, prm)
-                observe(ps, b, fda, ra)
+                if stats:
+                    ps[PS_EVENTS] += 1.0
+                    fda, dfda, la, dla = point_values(b, ve, ra, cfe, prm)
+                    observe(ps, b, fda, ra)
                 tau += theta * rem
                 pa = b
                 va = ve
@@ -717,8 +736,10 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                 built[r + 1] = 1
         p = p1
         v = v1
-        fd0, dfd0, l0, dl0 = point_values(p, v, r, cf1, prm)
-        observe(ps, p, fd0, r)
+        if values:
+            fd0, dfd0, l0, dl0 = point_values(p, v, r, cf1, prm)
+        if stats:
+            observe(ps, p, fd0, r)
     x[0] = p
     x[1] = v
     return r
