@@ -106,7 +106,8 @@ class Dashboard(Viewer):
         self.controls = Controls(params=self.params)
         self.units_controls = UnitsControls(display=self.display, params=self.params, runner=self.runner)
         self.spectra = SpectrumView(runner=self.runner, selection=self.selection, display=self.display)
-        self.inspector = InspectorView(runner=self.runner, selection=self.selection, display=self.display)
+        self.inspector = InspectorView(runner=self.runner, selection=self.selection, display=self.display,
+                                       orbits=self.spectra.orbits)
         self.gallery = GalleryView(runner=self.runner, display=self.display)
         self.bifurcation = BifurcationView(runner=self.runner, display=self.display)
         self.verdict = VerdictView(runner=self.runner, display=self.display)

@@ -9,6 +9,8 @@ import hypoid
 from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 
 from hypoid.reporting import plots
+from .basins_view import BasinsView
+from .branches import BranchRunner
 from .compute import CACHE_ITEMS
 from .parameters import PointSelection
 from .text import markdown_literal
@@ -72,6 +74,8 @@ class InspectorView(SweepView):
     sim = param.Parameter(default=None, doc="hypoid.Simulation of the selected point")
     section = param.Parameter(default=None, doc="Poincaré section of the selected point ((n, 2) p, p'), on request")
     message = param.String(default="")
+    orbits = param.ClassSelector(class_=BranchRunner, default=None,
+                                 doc="The orbit overlay: with it, a basins view where it shows coexisting responses")
 
     def __init__(self, **kw):
         super().__init__(**kw)
@@ -100,10 +104,15 @@ class InspectorView(SweepView):
                                                                      hv.opts.Overlay(framewise=True)),
                                               sizing_mode="stretch_width", linked_axes=False,
                                               css_classes=["poincare-section"])
+        # the basins of attraction, where the orbit overlay has more than one stable orbit
+        self.basins = (BasinsView(runner=self.runner, selection=self.selection, display=self.display,
+                                  orbits=self.orbits) if self.orbits is not None else None)
+        tools = [self.section_button] + ([self.basins.button] if self.basins is not None else [])
         self._layout = pn.Column(
             pn.Row(pn.pane.Markdown("**Inspect a point** (click a spectrum, or pick):", margin=(12, 5)),
-                   self.w_input, self.branch_input, self.section_button),
-            self.text, grid, self.section_pane, sizing_mode="stretch_width")
+                   self.w_input, self.branch_input, *tools),
+            self.text, grid, self.section_pane, *([self.basins] if self.basins is not None else []),
+            sizing_mode="stretch_width")
         self.selection.param.watch(self._update, ["branch", "w"])
         self.runner.param.watch(self._on_run, ["run"])
         self.display.param.watch(self._update, ["current"])  # the plots follow through their bind

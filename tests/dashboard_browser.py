@@ -137,6 +137,22 @@ def browser_page(viewport=(1500, 1100)):
             browser.close()
 
 
+def only_local(page, url: str) -> list:
+    """Abort every request of ``page`` to a host other than ``url``'s; returns the list the
+    aborted addresses are collected in (must stay empty: the dashboard works offline)."""
+    external = []
+
+    def route(r):
+        if r.request.url.startswith(url) or r.request.url.startswith(("data:", "blob:")):
+            r.continue_()
+        else:
+            external.append(r.request.url)
+            r.abort()
+
+    page.route("**/*", route)
+    return external
+
+
 # -- reading what BokehJS plots ----------------------------------------------------------------
 #: JS: the impact-marker data of a spectrum ('fd_std' or 'fd_mean'), read from its named
 #: ColumnDataSource: {frequency, value, type, branch} or null.

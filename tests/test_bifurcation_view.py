@@ -9,7 +9,7 @@ import hypoid
 from hypoid.reporting.bifurcation_figure import BifurcationFigure
 from hypoid.reporting.spectrum_figure import marker_columns
 
-from dashboard_browser import browser_page, chromium_path, served_dashboard, wait_for_spectra
+from dashboard_browser import browser_page, chromium_path, only_local, served_dashboard, wait_for_spectra
 from dashboard_browser import wait_until
 from helpers import assert_self_contained
 
@@ -74,16 +74,7 @@ def test_dashboard_tab_draws_the_engines_samples_offline():
                      if (!m) continue; const d = m.data instanceof Map ? Object.fromEntries(m.data) : m.data;
                      return {frequency: Array.from(d.frequency), value: Array.from(d.value)}; } return null; }"""
     with served_dashboard() as (url, sessions), browser_page() as page:
-        external = []
-
-        def route(r):
-            if r.request.url.startswith(url) or r.request.url.startswith(("data:", "blob:")):
-                r.continue_()
-            else:
-                external.append(r.request.url)
-                r.abort()
-
-        page.route("**/*", route)
+        external = only_local(page, url)
         page.goto(url, timeout=300_000)  # the first sweep of a session (minutes on a busy machine)
         wait_for_spectra(page, timeout=300)
         page.locator(".bk-tab:has-text('Bifurcation diagram')").click()

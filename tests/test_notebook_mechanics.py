@@ -87,8 +87,9 @@ def test_inspector_ranges_follow_the_units_switch(dashboard):
     for units in ("physical", "dimensionless", "physical"):
         dashboard.display.units = units
         plots = _ranges(root)
-        # p(t), Fd(t), phase plane, Fd spectrum, and the Poincaré section (empty until requested)
-        assert len(plots) == 5
+        # p(t), Fd(t), phase plane, Fd spectrum, and the Poincaré section and the basins of
+        # attraction (both empty until requested)
+        assert len(plots) == 6
         plots = [p for p in plots if p["data"].get("x") is not None and p["data"]["x"].size]
         assert len(plots) == 4
         for p in plots:
