@@ -2,12 +2,14 @@
 
 1. Serves the dashboard (``pn.serve(threaded=True)``), opens it in headless Chromium at the
    defaults (241 frequencies), waits for the spectra, then clicks the "Operating map" tab and
-   times, with the page's clock, from the click to the first map (12 loads) in BokehJS, and to
-   the refined map (48 loads).  Goal: coarse map <= 3 s after opening the tab.
-2. ``hypoid.operating_map`` of 48 loads x 241 frequencies x 2 directions on the local cores,
-   from an empty row cache (each row a fresh up/down sweep).  Goal: <= 10 s on 2 cores.
-   The same map is timed again with every row from the cache (what a refinement or a return
-   to earlier parameters costs).
+   times, with the page's clock, from the click to the first map (12 loads on every 4th
+   frequency) in BokehJS, and to the full map (48 loads x 241 frequencies).  Goal: coarse map
+   <= 3 s after opening the tab.
+2. ``hypoid.operating_map`` of the coarse level (12 loads x 61 frequencies) and of 48 loads x 241
+   frequencies x 2 directions on the local cores, from an empty row cache (each row a fresh
+   up/down sweep).  Goal for the latter: <= 10 s on 2 cores.  The 48-load map is timed again
+   with every row from the cache (what a refinement or a return to earlier parameters costs).
+   The process CPU time beside each wall time is steadier on a shared machine.
 
     python benchmarks/bench_operating_map.py [--skip-browser] [--json out.json]
 
@@ -71,24 +73,31 @@ def browser_figures() -> dict:
     return {"coarse_s": times["coarse"] / 1000.0, "refined_s": times["fine"] / 1000.0, "title": title}
 
 
+def _timed(fn):
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return out, time.perf_counter() - t0, time.process_time() - c0
+
+
 def engine_figures() -> dict:
     import hypoid
-    from hypoid.analysis.operating_map import operating_map, refinement_levels
+    from hypoid.analysis.operating_map import operating_map, refinement_plan
     from hypoid.studies.backends import make_backend
 
     case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
-    loads = refinement_levels(*hypoid.default_table().tp_range)[-1]
     w = hypoid.frequency_grid()
+    (coarse_loads, coarse_w), _, (loads, _) = refinement_plan(*hypoid.default_table().tp_range, w)
     hypoid.sweep(case, hypoid.frequency_grid(0.9, 1.0, 0.05))  # kernels loaded before timing
+    _, coarse, coarse_cpu = _timed(lambda: operating_map(case, loads=coarse_loads, frequencies=coarse_w, rows={},
+                                                         backend=make_backend("local")))
     rows: dict = {}
-    t0 = time.perf_counter()
-    ds = operating_map(case, loads=loads, frequencies=w, rows=rows, backend=make_backend("local"))
-    cold = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    operating_map(case, loads=loads, frequencies=w, rows=rows)
-    cached = time.perf_counter() - t0
+    ds, cold, cold_cpu = _timed(lambda: operating_map(case, loads=loads, frequencies=w, rows=rows,
+                                                      backend=make_backend("local")))
+    _, cached, _ = _timed(lambda: operating_map(case, loads=loads, frequencies=w, rows=rows))
     return {"loads": int(ds.sizes["tp"]), "frequencies": int(ds.sizes["frequency"]), "directions": 2,
-            "cores": os.cpu_count(), "cold_s": cold, "cached_s": cached}
+            "coarse_loads": int(coarse_loads.size), "coarse_frequencies": int(coarse_w.size),
+            "cores": os.cpu_count(), "coarse_s": coarse, "coarse_cpu_s": coarse_cpu, "cold_s": cold,
+            "cold_cpu_s": cold_cpu, "cached_s": cached, "load_average": os.getloadavg()[0]}
 
 
 def main(argv=None) -> int:
@@ -98,12 +107,17 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out = {"engine": engine_figures()}
     e = out["engine"]
-    print(f"operating map {e['loads']} loads x {e['frequencies']} frequencies x 2 directions on {e['cores']} cores: "
-          f"{e['cold_s']:.2f} s from an empty row cache (goal <= 10 s), {e['cached_s']:.3f} s from the cache", flush=True)
+    print(f"load average {e['load_average']:.1f} on {e['cores']} cores", flush=True)
+    print(f"coarse level {e['coarse_loads']} loads x {e['coarse_frequencies']} frequencies x 2 directions: "
+          f"{e['coarse_s']:.2f} s ({e['coarse_cpu_s']:.2f} s CPU) from an empty row cache", flush=True)
+    print(f"operating map {e['loads']} loads x {e['frequencies']} frequencies x 2 directions: "
+          f"{e['cold_s']:.2f} s ({e['cold_cpu_s']:.2f} s CPU) from an empty row cache (goal <= 10 s), "
+          f"{e['cached_s']:.3f} s from the cache", flush=True)
     if not args.skip_browser:
         out["browser"] = b = browser_figures()
-        print(f"dashboard: first coarse map (12 loads) {b['coarse_s']:.2f} s after opening the tab (goal <= 3 s), "
-              f"refined to 48 loads after {b['refined_s']:.2f} s; title: {b['title']}")
+        print(f"dashboard: first coarse map (12 loads, thinned grid) {b['coarse_s']:.2f} s after opening the tab "
+              f"(goal <= 3 s), full map (48 loads x 241 frequencies) after {b['refined_s']:.2f} s; "
+              f"title: {b['title']}")
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
     return 0

@@ -1,13 +1,16 @@
 """Computing the operating map for a dashboard session: progressive, cached by row, latest wins.
 
-A request computes the map at 12, then 24, then 48 loads over the mesh table's range
-(:func:`hypoid.analysis.operating_map.refinement_levels`: nested, so a refinement computes only
-the loads it adds) in Panel's thread pool, and applies each finished level as the new map (the
-figure keeps its zoom).  Rows (one load's up/down sweep) are kept in a bounded cache shared by the
-server's sessions and keyed by everything that determines them, so a refinement, a return to
-earlier parameters, or a change that leaves the rows alone (the load itself, for a mesh that
-follows the table) recomputes nothing.  A newer request, or the end of the session, cancels the
-work in flight at its next row (:class:`components.latest.LatestWins`).
+A request computes the map at 12 loads over the mesh table's range on every 4th frequency of the
+grid (wide cells: the first map appears in about a third of a full level's time), then at 24 and
+48 loads on the full grid (:func:`hypoid.analysis.operating_map.refinement_plan`; the loads are
+nested, so the 48-load level computes only the 24 loads it adds) in Panel's thread pool, and
+applies each finished level as the new map (the figure keeps its zoom).  Rows (one load's up/down
+sweep on one grid) are kept in a bounded cache shared by the server's sessions and keyed by
+everything that determines them, so a refinement, a return to earlier parameters, or a change that
+leaves the rows alone (the load itself, for a mesh that follows the table) recomputes nothing (the
+coarse level's thin rows are cached too, so a return shows every level at once).  A newer request,
+or the end of the session, cancels the work in flight at its next row
+(:class:`components.latest.LatestWins`).
 
 Rows run on the local cores, or on a dask.distributed cluster when a scheduler is given
 (``hypoid serve --scheduler tcp://host:8786`` or ``HYPOID_SCHEDULER``), through the study backends
@@ -30,7 +33,7 @@ import param
 import hypoid
 from hypoid.analysis.exact_boundary import ParameterPath, boundary_curves
 from hypoid.analysis.operating_map import (REFINEMENT_LOADS, attach_boundary, boundary_of, operating_map,
-                                           refinement_levels)
+                                           refinement_plan)
 from hypoid.solve.settings import resolve_settings
 
 from .compute import work_limit
@@ -113,10 +116,11 @@ def map_key(key: tuple) -> tuple:
     return ("table", *key[1:2], *key[3:]) if path.mode == "table" else ("fixed", *key)
 
 
-def map_work(key: tuple, loads: int) -> int:
-    """Points x maximum transient periods of a map of ``loads`` loads at ``key``'s grid."""
-    points = hypoid.frequency_grid(key[3], key[4], key[5]).size * 2
-    return loads * points * resolve_settings(method=key[6]).max_periods
+def map_work(key: tuple, loads: int, frequencies: int | None = None) -> int:
+    """Points x maximum transient periods of a map of ``loads`` loads on ``frequencies``
+    frequencies (None: ``key``'s grid)."""
+    n = hypoid.frequency_grid(key[3], key[4], key[5]).size if frequencies is None else int(frequencies)
+    return loads * n * 2 * resolve_settings(method=key[6]).max_periods
 
 
 class MapRunner(param.Parameterized):
@@ -150,16 +154,18 @@ class MapRunner(param.Parameterized):
         ticket = self.requests.issue()
         limit = MAP_WORK_FACTOR * work_limit()
         lo, hi = table_of(key).tp_range
-        levels = [lv for lv in refinement_levels(lo, hi) if map_work(key, lv.size) <= limit]
+        plan = refinement_plan(lo, hi, hypoid.frequency_grid(key[3], key[4], key[5]))
+        levels = [(loads, w) for loads, w in plan if map_work(key, loads.size, w.size) <= limit]
         if not levels:
             self._map_key = None
             self.param.update(busy=False, error=(
-                f"Map refused — {REFINEMENT_LOADS[0]} loads × {map_work(key, 1):,} points × periods each exceed "
+                f"Map refused — {REFINEMENT_LOADS[0]} loads × {map_work(key, 1, plan[0][1].size):,} points × "
+                "periods each exceed "
                 f"this server's work limit for a map ({limit:,} = {MAP_WORK_FACTOR} × {work_limit():,}); choose a "
                 "coarser resolution or a narrower frequency range (the map shows the last result)."))
             return
         self._map_key = mkey
-        self.param.update(busy=True, error="", done=0, total=levels[0].size)
+        self.param.update(busy=True, error="", done=0, total=levels[0][0].size)
         self.requests.start(lambda: self._execute(key, levels, ticket), threaded)
 
     def _execute(self, key: tuple, levels: list, ticket: int) -> None:
@@ -171,7 +177,7 @@ class MapRunner(param.Parameterized):
             settings = resolve_settings(method=key[6])
             bkey = (map_key(key), float(w[0]), float(w[-1]))
             self.where = where
-            for k, loads in enumerate(levels):
+            for k, (loads, lw) in enumerate(levels):
                 t0 = time.perf_counter()
 
                 def progress(done, total, n=loads.size):
@@ -179,15 +185,16 @@ class MapRunner(param.Parameterized):
                         self.param.update(done=done, total=total,
                                           status=f"computing {n} loads: rows {done}/{total} — on {where}")
 
-                ds = operating_map(case, loads=loads, frequencies=w, settings=settings, table=table_of(key),
+                ds = operating_map(case, loads=loads, frequencies=lw, settings=settings, table=table_of(key),
                                    backend=backend, rows=ROWS, progress=progress, cancelled=lambda: not current())
                 more = k + 1 < len(levels)
                 note = (" · refining…" if more else
                         f" · {REFINEMENT_LOADS[-1]} loads would exceed the work limit"
-                        if levels[-1].size < REFINEMENT_LOADS[-1] else "")
+                        if levels[-1][0].size < REFINEMENT_LOADS[-1] else "")
+                grid = f"{lw.size} of {w.size}" if lw.size < w.size else f"{w.size}"
                 if not self._apply(ticket, ds, BOUNDARIES.get(bkey, _MISSING),
-                                   f"{loads.size} loads × {w.size} frequencies ({time.perf_counter() - t0:.1f} s) "
-                                   f"— on {where}{note}"):
+                                   f"{loads.size} loads × {grid} frequencies "
+                                   f"({time.perf_counter() - t0:.1f} s) — on {where}{note}"):
                     return
             if BOUNDARIES.get(bkey, _MISSING) is _MISSING:
                 with self.requests.applying(ticket) as ok:

@@ -10,7 +10,7 @@ import xarray as xr
 import hypoid
 from hypoid.analysis.jumps import hysteresis_intervals
 from hypoid.analysis.operating_map import (attach_boundary, boundary_of, operating_map, refinement_levels,
-                                           regime_map)
+                                           refinement_plan, regime_map, thinned_grid)
 from hypoid.studies.backends import make_backend
 
 W = hypoid.frequency_grid(0.8, 1.1, 0.02)
@@ -87,6 +87,80 @@ def test_rows_are_reused_across_refinements_and_a_cancelled_map_keeps_its_finish
                         progress=lambda done, total: seen.append((done, total)), cancelled=lambda: True)
     assert out is None and seen == [(0, 3), (1, 3)]
     assert len(rows) == 5 + 1
+
+
+def test_thinned_grid_keeps_every_4th_frequency_and_both_ends():
+    w = hypoid.frequency_grid()  # 0.1..2.5 step 0.01: 241 frequencies
+    thin = thinned_grid(w)
+    np.testing.assert_array_equal(thin, w[::4])
+    assert thin.size == 61 and thin[0] == w[0] and thin[-1] == w[-1]
+    odd = hypoid.frequency_grid(0.8, 1.3, 0.01)  # 51: 4 does not divide 50, the last one is kept
+    np.testing.assert_array_equal(thinned_grid(odd), np.r_[odd[::4], odd[-1]])
+    small = hypoid.frequency_grid(0.7, 1.3, 0.02)  # 31: every 2nd keeps at least 12
+    np.testing.assert_array_equal(thinned_grid(small), small[::2])
+    np.testing.assert_array_equal(thinned_grid(W), W)  # 16: not thinned
+    plan = refinement_plan(0.99, 3.27, w)
+    assert [(loads.size, f.size) for loads, f in plan] == [(12, 61), (24, 241), (48, 241)]
+
+
+@pytest.fixture
+def empty_caches(monkeypatch):
+    """The dashboard map's row and boundary caches, empty for this test."""
+    from hypoid.components import map_runner
+
+    monkeypatch.setattr(map_runner, "ROWS", map_runner.BoundedCache(map_runner.ROW_CACHE_ITEMS))
+    monkeypatch.setattr(map_runner, "BOUNDARIES", map_runner.BoundedCache(map_runner.BOUNDARY_CACHE_ITEMS))
+    return map_runner
+
+
+@pytest.fixture
+def fresh_caches(empty_caches, monkeypatch):
+    """Empty caches, and no exact boundary computed after the finest level (seconds of
+    continuation that these tests do not look at: the runner reports why)."""
+    map_runner = empty_caches
+
+    def no_curves(*args, **kwargs):
+        raise ValueError("not computed in this test")
+
+    monkeypatch.setattr(map_runner, "boundary_curves", no_curves)
+    return map_runner
+
+
+def test_dashboard_coarse_map_is_the_thinned_grid_and_the_refinements_replace_it(fresh_caches):
+    """The runner's first map: 12 loads on every 4th frequency, each row equal to an independent
+    sweep of that load on that thin grid; then 24 and 48 loads on the full grid replace it."""
+    from hypoid.components.parameters import SweepParameters, case_from_key
+
+    params = SweepParameters(w_min=0.8, w_max=1.28, w_step=0.01)  # 49 frequencies: 13 in the coarse map
+    runner, shown = fresh_caches.MapRunner(), []
+    runner.param.watch(lambda e: shown.append(e.new), ["dataset"])
+    runner.request(params.key(), threaded=False)
+    w = hypoid.frequency_grid(0.8, 1.28, 0.01)
+    maps = [ds for i, ds in enumerate(shown) if i == 0 or ds is not shown[i - 1]]  # (the curves re-apply the last)
+    assert [(ds.sizes["tp"], ds.sizes["frequency"]) for ds in maps] == [(12, 13), (24, 49), (48, 49)]
+    coarse = maps[0]
+    np.testing.assert_array_equal(coarse["frequency"].values, w[::4])
+    case = case_from_key(params.key())
+    for tp in coarse["tp"].values[[0, 5, 11]]:
+        r = hypoid.sweep(hypoid.LoadCase.from_table(float(tp), zeta=case.zeta), w[::4])
+        np.testing.assert_array_equal(coarse["impact"].sel(tp=tp).values, r.dataset["impact"].values)
+        np.testing.assert_array_equal(coarse["fd_std"].sel(tp=tp).values, r.dataset["fd_std"].values)
+    assert (coarse["worst_impact"] == hypoid.ImpactType.D).any()  # the resonance is in it
+    assert runner.dataset is maps[-1]
+    assert "48 loads × 49 frequencies" in runner.status and "not computed in this test" in runner.status
+    # the cells shown are the full grid's now (the figure draws each map's own cells)
+    from hypoid.reporting.map_columns import cell_columns
+
+    widths = np.asarray(cell_columns(runner.dataset)["right"]) - np.asarray(cell_columns(runner.dataset)["left"])
+    thin_widths = np.asarray(cell_columns(coarse)["right"]) - np.asarray(cell_columns(coarse)["left"])
+    np.testing.assert_allclose(widths, 0.01, rtol=1e-9)
+    np.testing.assert_allclose(thin_widths, 0.04, rtol=1e-9)
+    # a return to these parameters computes nothing: every level's rows, thin ones included, are cached
+    rows = len(fresh_caches.ROWS)
+    assert rows == 12 + 48
+    shown.clear()
+    runner.request(params.key(), threaded=False, force=True)
+    assert [ds.sizes["tp"] for ds in shown][:3] == [12, 24, 48] and len(fresh_caches.ROWS) == rows
 
 
 def test_fixed_mesh_rows_hold_the_case_mesh():

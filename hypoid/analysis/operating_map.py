@@ -39,6 +39,13 @@ from hypoid.solve.settings import SolverSettings, resolve_settings
 
 #: Loads of the dashboard's progressive map: a coarse map first, then two refinements.
 REFINEMENT_LOADS = (12, 24, 48)
+#: The coarse map's frequencies: every 4th of the map's grid (cells 4 x wider).  A row's cost is
+#: its points' transient periods, and on a grid 4 x coarser a point starts farther from its
+#: neighbour's steady state, so a thin row costs about a third of a full one, not a quarter
+#: (measured: 12 rows at 61 instead of 241 frequencies, 2.2 s instead of 5.9 s of CPU).
+COARSE_STRIDE = 4
+#: ... but never fewer than this many frequencies (a small grid is thinned less, or not at all).
+COARSE_MIN_FREQUENCIES = 12
 #: Most loads one map may have (each is a full up/down sweep).
 MAX_LOADS = 2000
 _IMPACT_ATTRS = {"long_name": "Tooth impact type code (N1 < N2 < N3 < S1 < S2 < D by severity)",
@@ -63,6 +70,30 @@ def refinement_levels(lo: float, hi: float, counts: Sequence[int] = REFINEMENT_L
         finer = levels[0]
         levels.insert(0, finer[np.round(np.linspace(0, finer.size - 1, n)).astype(int)])
     return [finest[i] for i in levels]
+
+
+def thinned_grid(frequencies, stride: int = COARSE_STRIDE, min_count: int = COARSE_MIN_FREQUENCIES) -> np.ndarray:
+    """Every ``stride``-th frequency of the sorted grid ``frequencies``, the last one always kept
+    (the thin grid spans the same range); the stride is lowered until at least ``min_count``
+    frequencies remain, down to 1 (the grid itself)."""
+    w = np.asarray(frequencies, float)
+    if int(stride) < 1 or int(min_count) < 2:
+        raise ValidationError("stride", f"expected stride >= 1 and min_count >= 2, got {stride}, {min_count}")
+    k = max(1, min(int(stride), (w.size - 1) // (int(min_count) - 1)))
+    idx = np.arange(0, w.size, k)
+    return w[idx] if idx[-1] == w.size - 1 else w[np.r_[idx, w.size - 1]]
+
+
+def refinement_plan(lo: float, hi: float, frequencies, counts: Sequence[int] = REFINEMENT_LOADS,
+                    stride: int = COARSE_STRIDE) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The progressive map's levels as ``(loads, frequencies)``: the loads of
+    :func:`refinement_levels`; the coarsest level on the :func:`thinned_grid` of ``frequencies``
+    (so it appears in about a third of the time), the refinements on ``frequencies`` itself.
+    A thin row is not a full row (it continues from farther neighbours), so a refinement
+    computes its every load on the full grid, the coarse level's loads included."""
+    w = np.asarray(frequencies, float)
+    levels = refinement_levels(lo, hi, counts)
+    return [(loads, thinned_grid(w, stride) if k == 0 else w) for k, loads in enumerate(levels)]
 
 
 def map_cases(case: LoadCase, loads, *, fixed_mesh: bool | None = None, table=None,
@@ -284,5 +315,6 @@ def boundary_of(ds: xr.Dataset) -> dict | None:
             "grazing_load": float(ds.attrs.get("grazing_load", math.nan))}
 
 
-__all__ = ["REFINEMENT_LOADS", "attach_boundary", "boundary_of", "compute_rows", "map_cases", "map_dataset",
-           "operating_map", "refinement_levels", "regime_map", "row_key", "zeta_series"]
+__all__ = ["COARSE_STRIDE", "REFINEMENT_LOADS", "attach_boundary", "boundary_of", "compute_rows", "map_cases",
+           "map_dataset", "operating_map", "refinement_levels", "refinement_plan", "regime_map", "row_key",
+           "thinned_grid", "zeta_series"]
