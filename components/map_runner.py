@@ -19,7 +19,8 @@ only while its points x transient periods stay within :data:`MAP_WORK_FACTOR` ti
 (:func:`components.compute.work_limit`); a refused map says so and the last one stays.
 
 After the finest level the exact boundary curves of the case (grazing, folds, cusp, critical
-load) are computed once per map (seconds to a minute) and overlaid.
+load) are computed once per map (seconds to a minute) and overlaid; a newer request stops them at
+their next continuation step, as it stops the rows.
 """
 from __future__ import annotations
 
@@ -203,9 +204,12 @@ class MapRunner(param.Parameterized):
                     self.status += " · exact boundary curves: computing…"
                 try:
                     curves = boundary_curves(case, float(w[0]), float(w[-1]), "tp", table=table_of(key),
-                                             settings=settings, period_doubling=False)
+                                             settings=settings, period_doubling=False,
+                                             cancelled=lambda: not current())
                 except (hypoid.ValidationError, ValueError) as err:
                     curves = f"exact boundary not computed: {err}"
+                if curves is None:  # superseded: a newer request (or the session's end) stopped them
+                    return
                 BOUNDARIES[bkey] = curves
                 self._apply(ticket, self.dataset, curves, self.status.split(" · exact")[0])
         except hypoid.ValidationError as err:

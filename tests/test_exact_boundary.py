@@ -199,6 +199,36 @@ def test_boundary_curves_save_and_load(tmp_path):
         bc.save(tmp_path / "b.csv")
 
 
+def test_boundary_curves_stop_at_the_first_poll_that_says_cancelled():
+    """``cancelled`` is asked at each continuation step: a run that is never cancelled polls N
+    times and returns its curves; one cancelled at poll N // 2 (inside the fold curve's
+    pseudo-arclength) polls no more and returns None."""
+    import sys
+
+    case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
+    opts = dict(value_range=(2.0, 2.2), grazing=False, period_doubling=False, max_points=30)
+    polls, where = [], []
+
+    def never():
+        polls.append(1)
+        where.append(type(sys._getframe(2).f_locals.get("self")).__name__)  # check() <- the stepper
+        return False
+
+    full = xb.boundary_curves(case, 0.86, 1.0, cancelled=never, **opts)
+    assert full is not None and full.curves[0].kind == "fold"
+    n = len(polls)
+    assert n > 20 and {"Continuation", "Arclength"} <= set(where)  # the branches' steps, then the curves'
+    stop_at = next(i for i in range(n // 2, n) if where[i] == "Arclength") + 1
+    polls.clear()
+
+    def at_stop():
+        polls.append(1)
+        return len(polls) >= stop_at
+
+    assert xb.boundary_curves(case, 0.86, 1.0, cancelled=at_stop, **opts) is None
+    assert len(polls) == stop_at  # nothing asked (so nothing computed) after the cancel
+
+
 def test_cli_boundary_json(tmp_path, capsys):
     from hypoid.cli import main
 

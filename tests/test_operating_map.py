@@ -163,6 +163,60 @@ def test_dashboard_coarse_map_is_the_thinned_grid_and_the_refinements_replace_it
     assert [ds.sizes["tp"] for ds in shown][:3] == [12, 24, 48] and len(fresh_caches.ROWS) == rows
 
 
+def test_a_newer_request_stops_the_maps_boundary_curves(empty_caches, monkeypatch):
+    """The exact boundary the runner computes after the finest level stops when a newer request
+    supersedes the map: the curves' first poll holds until the main thread has issued the newer
+    ticket (events, no sleep), then answers "cancelled" and the continuation asks no more; nothing
+    is cached or overlaid."""
+    import threading
+
+    from hypoid.components.parameters import SweepParameters
+
+    map_runner, real = empty_caches, empty_caches.boundary_curves
+    started, superseded = threading.Event(), threading.Event()
+    answers, results = [], []
+
+    def observed(*args, cancelled, **kwargs):
+        def poll():
+            if not started.is_set():
+                started.set()
+                superseded.wait(120)
+            answers.append(cancelled())
+            return answers[-1]
+
+        results.append(real(*args, cancelled=poll, **kwargs))
+        return results[-1]
+
+    monkeypatch.setattr(map_runner, "boundary_curves", observed)
+    runner = map_runner.MapRunner()
+    worker = threading.Thread(target=runner.request, args=(SweepParameters(w_min=0.9, w_max=1.0, w_step=0.05).key(),),
+                              kwargs={"threaded": False})
+    worker.start()
+    try:
+        assert started.wait(300), "the boundary curves never started"
+        assert runner.dataset.sizes["tp"] == 48  # the finest map is shown; its curves are computing
+        runner.requests.issue()  # what a newer request does first: this map's ticket is outdated
+    finally:
+        superseded.set()
+        worker.join(120)
+    assert not worker.is_alive()
+    assert results == [None] and answers == [True]
+    assert len(map_runner.BOUNDARIES) == 0 and runner.boundary is None
+    assert "exact boundary" not in runner.status.replace("exact boundary curves: computing…", "")
+
+
+def test_operating_map_cancelled_during_its_boundary_curves_returns_none():
+    polls = []
+
+    def cancelled():  # asked once after the one row, then by the curves: cancel there
+        polls.append(1)
+        return len(polls) >= 2
+
+    w = hypoid.frequency_grid(0.9, 1.0, 0.05)
+    assert operating_map(CASE, loads=[2.01], frequencies=w, boundary=True, cancelled=cancelled) is None
+    assert len(polls) == 2
+
+
 def test_fixed_mesh_rows_hold_the_case_mesh():
     case = CASE.copy(e=([0.3], [0.74 * np.pi]))  # not the table's mesh: the load varies alone
     ds = operating_map(case, loads=[1.8, 2.4], frequencies=W)

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from hypoid.analysis.cancellation import check
 from hypoid.analysis.coexistence import unreached_responses
 from hypoid.analysis.orbits import (
     NEWTON_TOL,
@@ -118,11 +119,13 @@ class Continuation:
     ``ds`` is the initial arclength step in the scaled unknowns ``(p0, v0, w / w_scale)``;
     ``dw_max`` caps the frequency advance of one step so smooth stretches stay sampled;
     ``x_bound`` (half-backlash units) ends a branch whose start state grows beyond it.
+    ``cancelled()`` is asked before every step's correction; True raises
+    :class:`~hypoid.analysis.cancellation.Cancelled`.
     """
 
     def __init__(self, prm: np.ndarray, n_min: int, n_periods: int = 1, *, ds: float = 0.01,
                  ds_min: float = 1e-7, ds_max: float = 0.5, dw_max: float = 0.005,
-                 w_scale: float = 0.1, tol: float = NEWTON_TOL, x_bound: float = 50.0):
+                 w_scale: float = 0.1, tol: float = NEWTON_TOL, x_bound: float = 50.0, cancelled=None):
         self.prm = np.asarray(prm, float)
         self.n_min = int(n_min)
         self.n = int(n_periods)
@@ -130,6 +133,7 @@ class Continuation:
         self.ws = w_scale
         self.tol = tol
         self.x_bound = x_bound
+        self.cancelled = cancelled
 
     # -- the extended system -------------------------------------------------------------
     def system(self, u):
@@ -155,6 +159,7 @@ class Continuation:
 
     def correct(self, u_pred, tau):
         """Newton on ``G(u) = 0``, ``tau . (u - u_pred) = 0``; returns ``(u, J, A, iterations)``."""
+        check(self.cancelled)
         u = u_pred.copy()
         for it in range(1, MAX_CORRECTOR_ITERATIONS + 1):
             res, J, A = self.system(u)
@@ -472,7 +477,8 @@ def _covers(branch: Branch, w: float, images: list) -> bool:
 
 
 def compute_branches(case, w_min: float, w_max: float, *, settings=None, seed_step: float | None = None,
-                     max_period: int = 2, max_branches: int = 8, progress=None, **options) -> BranchSet:
+                     max_period: int = 2, max_branches: int = 8, progress=None, cancelled=None,
+                     **options) -> BranchSet:
     """All periodic-orbit branches reachable from the sweeps' steady states in ``[w_min, w_max]``.
 
     Up and down sweeps on a seed grid (step ``seed_step``, default 1/100 of the interval) give
@@ -480,7 +486,8 @@ def compute_branches(case, w_min: float, w_max: float, *, settings=None, seed_st
     ``w_min``; every seed not already on a computed branch (of its period) is polished by
     shooting and continued both ways.  So coexisting branches, isolas and period-n branches the
     sweeps visit are all followed, with their unstable parts.  ``options`` go to
-    :class:`Continuation`; ``progress(i, n)`` is called per seed.
+    :class:`Continuation`; ``progress(i, n)`` is called per seed.  ``cancelled()`` is asked per
+    seed and continuation step; True raises :class:`~hypoid.analysis.cancellation.Cancelled`.
     """
 
     if not isinstance(case, LoadCase):
@@ -502,6 +509,7 @@ def compute_branches(case, w_min: float, w_max: float, *, settings=None, seed_st
                 seeds.append((float(grid[i]), np.array([float(sel.end_p.values[i]), float(sel.end_v.values[i])]), n))
     branches: list = []
     for k, (w, x, n) in enumerate(seeds):
+        check(cancelled)
         if progress is not None:
             progress(k, len(seeds))
         if len(branches) >= max_branches:
@@ -511,7 +519,7 @@ def compute_branches(case, w_min: float, w_max: float, *, settings=None, seed_st
             images.append(iterate_map(images[-1], prm, w, steps_per_period(w, n_min), 1, RK4_A, RK4_B, RK4_C)[0])
         if any(b.n_periods == n and _covers(b, w, images) for b in branches):
             continue
-        cont = Continuation(prm, n_min, n, **options)
+        cont = Continuation(prm, n_min, n, cancelled=cancelled, **options)
         try:
             orbit = shoot(case, w, x0=x, n_periods=n, settings=s)
             up = cont.run(orbit.x, w, w_min, w_max, +1)

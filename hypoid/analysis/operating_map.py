@@ -227,9 +227,10 @@ def operating_map(case: LoadCase | None = None, loads=None, frequencies=None, se
     The load varies as for the exact boundary (:func:`map_cases`).  ``backend``: where the rows
     run (e.g. ``hypoid.studies.make_backend("dask", scheduler="tcp://host:8786")``; None: local
     threads).  ``rows``, ``progress``, ``cancelled``: see :func:`compute_rows` (a cancelled map
-    returns None).  ``boundary``: True to compute and attach the exact boundary curves
-    (:func:`boundary_curves`, ``boundary_options`` passed on), or a
-    :class:`~hypoid.analysis.exact_boundary.BoundaryCurves` to attach.  The case's own load is
+    returns None; ``cancelled`` also stops the boundary curves at their next continuation step).
+    ``boundary``: True to compute and attach the exact boundary curves (:func:`boundary_curves`,
+    ``boundary_options`` passed on), or a :class:`~hypoid.analysis.exact_boundary.BoundaryCurves`
+    to attach.  The case's own load is
     the attribute ``case_tp`` (the dashboard's load line).
     """
     case = LoadCase.from_table(2.01, zeta=0.04) if case is None else case
@@ -256,7 +257,9 @@ def operating_map(case: LoadCase | None = None, loads=None, frequencies=None, se
 
             opts = {"period_doubling": False, "settings": settings, **(boundary_options or {})}
             boundary = boundary_curves(case, float(w[0]), float(w[-1]), "tp", fixed_mesh=fixed_mesh, table=table,
-                                       extrapolate=extrapolate, **opts)
+                                       extrapolate=extrapolate, cancelled=cancelled, **opts)
+            if boundary is None:  # cancelled while the curves were computed
+                return None
         ds = attach_boundary(ds, boundary)
     return ds
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hypoid.analysis.cancellation import check
 from hypoid.analysis.continuation import bordered_newton_step, illinois_point, illinois_update
 from hypoid.analysis.orbits import ShootingError
 
@@ -28,12 +29,15 @@ def tangent(A, previous):
 class Arclength:
     """Keller's pseudo-arclength on ``system.evaluate(u) -> (F, A, extra)`` in scaled unknowns
     ``z = u / scale``: predict along the tangent, correct by Newton on ``F = 0`` plus
-    ``tau . (z - z_pred) = 0``.  Turning points of the curve in any coordinate are passed."""
+    ``tau . (z - z_pred) = 0``.  Turning points of the curve in any coordinate are passed.
+    ``cancelled()`` is asked before every correction (each a few period maps); True raises
+    :class:`~hypoid.analysis.cancellation.Cancelled`."""
 
-    def __init__(self, system, scale, *, ds=0.02, ds_min=1e-4, ds_max=0.2, min_cos=0.97):
+    def __init__(self, system, scale, *, ds=0.02, ds_min=1e-4, ds_max=0.2, min_cos=0.97, cancelled=None):
         self.system = system
         self.scale = np.asarray(scale, float)
         self.ds, self.ds_min, self.ds_max, self.min_cos = ds, ds_min, ds_max, min_cos
+        self.cancelled = cancelled
         #: indices (in the last run's points) reached by a hop over a corner
         self.hops = []
 
@@ -51,6 +55,7 @@ class Arclength:
         Chord iterations: the Jacobian of the first iterate is reused while the residual falls
         fast (a full Jacobian costs 9 period maps, a residual one), then refreshed; the
         converged point gets a full evaluation for its tangent."""
+        check(self.cancelled)
         n, zr = (tau, z_pred) if constraint is None else constraint
         z = z_pred.copy()
         r = self._eval(z)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hypoid.analysis.cancellation import Cancelled, check
 from hypoid.analysis.exact_boundary.curves import BoundaryCurves
 from hypoid.analysis.exact_boundary.folds import (continue_orbit_curve, on_curve, seed_back_grazing,
                                                   seed_bifurcations)
@@ -16,7 +17,8 @@ from hypoid.model.errors import ValidationError
 def boundary_curves(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5, parameter: str = "tp", *,
                     fixed_mesh: bool | None = None, table=None, extrapolate: bool = False, settings=None,
                     value_range=None, max_points: int = 200, grazing: bool = True,
-                    period_doubling: bool = True, back_grazing: bool = True, branches=None) -> BoundaryCurves:
+                    period_doubling: bool = True, back_grazing: bool = True, branches=None,
+                    cancelled=None) -> BoundaryCurves | None:
     """Grazing, back-side grazing, fold and period-doubling curves of ``case`` in (w, ``parameter``),
     with cusps.
 
@@ -30,7 +32,22 @@ def boundary_curves(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5, para
     ``back_grazing`` the curves where a branch orbit's p_min crosses -1 (single-sided impacts on
     one side, double-sided on the other), continued the same way; the largest parameter value
     at which a stable orbit on them touches the back flank is ``back_grazing_value``.
+
+    ``cancelled()`` is asked at every step of the branches' and curves' continuations (each a
+    few period maps; the branches' seed sweep runs whole); once it returns True the work stops
+    and the result is None (a parameter change superseded it).
     """
+    try:
+        return _boundary_curves(case, w_min, w_max, parameter, fixed_mesh=fixed_mesh, table=table,
+                                extrapolate=extrapolate, settings=settings, value_range=value_range,
+                                max_points=max_points, grazing=grazing, period_doubling=period_doubling,
+                                back_grazing=back_grazing, branches=branches, cancelled=cancelled)
+    except Cancelled:
+        return None
+
+
+def _boundary_curves(case, w_min, w_max, parameter, *, fixed_mesh, table, extrapolate, settings, value_range,
+                     max_points, grazing, period_doubling, back_grazing, branches, cancelled) -> BoundaryCurves:
     w_min, w_max = check_interval(w_min, w_max)
     path = ParameterPath(case, parameter, fixed_mesh=fixed_mesh, table=table, extrapolate=extrapolate)
     if not path.inside(path.value0):
@@ -39,7 +56,7 @@ def boundary_curves(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5, para
     if value_range is not None:
         value_range = (float(value_range[0]), float(value_range[1]))
     out = BoundaryCurves(parameter=parameter, mode=path.mode, case=case, w_min=w_min, w_max=w_max)
-    seeds, bs = seed_bifurcations(case, w_min, w_max, settings, branches)
+    seeds, bs = seed_bifurcations(case, w_min, w_max, settings, branches, cancelled=cancelled)
     seeds = [(kind, orbit.w, orbit.x) for kind, orbit in seeds
              if period_doubling or kind != "period_doubling"]
     if back_grazing:
@@ -51,7 +68,8 @@ def boundary_curves(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5, para
         u0 = np.array([x[0], x[1], w, path.value0])
         try:
             curve, turns, _ = continue_orbit_curve(path, kind, u0, n_min=n_min, w_min=w_min, w_max=w_max,
-                                                   lam_range=value_range, max_points=max_points)
+                                                   lam_range=value_range, max_points=max_points,
+                                                   cancelled=cancelled)
         except ShootingError as err:
             out.notes.append(f"{kind} at w = {w:.5g}: not continued ({err})")
             continue
@@ -68,8 +86,9 @@ def boundary_curves(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5, para
         top = max(back_tops, key=lambda t: t.value)
         out.back_grazing_value, out.back_grazing_w = top.value, top.w
     if grazing:
-        g_curves, gs = grazing_curve(path, w_min, w_max, n_min=n_min)
+        g_curves, gs = grazing_curve(path, w_min, w_max, n_min=n_min, cancelled=cancelled)
         out.curves = g_curves + out.curves
+        check(cancelled)
         lam, w, reason = grazing_value(path, w_min, w_max, n_min=n_min)
         out.grazing_value, out.grazing_w = lam, w
         if reason:

@@ -163,7 +163,7 @@ class _Stop:
 
 
 def continue_orbit_curve(path: ParameterPath, kind: str, u0, *, n_min: int = 256, w_min=0.05, w_max=3.0,
-                         lam_range=None, max_points=200, ds=0.05, until_cusp=False):
+                         lam_range=None, max_points=200, ds=0.05, until_cusp=False, cancelled=None):
     """Follow the fold, period-doubling or back-side grazing curve through
     ``u0 = (p0, v0, w, lambda)`` both ways.
 
@@ -171,11 +171,12 @@ def continue_orbit_curve(path: ParameterPath, kind: str, u0, *, n_min: int = 256
     located turning points in lambda (:class:`Cusp`; for folds the cusps, for back-side grazing
     the extreme lambda of the back-side touch; none for period doublings).  ``until_cusp``: one way only, towards
     increasing lambda, ending just past the first turning point (what a critical value needs).
+    ``cancelled``: see :class:`~hypoid.analysis.exact_boundary.arclength.Arclength`.
     """
     system = OrbitCurveSystem(path, kind, n_min)
     u0 = np.asarray(u0, float)
     scale = scale_for(u0)
-    cont = Arclength(system, scale, ds=ds, ds_max=0.25)
+    cont = Arclength(system, scale, ds=ds, ds_max=0.25, cancelled=cancelled)
     r = system.evaluate(u0)
     if r is None:
         raise ShootingError("the start of the curve is not a finite orbit")
@@ -244,11 +245,12 @@ def on_curve(curve: BoundaryCurve, w: float, lam: float, x) -> bool:
 
 
 
-def seed_bifurcations(case: LoadCase, w_min: float, w_max: float, settings=None, branches=None):
+def seed_bifurcations(case: LoadCase, w_min: float, w_max: float, settings=None, branches=None, cancelled=None):
     """Located folds and period doublings (period-1 orbits) of the case's branches:
     ``[(kind, u = (p0, v0, w, lambda-independent))]`` from :func:`compute_branches`."""
 
-    bs = branches if branches is not None else compute_branches(case, w_min, w_max, settings=settings)
+    bs = branches if branches is not None else compute_branches(case, w_min, w_max, settings=settings,
+                                                                cancelled=cancelled)
     out = []
     for b in bs.bifurcations:
         if b.type in ("fold", "period_doubling") and b.orbit.n_periods == 1:

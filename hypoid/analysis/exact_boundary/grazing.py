@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from hypoid.analysis.cancellation import check
 from hypoid.analysis.exact_boundary.arclength import FD_REL, Arclength
 from hypoid.analysis.exact_boundary.curves import BoundaryCurve
 from hypoid.analysis.exact_boundary.parameter import ParameterPath
@@ -183,11 +184,13 @@ def grazing_value(path: ParameterPath, w_min: float, w_max: float, *, n_min=256,
     return env.solve(min(max(path.value0, path.bounds[0]), path.bounds[1]))
 
 
-def grazing_curve(path: ParameterPath, w_min: float, w_max: float, *, n_min=256, max_points=400):
+def grazing_curve(path: ParameterPath, w_min: float, w_max: float, *, n_min=256, max_points=400, cancelled=None):
     """The grazing curve ``p_min(w, lambda) = 1`` over ``[w_min, w_max]`` by pseudo-arclength.
 
     Starts at the first frequency where the parameter range brackets the root; a piece that
-    leaves the range stops there and the next piece starts where it re-enters.
+    leaves the range stops there and the next piece starts where it re-enters.  ``cancelled()``
+    is asked per scanned frequency and arclength step; True raises
+    :class:`~hypoid.analysis.cancellation.Cancelled`.
     """
     from scipy.optimize import brentq
 
@@ -205,6 +208,7 @@ def grazing_curve(path: ParameterPath, w_min: float, w_max: float, *, n_min=256,
 
     i = 0
     while i < grid.size:
+        check(cancelled)
         w = grid[i]
         lam = root_at(w)
         if lam is None:
@@ -212,7 +216,7 @@ def grazing_curve(path: ParameterPath, w_min: float, w_max: float, *, n_min=256,
             continue
         u0 = np.array([w, lam])
         scale = np.array([0.1, max(0.1 * abs(lam), 0.05)])
-        cont = Arclength(gs, scale, ds=0.05, ds_max=0.3, min_cos=0.98)
+        cont = Arclength(gs, scale, ds=0.05, ds_max=0.3, min_cos=0.98, cancelled=cancelled)
 
         def stop(u, zs):
             if not path.inside(u[1]):
