@@ -145,6 +145,66 @@ def test_units_switch_relabels_and_rescales(app):
         wait_until(lambda: "Tp" in map_data(page)["ylabel"], "dimensionless axes")
 
 
+#: JS: the map's view range [x start, x end, y start, y end] in BokehJS (axis units).
+JS_MAP_VIEW = """() => {
+  for (const doc of Bokeh.documents) {
+    const fig = doc.get_model_by_name('operating-map');
+    if (fig) return [fig.x_range.start, fig.x_range.end, fig.y_range.start, fig.y_range.end];
+  }
+  return null;
+}"""
+
+
+#: JS: make the map's tool named ``name`` ('Box Zoom', 'Pan') the active drag tool (what a click
+#: on its toolbar button does); with ``reset``, first what the reset tool does (the whole map).
+JS_MAP_TOOL = """([name, reset]) => {
+  for (const doc of Bokeh.documents) {
+    const fig = doc.get_model_by_name('operating-map');
+    if (!fig) continue;
+    if (reset) Bokeh.index.find_one(fig).reset();
+    const tool = fig.toolbar.tools.find((t) => t.tool_name === name);
+    tool.active = true;
+    return tool.active;
+  }
+  return null;
+}"""
+
+
+def test_units_switch_after_a_zoom_rescales_the_view(app):
+    """Zoom with the box-zoom tool, switch to physical units and back: the view range follows
+    the conversion (the same cells stay in view) instead of keeping the old numbers."""
+    page, d, _ = app
+    wait_for_map(page, 48)
+    fig = d.map_view.map.figure
+    view = lambda: page.evaluate(JS_MAP_VIEW)  # noqa: E731
+    assert page.evaluate(JS_MAP_TOOL, ["Box Zoom", False])
+    a, b = map_xy(page, 0.9, 1.6), map_xy(page, 1.1, 2.6)
+    page.mouse.move(*a)
+    page.mouse.down()
+    page.mouse.move(*b, steps=8)
+    page.mouse.up()
+    zoomed = wait_until(lambda: (v := view()) and abs(v[0] - 0.9) < 0.02 and abs(v[3] - 2.6) < 0.05 and v, "the zoom")
+    # the server has the user's view (as after any zoom) before the switch
+    wait_until(lambda: [fig.x_range.start, fig.x_range.end, fig.y_range.start, fig.y_range.end] == zoomed,
+               "the zoomed range on the server")
+    page.locator(".units-switch button:has-text('physical')").first.click()
+    try:
+        wait_until(lambda: "N·m" in map_data(page)["ylabel"], "physical axes")
+        units = d.display.current
+        fs, ls = units.frequency.scale, units.load.scale
+        physical = wait_until(lambda: (v := view()) and v != zoomed and v, "the view in physical units")
+        np.testing.assert_allclose(physical, [zoomed[0] * fs, zoomed[1] * fs, zoomed[2] * ls, zoomed[3] * ls],
+                                   rtol=1e-12)
+    finally:
+        page.locator(".units-switch button:has-text('dimensionless')").first.click()
+    wait_until(lambda: "Tp" in map_data(page)["ylabel"], "dimensionless axes")
+    back = wait_until(lambda: (v := view()) and v != physical and v, "the view in dimensionless units")
+    np.testing.assert_allclose(back, zoomed, rtol=1e-12)
+    assert page.evaluate(JS_MAP_TOOL, ["Pan", True])
+    wait_until(lambda: (v := view()) and v[0] < 0.7, "the reset view")
+    assert page.errors == [] and page.external == []
+
+
 def test_a_parameter_change_during_refinement_leaves_no_stale_row(app):
     page, d, _ = app
     _on_server(d, lambda: setattr(d.params, "zeta", 0.05))
