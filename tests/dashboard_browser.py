@@ -270,7 +270,8 @@ def axis_label(page, var: str = "fd_std", axis: str = "x"):
 
 # -- the operating map ---------------------------------------------------------------------------
 #: JS: the map's cells as BokehJS holds them ({w, tp, x, y, label, ...} or null), its title, and
-#: the colour each cell's label maps to through the glyph's own factor colour mapper.
+#: the colour each cell's label maps to through the glyph's own factor colour mapper, and the view
+#: range (``view``: x start, x end, y start, y end, in axis units).
 JS_MAP = """() => {
   if (!window.Bokeh || !Bokeh.documents) return null;
   for (const doc of Bokeh.documents) {
@@ -286,7 +287,8 @@ JS_MAP = """() => {
       colors = Array.from(d.label).map((l) => lut.get(l));
     }
     const out = {title: fig.title.text, colors: colors, ylabel: doc.get_model_by_name('yaxis-map').axis_label,
-                 xlabel: doc.get_model_by_name('xaxis-map').axis_label};
+                 xlabel: doc.get_model_by_name('xaxis-map').axis_label,
+                 view: [fig.x_range.start, fig.x_range.end, fig.y_range.start, fig.y_range.end]};
     for (const k of ['w', 'tp', 'x', 'y', 'label', 'type_up', 'type_down']) out[k] = Array.from(d[k]);
     return out;
   }

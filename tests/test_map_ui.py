@@ -145,16 +145,6 @@ def test_units_switch_relabels_and_rescales(app):
         wait_until(lambda: "Tp" in map_data(page)["ylabel"], "dimensionless axes")
 
 
-#: JS: the map's view range [x start, x end, y start, y end] in BokehJS (axis units).
-JS_MAP_VIEW = """() => {
-  for (const doc of Bokeh.documents) {
-    const fig = doc.get_model_by_name('operating-map');
-    if (fig) return [fig.x_range.start, fig.x_range.end, fig.y_range.start, fig.y_range.end];
-  }
-  return null;
-}"""
-
-
 #: JS: make the map's tool named ``name`` ('Box Zoom', 'Pan') the active drag tool (what a click
 #: on its toolbar button does); with ``reset``, first what the reset tool does (the whole map).
 JS_MAP_TOOL = """([name, reset]) => {
@@ -176,7 +166,7 @@ def test_units_switch_after_a_zoom_rescales_the_view(app):
     page, d, _ = app
     wait_for_map(page, 48)
     fig = d.map_view.map.figure
-    view = lambda: page.evaluate(JS_MAP_VIEW)  # noqa: E731
+    view = lambda: map_data(page)["view"]  # noqa: E731  (x start, x end, y start, y end in axis units)
     assert page.evaluate(JS_MAP_TOOL, ["Box Zoom", False])
     a, b = map_xy(page, 0.9, 1.6), map_xy(page, 1.1, 2.6)
     page.mouse.move(*a)
