@@ -26,7 +26,7 @@ LONG = resolve_settings(max_periods=5000)
 @functools.lru_cache(maxsize=None)
 def series():
     """Tp*(zeta) and Tp_g(zeta) at zeta 0.04 and 0.06 (the cusp continued in zeta)."""
-    return {r.zeta: r for r in xb.critical_loads([0.04, 0.06], back_grazing=True)}
+    return {r.zeta: r for r in xb.critical_loads([0.04, 0.06], back_grazing=True, workers=2)}
 
 
 def _hysteresis(tp, zeta, lo, hi, step=5e-5, case=None):
@@ -42,8 +42,14 @@ def test_parameter_path_is_the_tables_mesh():
     assert path.mode == "table" and path.bounds == (0.99, 3.27)
     for tp in (0.99, 1.6, 2.01, 2.55, 3.27):
         assert np.array_equal(path.prm(tp), hypoid.LoadCase.from_table(tp, zeta=0.04).to_array())
+    # the same path at another damping ratio (one entry changed, no new case built)
+    other = path.at_zeta(0.07)
+    assert other.case.zeta == 0.07 and path.case.zeta == 0.04
+    for tp in (0.99, 2.3, 3.27):
+        assert np.array_equal(other.prm(tp), hypoid.LoadCase.from_table(tp, zeta=0.07).to_array())
     fixed = xb.ParameterPath(hypoid.LoadCase.from_table(2.01, zeta=0.04), "tp", fixed_mesh=True)
     assert fixed.mode == "fixed"
+    assert np.array_equal(fixed.at_zeta(0.07).prm(3.0), hypoid.LoadCase.from_table(2.01, zeta=0.07).copy(tp=3.0).to_array())
     assert np.array_equal(fixed.prm(3.0)[2:], hypoid.LoadCase.from_table(2.01).copy(tp=3.0).to_array()[2:])
     with pytest.raises(hypoid.ValidationError, match="parameter"):
         xb.ParameterPath(hypoid.LoadCase.from_table(2.01), "mass")
@@ -64,6 +70,23 @@ def test_contact_orbit_extrema_converge_at_256_steps():
     # read off the 256-step grid instead, the extremum is much further off
     sim = hypoid.simulate(hypoid.LoadCase.from_table(2.9, zeta=0.04), 1.0)
     assert abs(sim.p.min() - ref[0]) > 10 * abs(out[0] - ref[0])
+
+
+def test_the_chains_on_two_threads_give_the_serial_results_bit_for_bit():
+    """The cusp, grazing and back-side chains above and below the seed zeta run side by side on
+    two threads; run one after another in this thread they give the same numbers exactly."""
+    serial = xb.critical_loads([0.04, 0.06], back_grazing=True, workers=1)
+    for r in serial:
+        assert all(np.isfinite([r.tp_star, r.w_cusp, r.tp_grazing, r.tp_back_grazing]))
+        assert r.to_dict() == series()[r.zeta].to_dict()
+    # one zeta on each side of the seed (0.04) and the seed itself
+    zetas = [0.03, 0.04, 0.05]
+    two = xb.critical_loads(zetas, workers=2, w_min=0.9, w_max=1.1)
+    one = xb.critical_loads(zetas, workers=1, w_min=0.9, w_max=1.1)
+    assert [r.to_dict() for r in two] == [r.to_dict() for r in one]
+    assert np.isfinite(two[2].tp_star) and two[0].tp_star != two[2].tp_star
+    with pytest.raises(hypoid.ValidationError, match="workers"):
+        xb.critical_loads([0.04], workers=0)
 
 
 def test_cusp_ends_the_hysteresis_at_zeta_004():

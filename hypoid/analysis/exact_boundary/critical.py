@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,7 +141,8 @@ def _cusps_of(path, kind_case, windows, w_min, w_max, settings, n_min, lam_range
 
 def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01, fixed_mesh: bool = False,
                    table=None, extrapolate: bool = False, w_min: float = 0.1, w_max: float = 2.5,
-                   settings=None, grazing: bool = True, back_grazing: bool = False) -> list:
+                   settings=None, grazing: bool = True, back_grazing: bool = False,
+                   workers: int | None = None) -> list:
     """Tp*(zeta), Tp_g(zeta) and the back-side grazing load Tp_b(zeta) over the damping ratios ``zetas``.
 
     The cusp is located once (folds of the hysteresis loops at the case's load and damping --
@@ -151,10 +154,19 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
     top of the back-side grazing curve (seeded where the seed case's sweep first reaches p = -1)
     is continued in zeta the same way (off by default: where that continuation fails the top
     is found afresh from a sweep, which can make a long series several times slower).
+
+    ``workers``: threads (default: this machine's cores; 1 runs everything in this thread).  The
+    continuations are chains in zeta -- each solve starts from its neighbour's -- so what runs
+    side by side are the independent chains: the cusp above and below the seed zeta, the grazing
+    envelope above and below it, the back-side top likewise, and the seed sweep beside the
+    grazing scan.  Each chain is the same computation whichever thread runs it, so the results
+    are the same, bit for bit, for any ``workers``.
     """
     zetas = np.asarray(zetas, float).ravel()
     if zetas.size == 0 or not np.all(np.isfinite(zetas)) or np.any(zetas <= 0) or np.any(zetas > 1):
         raise ValidationError("zeta", "expected damping ratios in (0, 1]")
+    if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 1):
+        raise ValidationError("workers", f"expected a whole number >= 1, got {workers!r}")
     w_min, w_max = check_interval(w_min, w_max)
     settings = resolve_settings(settings)
     n_min = steps_of_settings(settings)
@@ -166,69 +178,64 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
     elif not isinstance(case, LoadCase):
         raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
 
-    def make_path(z):
-        return ParameterPath(case.copy(zeta=float(z)), "tp", fixed_mesh=fixed_mesh, table=table,
-                             extrapolate=extrapolate)
-
     # seed at the case's own zeta (whether or not it is in the list), then track outwards
     z0 = float(case.zeta)
-    path0 = make_path(z0)
-    res0, windows = _seed_sweep(path0.case, w_min, w_max, settings)
-    # -- the cusp at z0, continued in zeta ----------------------------------------------------
-    cusps, _, escaped = _cusps_of(path0, path0.case, windows, w_min, w_max, settings, n_min)
-    if escaped:
-        results = dict.fromkeys(map(float, zetas), (
-            math.nan, math.nan, f"left_table_range: at zeta = {z0:g} a hysteresis loop persists beyond the "
-                                "table's load range (seed at a larger zeta to continue the cusp)"))
-    elif cusps:
-        results = _track_series(TurnTracker(make_path, n_min), z0, max(cusps, key=lambda c: c.value), zetas,
-                                "the cusp")
-    else:
-        results = dict.fromkeys(map(float, zetas), (
-            math.nan, math.nan, f"no hysteresis at Tp = {case.tp:g}, zeta = {z0:g} to start from"))
-    # -- the top of the back-side grazing curve, continued in zeta the same way ---------------
-    backs = {}
-    if back_grazing:
-        top, why = _back_top_of(path0, res0, w_min, w_max, n_min)
-        if top is None:
-            backs = dict.fromkeys(map(float, zetas), (math.nan, math.nan, why))
+    path0 = ParameterPath(case, "tp", fixed_mesh=fixed_mesh, table=table, extrapolate=extrapolate)
+    make_path = path0.at_zeta
+    sides = (np.sort(zetas[zetas > z0]), np.sort(zetas[zetas < z0])[::-1])
+    n_workers = int(workers) if workers is not None else (os.cpu_count() or 1)
+    with (ThreadPoolExecutor(max_workers=n_workers, thread_name_prefix="hypoid-boundary") if n_workers > 1
+          else _InlineExecutor()) as pool:
+        # the seed sweep and the grazing scan at z0 side by side, then each chain on its own
+        seed = pool.submit(_seed_cusps, path0, w_min, w_max, settings, n_min)
+        grazes = {}
+        if grazing:
+            env0 = GrazingEnvelope(GrazingSystem(path0, n_min), w_min, w_max)
+            g0 = pool.submit(grazing_value, path0, w_min, w_max, n_min=n_min, envelope=env0)
+            grazes[z0] = g0.result()
+            g_sides = [pool.submit(_grazing_side, make_path, side, env0.candidates, w_min, w_max, n_min)
+                       for side in sides]
+        res0, cusps, escaped = seed.result()
+        # -- the cusp at z0, continued in zeta ----------------------------------------------
+        if escaped:
+            results = dict.fromkeys(map(float, zetas), (
+                math.nan, math.nan, f"left_table_range: at zeta = {z0:g} a hysteresis loop persists beyond the "
+                                    "table's load range (seed at a larger zeta to continue the cusp)"))
+        elif cusps:
+            results = _track_series(pool, lambda: TurnTracker(make_path, n_min), z0,
+                                    max(cusps, key=lambda c: c.value), zetas, sides, "the cusp")
         else:
-            def reseed(z, last):
-                # the top found afresh: a sweep below the last top's load, where the back-side
-                # contact is present (Tp_b falls by ~25 per unit of zeta here), and its
-                # back-grazing curve up to the top
-                path = make_path(z)
-                for drop in (0.1, 0.3, 0.6):
-                    seed_case = path.case_at(max(path.bounds[0], last.value - drop))
-                    seed_path = ParameterPath(seed_case, "tp", fixed_mesh=not path.table_mesh, table=table,
-                                              extrapolate=extrapolate)
-                    res = sweep(seed_case, frequency_grid(max(w_min, last.w - 0.1), min(w_max, last.w + 0.1), 0.005),
-                                direction="both", settings=settings, parallel=False)
-                    found = _back_top_of(seed_path, res, w_min, w_max, n_min)[0]
-                    if found is not None:
-                        return found
-                return None
+            results = dict.fromkeys(map(float, zetas), (
+                math.nan, math.nan, f"no hysteresis at Tp = {case.tp:g}, zeta = {z0:g} to start from"))
+        # -- the top of the back-side grazing curve, continued in zeta the same way ---------
+        backs = {}
+        if back_grazing:
+            top, why = _back_top_of(path0, res0, w_min, w_max, n_min)
+            if top is None:
+                backs = dict.fromkeys(map(float, zetas), (math.nan, math.nan, why))
+            else:
+                def reseed(z, last):
+                    # the top found afresh: a sweep below the last top's load, where the back-side
+                    # contact is present (Tp_b falls by ~25 per unit of zeta here), and its
+                    # back-grazing curve up to the top
+                    path = make_path(z)
+                    for drop in (0.1, 0.3, 0.6):
+                        seed_case = path.case_at(max(path.bounds[0], last.value - drop))
+                        seed_path = ParameterPath(seed_case, "tp", fixed_mesh=not path.table_mesh, table=table,
+                                                  extrapolate=extrapolate)
+                        res = sweep(seed_case, frequency_grid(max(w_min, last.w - 0.1), min(w_max, last.w + 0.1),
+                                                              0.005),
+                                    direction="both", settings=settings, parallel=False)
+                        found = _back_top_of(seed_path, res, w_min, w_max, n_min)[0]
+                        if found is not None:
+                            return found
+                    return None
 
-            backs = _track_series(TurnTracker(make_path, n_min, kind="back_grazing"), z0, top, zetas,
-                                  "the back-side grazing top", reseed=reseed)
-    grazes = {}
-    if grazing:
-        # the same outward order as the cusp: each Newton solve starts from its neighbour's
-        start_env = None
-        for side in (np.array([z0]), np.sort(zetas[zetas > z0]), np.sort(zetas[zetas < z0])[::-1]):
-            env = None
-            for z in side:
-                path = make_path(z)
-                gs = GrazingSystem(path, n_min)
-                if env is None:
-                    env = GrazingEnvelope(gs, w_min, w_max)
-                    if start_env is not None and start_env.candidates:
-                        env.candidates = list(start_env.candidates)
-                else:
-                    env.gs = gs
-                grazes[float(z)] = grazing_value(path, w_min, w_max, n_min=n_min, envelope=env)
-                if start_env is None:
-                    start_env = env
+                backs = _track_series(pool, lambda: TurnTracker(make_path, n_min, kind="back_grazing"), z0, top,
+                                      zetas, sides, "the back-side grazing top", reseed=reseed)
+        if grazing:
+            for f in g_sides:
+                grazes.update(f.result())
     out = []
     for z in zetas:
         star, wc, why = results.get(float(z), (math.nan, math.nan, ""))
@@ -242,35 +249,86 @@ def critical_loads(zetas, *, case: LoadCase | None = None, tp_seed: float = 2.01
     return out
 
 
-def _track_series(tracker: TurnTracker, z0: float, top, zetas, what: str, reseed=None) -> dict:
+class _InlineExecutor:
+    """``submit`` runs the call at once in this thread (``workers=1``): the same chains, in order."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return None
+
+    def submit(self, fn, *args, **kwargs):
+        fut = Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as err:  # noqa: BLE001  (re-raised by .result(), as a pool would)
+            fut.set_exception(err)
+        return fut
+
+
+def _seed_cusps(path0, w_min, w_max, settings, n_min):
+    """The seed case's sweep and the cusps of the fold curves through its hysteresis loops."""
+    res0, windows = _seed_sweep(path0.case, w_min, w_max, settings)
+    cusps, _, escaped = _cusps_of(path0, path0.case, windows, w_min, w_max, settings, n_min)
+    return res0, cusps, escaped
+
+
+def _grazing_side(make_path, side, candidates, w_min, w_max, n_min) -> dict:
+    """``{zeta: (lambda_g, w_g, reason)}`` along ``side`` (zetas moving away from the seed), each
+    envelope's Newton solves starting from the previous zeta's (the seed's ``candidates`` first)."""
+    out = {}
+    env = None
+    for z in side:
+        path = make_path(z)
+        gs = GrazingSystem(path, n_min)
+        if env is None:
+            env = GrazingEnvelope(gs, w_min, w_max)
+            if candidates:
+                env.candidates = list(candidates)
+        else:
+            env.gs = gs
+        out[float(z)] = grazing_value(path, w_min, w_max, n_min=n_min, envelope=env)
+    return out
+
+
+def _track_series(pool, new_tracker, z0: float, top, zetas, sides, what: str, reseed=None) -> dict:
     """``{zeta: (value, w, reason)}``: the turning point ``top`` found at ``z0`` continued up and
     down in zeta through the requested values (NaN with a reason past where it fails or leaves
-    the range).  A turning point reached on an unstable orbit says so in the reason.
-    ``reseed(zeta, last)``: where the continuation fails, a turning point found afresh at that
-    zeta (``last``: the previous one), from which the tracking goes on; None if there is none."""
-    tracker.start(z0, top)
+    the range), the two ``sides`` as two tasks of ``pool``.  A turning point reached on an
+    unstable orbit says so in the reason.  ``reseed(zeta, last)``: where the continuation fails,
+    a turning point found afresh at that zeta (``last``: the previous one), from which the
+    tracking goes on; None if there is none."""
     out = {}
     if np.any(np.isclose(zetas, z0, rtol=0, atol=1e-14)):
         out[z0] = (top.value, top.w, "")
-    for side in (np.sort(zetas[zetas > z0]), np.sort(zetas[zetas < z0])[::-1]):
-        tracker.start(z0, top)
-        last = top
-        for k, z in enumerate(side):
-            res = track_to(tracker, float(z))
-            if res is None and reseed is not None:
-                fresh = reseed(float(z), last)
-                if fresh is not None:
-                    tracker.start(float(z), fresh)
-                    res = fresh, "stable"
-            if res is None or isinstance(res, str):
-                why = (f"left_table_range: {what} leaves the table's load range" if res == "left_range"
-                       else f"{what}: continuation failed")
-                out.update(dict.fromkeys(map(float, side[k:]), (math.nan, math.nan, why)))
-                break
-            cusp, label = res
-            last = cusp
-            note = "" if label in ("jump", "stable") else f"{what} is on an unstable orbit"
-            out[float(z)] = (cusp.value, cusp.w, note)
+    futures = [pool.submit(_track_side, new_tracker(), z0, top, side, what, reseed) for side in sides]
+    for f in futures:
+        out.update(f.result())
+    return out
+
+
+def _track_side(tracker: TurnTracker, z0: float, top, side, what: str, reseed=None) -> dict:
+    """One side of :func:`_track_series`: ``top`` at ``z0`` tracked through ``side`` in order."""
+    tracker.start(z0, top)
+    out = {}
+    last = top
+    for k, z in enumerate(side):
+        res = track_to(tracker, float(z))
+        if res is None and reseed is not None:
+            fresh = reseed(float(z), last)
+            if fresh is not None:
+                tracker.start(float(z), fresh)
+                res = fresh, "stable"
+        if res is None or isinstance(res, str):
+            why = (f"left_table_range: {what} leaves the table's load range" if res == "left_range"
+                   else f"{what}: continuation failed")
+            out.update(dict.fromkeys(map(float, side[k:]), (math.nan, math.nan, why)))
+            break
+        cusp, label = res
+        last = cusp
+        note = "" if label in ("jump", "stable") else f"{what} is on an unstable orbit"
+        out[float(z)] = (cusp.value, cusp.w, note)
     return out
 
 

@@ -5,6 +5,7 @@ a mesh table, or the case's own mesh held fixed), ``zeta``, ``eta`` or ``coast_r
 """
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -48,7 +49,8 @@ class ParameterPath:
             raise ValidationError("case", f"expected a LoadCase, got {type(case).__name__}")
         if parameter not in PARAMETERS:
             raise ValidationError("parameter", f"unknown parameter {parameter!r}; expected one of {list(PARAMETERS)}")
-        self.case = case
+        self._case = case
+        self._zeta = None
         self.parameter = parameter
         self.table = default_table() if table is None else table
         self.extrapolate = bool(extrapolate)
@@ -88,6 +90,25 @@ class ParameterPath:
                 polys = [interp[c[1]] for c in self._cols if interp.get(c[1]) is not None]
                 coef = np.stack([p.c for p in polys], axis=-1)
                 self._ppoly = PPoly(coef, polys[0].x, extrapolate=True)
+
+    @property
+    def case(self) -> LoadCase:
+        """The case at ``value0`` (for a path from :meth:`at_zeta`, built on first use)."""
+        if self._zeta is not None:
+            self._case, self._zeta = self._case.copy(zeta=self._zeta), None
+        return self._case
+
+    def at_zeta(self, zeta: float) -> "ParameterPath":
+        """The same path with the damping ratio ``zeta``: the parameter array's one entry changed
+        (what a new path from ``case.copy(zeta=zeta)`` computes, without building the case's param
+        objects -- tens of ms each, and a continuation in zeta makes one per step)."""
+        if self.parameter == "zeta":
+            raise ValidationError("parameter", "at_zeta on a path in zeta")
+        out = copy.copy(self)
+        out.base = self.base.copy()
+        out.base[eq.ZETA] = float(zeta)
+        out._case, out._zeta = self.case, float(zeta)
+        return out
 
     @property
     def mode(self) -> str:
