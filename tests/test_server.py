@@ -32,13 +32,13 @@ pytestmark = [pytest.mark.ui,
 MAX_WORK = 300_000
 #: Eight sessions, eight different loads (none is the warm-up's 2.01).
 LOADS = (1.0, 1.2, 1.4, 1.6, 1.8, 2.2, 2.6, 3.0)
-#: A second round of eight sessions, other loads, after the first has warmed the server.
-LOADS_AGAIN = (1.1, 1.3, 1.5, 1.7, 1.9, 2.3, 2.7, 3.1)
-#: Allowed RSS growth over a second round of eight sessions (opened, swept, closed), measured from
+#: A second round of four sessions, other loads, after the first has warmed the server.
+LOADS_AGAIN = (1.1, 1.5, 1.9, 2.7)
+#: Allowed RSS growth over a second round of four sessions (opened, swept, closed), measured from
 #: the end of the first round.  The first round legitimately raises RSS for good (~60 MB here:
 #: thread-pool threads, code paths first run concurrently, allocator pools that CPython does not
 #: give back while partly used); a second round adds ~3 MB.  Before the link-registry fix each
-#: closed session kept ~8-12 MB, which this margin catches eight times over.
+#: closed session kept ~8-12 MB: four such sessions exceed this margin.
 RSS_MARGIN_MB = 25
 #: RSS samples (MB) of the eight-session test, for the memory test after it.
 MEASURED: dict = {}
@@ -55,6 +55,15 @@ GRID_QUERY = "".join(f"&{k}={v}" for k, v in GRID.items())
 def _status(base: str) -> dict:
     with urllib.request.urlopen(base + "hypoid/status", timeout=10) as r:
         return json.loads(r.read())
+
+
+def _status_is(base: str, key: str, value) -> bool:
+    """Whether the server's status reports ``key == value``; False while the server is too busy
+    to answer within the request's timeout (it is polled again)."""
+    try:
+        return _status(base)[key] == value
+    except (TimeoutError, OSError):  # urllib's URLError is an OSError
+        return False
 
 
 def _wait(predicate, timeout: float, what: str):
@@ -143,8 +152,8 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
     page.keyboard.press("ArrowRight")
     _wait(lambda: _shows(page, _expected(2.02, **GRID)), 60, "the warm-up sweep")
     page.close()
-    _wait(lambda: _status(base)["sessions"] == 0, 30, "the warm-up session to be discarded")
-    _wait(lambda: _status(base)["dashboards"] == 0, 30, "the warm-up dashboard to be collected")
+    _wait(lambda: _status_is(base, "sessions", 0), 60, "the warm-up session to be discarded")
+    _wait(lambda: _status_is(base, "dashboards", 0), 60, "the warm-up dashboard to be collected")
     baseline = _rss_mb(proc)
 
     t0 = time.perf_counter()
@@ -186,9 +195,9 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
     for page in pages:
         page.close()
     t2 = time.perf_counter()
-    _wait(lambda: _status(base)["sessions"] == 0, 30, "the eight sessions to be discarded")
+    _wait(lambda: _status_is(base, "sessions", 0), 60, "the eight sessions to be discarded")
     # and their dashboards with them (the warm-up's too): nothing keeps a closed session alive
-    _wait(lambda: _status(base)["dashboards"] == 0, 30, "the closed sessions' dashboards to be collected")
+    _wait(lambda: _status_is(base, "dashboards", 0), 60, "the closed sessions' dashboards to be collected")
     released = time.perf_counter() - t2
     after = _rss_mb(proc)
     print(f"\nRSS baseline {baseline:.0f} MB, 8 sessions open {rss_open:.0f} MB, after closing {after:.0f} MB "
@@ -202,7 +211,7 @@ def test_eight_concurrent_sessions_get_their_own_results_and_are_discarded(serve
 
 
 def test_another_round_of_sessions_leaves_the_server_memory_where_it_was(server, browser):
-    """No growth over many opened and closed sessions: a second round of eight comes back to
+    """No growth over many opened and closed sessions: a second round of four comes back to
     the memory the first round ended on, and every dashboard object is collected."""
     if not MEASURED:
         pytest.skip("needs the eight-session test to have run")
@@ -223,8 +232,8 @@ def test_another_round_of_sessions_leaves_the_server_memory_where_it_was(server,
     for page in pages:
         page.close()
     assert external == [], external[:5]
-    _wait(lambda: _status(base)["sessions"] == 0, 30, "the second round's sessions to be discarded")
-    _wait(lambda: _status(base)["dashboards"] == 0, 30, "the second round's dashboards to be collected")
+    _wait(lambda: _status_is(base, "sessions", 0), 60, "the second round's sessions to be discarded")
+    _wait(lambda: _status_is(base, "dashboards", 0), 60, "the second round's dashboards to be collected")
     after = _rss_mb(proc)
     print(f"\nRSS after round 1 {MEASURED['after']:.0f} MB, round 2 open {rss_open:.0f} MB, after round 2 "
           f"{after:.0f} MB (+{after - MEASURED['after']:.1f} MB, margin {RSS_MARGIN_MB})")

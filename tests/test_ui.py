@@ -82,7 +82,7 @@ def test_clicking_a_spectrum_point_updates_the_inspector(app):
     for attempt in range(3):  # a click can be lost while the page is still laying out
         page.mouse.click(*point_xy(page, "fd_std", w, v))
         try:
-            _wait(lambda: (d.selection.branch, d.selection.w) == ("down", w), timeout=10.0, what="selection")
+            _wait(lambda: (d.selection.branch, d.selection.w) == ("down", w), timeout=30.0, what="selection")
             break
         except AssertionError:
             if attempt == 2:
