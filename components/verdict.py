@@ -99,7 +99,8 @@ class VerdictView(SweepView):
 
             freq = (lambda w: f"{u.frequency.text(w)} Hz") if u.is_physical else None
             exact = "\n\n**Exact boundary:** " + margin_text(e["tp"], e["tp_star"], e["tp_grazing"], e["w_cusp"],
-                                                            e["w_grazing"], freq)
+                                                            e["w_grazing"], freq, back=e["tp_back_grazing"],
+                                                            w_back=e["w_back_grazing"])
         self.text.object = f"### {head}\n{why} · {found}{exact}"
 
     def __panel__(self):

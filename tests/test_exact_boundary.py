@@ -335,7 +335,36 @@ def test_exact_margins_text():
     assert m["tp_grazing"] == pytest.approx(series()[0.04].tp_grazing, abs=1e-4)
     assert "linear at every frequency above Tp_g = 2.896" in m["text"]
     assert "jumps end at Tp* = 2.716" in m["text"] and "26.0 % below it" in m["text"]
+    assert m["tp_back_grazing"] == pytest.approx(series()[0.04].tp_back_grazing, abs=1e-4)
+    assert m["w_back_grazing"] == pytest.approx(series()[0.04].w_back_grazing, abs=1e-4)
+    assert "no back-side contact (rattle on both flanks) above Tp_b = 2.5208" in m["text"]
+    assert "this load is below it: the teeth rattle on both flanks" in m["text"]
+    above = xb.exact_margins(hypoid.LoadCase.from_table(2.6, zeta=0.04))["text"]
+    assert "this load is above it: impacts on the drive flank only" in above
     assert xb.exact_margins(hypoid.LoadCase.from_table(2.01).copy(coast_ratio=0.5)) is None
+
+
+def test_shipped_back_side_grazing_load_past_zeta_006_separates_double_sided_impacts():
+    """The shipped series' Tp_b at zeta 0.081 (past 0.064, where the continuation of the top in
+    zeta hands over to a fresh top from a sweep at each zeta; interpolated between the series'
+    points): sweeps 0.01 below it reach the back flank (impact type D), 0.01 above it no sweep
+    point does, on the fine window or the whole default grid."""
+    ship = xb.shipped_series()
+    zeta = 0.081
+    tb, w = xb.interp_series(ship, zeta, "tp_back_grazing"), xb.interp_series(ship, zeta, "w_back_grazing")
+    assert 1.6 < tb < xb.interp_series(ship, zeta, "tp_star") and 0.9 < w < 0.95
+    # the series is finite from zeta 0.026 to 0.144 and says why beyond (below the table's range)
+    ok = np.isfinite(ship["tp_back_grazing"])
+    assert ship["zeta"][ok].min() == pytest.approx(0.026) and ship["zeta"][ok].max() == pytest.approx(0.144)
+    assert np.all(np.diff(ship["tp_back_grazing"][ok]) < 0)
+    window = np.arange(w - 0.006, w + 0.05, 5e-4)
+    below = hypoid.sweep(hypoid.LoadCase.from_table(tb - 0.01, zeta=zeta), window).dataset
+    down = below.sel(direction="down")
+    assert float(down.p_min.min()) < -1.0 and int(ImpactType.D) in set(down.impact.values)
+    for grid in (window, None):
+        case = hypoid.LoadCase.from_table(tb + 0.01, zeta=zeta)
+        above = (hypoid.sweep(case) if grid is None else hypoid.sweep(case, grid)).dataset
+        assert float(above.p_min.min()) > -1.0 and int(ImpactType.D) not in set(above.impact.values.ravel())
 
 
 def test_grazing_curve_and_its_envelope():
@@ -368,8 +397,23 @@ def test_dashboard_verdict_gives_the_exact_margins():
     v = verdict(paper_sweep(2.01))
     assert v["exact"]["tp_star"] == pytest.approx(2.7165, abs=1e-4)
     assert "this load is 26.0 % below it" in v["exact"]["text"]
+    assert "no back-side contact (rattle on both flanks) above Tp_b = 2.5208" in v["exact"]["text"]
     # a sweep over another range: the shipped series does not apply
     assert verdict(hypoid.sweep(hypoid.LoadCase.from_table(2.01), [0.9, 1.0]))["exact"] is None
+
+
+def test_case_report_boundary_section_gives_tp_b():
+    """The case report's exact-boundary section: the margin sentence and the table with Tp_b, the
+    shipped series' value at zeta 0.04 (the same as the continuation's)."""
+    from hypoid.reporting.case_report import case_report
+
+    from conftest import paper_sweep
+
+    html = case_report(hypoid.LoadCase.from_table(2.01, zeta=0.04), result=paper_sweep(2.01), refine=False)
+    section = html[html.index('id="exact-boundary"'):]
+    assert "<th>Tp_b</th>" in section and f"<td>{series()[0.04].tp_back_grazing:.4f}</td>" in section
+    assert "Linear at every frequency above Tp_g = 2.8961" in section
+    assert "no back-side contact (rattle on both flanks) above Tp_b = 2.5208" in section
 
 
 def test_light_damping_jumps_beyond_the_table_and_says_so():

@@ -32,15 +32,18 @@ def boundary_rows(items) -> list[list]:
         agrees = "n/a" if exact == "n/a" else ("yes" if (rule == "jump") == (exact == "jumps") else "NO")
         rows.append([f"{case.tp:g}", f"{case.zeta:g}", f"{ratio:.3f}", rule, found,
                      _f(m["tp_star"] if m else None), _f(m["w_cusp"] if m else None),
-                     _f(m["tp_grazing"] if m else None), exact, margin, agrees])
+                     _f(m["tp_grazing"] if m else None), _f(m["tp_back_grazing"] if m else None), exact, margin,
+                     agrees])
     return rows
 
 
-HEADERS = ["Tp", "ζ", "max STD / Fs", "STD > Fs rule", "sweep", "Tp*", "ω_cusp", "Tp_g", "exact",
+HEADERS = ["Tp", "ζ", "max STD / Fs", "STD > Fs rule", "sweep", "Tp*", "ω_cusp", "Tp_g", "Tp_b", "exact",
            "Tp vs Tp*", "rule agrees"]
 NOTE = ("Exact boundary: Tp_g is the grazing load (above it the contact orbit keeps p ≥ 1 at every "
         "frequency: linear response); Tp* is the cusp where the two folds of the hysteresis loop meet "
-        "(below it the sweeps jump, above it they do not). Both are curves of the RK4 period map "
+        "(below it the sweeps jump, above it they do not); Tp_b is the top of the back-side grazing curve "
+        "(below it the resonant orbit reaches p = -1: double-sided impacts, rattle on both flanks; above it "
+        "no orbit does). All are curves of the RK4 period map "
         "(hypoid boundary), not sweep estimates; the STD > Fs rule is shown beside them.")
 
 
@@ -52,8 +55,10 @@ def add_exact_section(doc, items, anchor: str = "exact-boundary") -> None:
     if len(items) == 1:
         m = exact_margins(items[0][0])
         if m is not None:
-            doc.text(margin_text(m["tp"], m["tp_star"], m["tp_grazing"], m["w_cusp"], m["w_grazing"]).capitalize()
-                     + ".")
+            text = margin_text(m["tp"], m["tp_star"], m["tp_grazing"], m["w_cusp"], m["w_grazing"],
+                               back=m["tp_back_grazing"], w_back=m["w_back_grazing"])
+            # the first letter only (str.capitalize lowered "Tp_g", "Tp*", "Tp_b")
+            doc.text(text[:1].upper() + text[1:] + ".")
         else:
             doc.text("The exact margins are shipped for the paper's Table 2 over w = 0.1…2.5; for this case run "
                      "`hypoid boundary` (with --fixed-mesh for a mesh of its own).")

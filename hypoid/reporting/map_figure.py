@@ -25,7 +25,8 @@ from hypoid.reporting import map_columns as mc
 STYLE = {"grazing": ("#00897b", "solid", "grazing curve (impacts below / left of it)"),
          "fold": ("#6a1b9a", "solid", "fold curves (jump edges)"),
          "critical": ("#6a1b9a", "dashdot", "critical load Tp* (no jump above)"),
-         "grazing_load": ("#00897b", "dotted", "grazing load Tp_g (linear above)")}
+         "grazing_load": ("#00897b", "dotted", "grazing load Tp_g (linear above)"),
+         "back_grazing_load": ("#e65100", "dashed", "back-side grazing load Tp_b (no rattle on both flanks above)")}
 LOAD_COLOR = "#000000"
 
 
@@ -170,7 +171,8 @@ def rescale_range(rng, old: Axis, new: Axis) -> None:
 
 
 class ZetaLoadFigure:
-    """The (zeta, Tp) plane: the critical load Tp*(zeta), the grazing load Tp_g(zeta) and the current point."""
+    """The (zeta, Tp) plane: the critical load Tp*(zeta), the grazing load Tp_g(zeta), the back-side
+    grazing load Tp_b(zeta) (below it the teeth rattle on both flanks) and the current point."""
 
     def __init__(self, units: DisplayUnits = DIMENSIONLESS, height: int = 260):
         self.units = units
@@ -178,11 +180,14 @@ class ZetaLoadFigure:
         self.figure = fig = figure(height=height, width=360, name="zeta-load", toolbar_location=None,
                                    tools="", title="Where this load jumps, over the damping")
         fig.xaxis.axis_label = "damping ratio ζ (–)"
-        self.series = {k: ColumnDataSource({"x": [], "y": []}, name=f"zeta-{k}") for k in ("tp_star", "tp_grazing")}
+        self.series = {k: ColumnDataSource({"x": [], "y": []}, name=f"zeta-{k}")
+                       for k in ("tp_star", "tp_grazing", "tp_back_grazing")}
         items = []
         for k, style, label in (("tp_star", "critical", "critical load Tp*(ζ)"),
-                                ("tp_grazing", "grazing_load", "grazing load Tp_g(ζ)")):
-            r = fig.line("x", "y", source=self.series[k], line_color=STYLE[style][0], line_width=2.5)
+                                ("tp_grazing", "grazing_load", "grazing load Tp_g(ζ)"),
+                                ("tp_back_grazing", "back_grazing_load", "back-side grazing Tp_b(ζ)")):
+            r = fig.line("x", "y", source=self.series[k], line_color=STYLE[style][0], line_width=2.5,
+                         line_dash=STYLE[style][1])
             items.append(LegendItem(label=label, renderers=[r]))
         self.point = ColumnDataSource({"x": [], "y": []}, name="zeta-point")
         r = fig.scatter("x", "y", source=self.point, size=11, fill_color=LOAD_COLOR, line_color="white")
@@ -194,11 +199,12 @@ class ZetaLoadFigure:
         self.figure.yaxis.axis_label = self.units.load.title
 
     def update(self, series: dict | None, zeta: float | None = None, tp: float | None = None) -> None:
-        """``series``: arrays ``zeta``, ``tp_star``, ``tp_grazing`` (None: none known for this mesh)."""
+        """``series``: arrays ``zeta``, ``tp_star``, ``tp_grazing``, ``tp_back_grazing`` (None: none
+        known for this mesh; a missing array draws no line)."""
         self._shown.update(series=series, point=(zeta, tp))
         fy = self.units.load.to_display
         for k, src in self.series.items():
-            if series is None:
+            if series is None or k not in series:
                 src.data = {"x": [], "y": []}
             else:
                 ok = np.isfinite(series[k])

@@ -13,14 +13,15 @@ from hypoid.model.case import LoadCase
 from hypoid.model.tables import default_table
 
 
-#: Tp*(zeta) and Tp_g(zeta) of the paper's Table 2 (load-dependent mesh, w = 0.1..2.5), computed
+#: Tp*(zeta), Tp_g(zeta) and Tp_b(zeta) of the paper's Table 2 (load-dependent mesh, w = 0.1..2.5), computed
 #: by ``hypoid boundary --zeta 0.01:0.15:71`` and shipped so the dashboard answers instantly.
 SHIPPED_SERIES = "data/exact_boundary_table2.json"
 
 
 def shipped_series() -> dict | None:
     """The shipped Table 2 series as arrays ``zeta``, ``tp_star``, ``w_cusp``, ``tp_grazing``,
-    ``w_grazing`` (None if the file is missing)."""
+    ``w_grazing``, ``tp_back_grazing``, ``w_back_grazing`` (None if the file is missing; NaN where
+    a value is outside the table's load range or was not computed)."""
     from importlib import resources
 
     try:
@@ -28,8 +29,8 @@ def shipped_series() -> dict | None:
     except (FileNotFoundError, OSError):
         return None
     rows = doc["critical_loads"]
-    return {k: np.array([np.nan if r[k] is None else r[k] for r in rows], float)
-            for k in ("zeta", "tp_star", "w_cusp", "tp_grazing", "w_grazing")}
+    return {k: np.array([np.nan if r.get(k) is None else r[k] for r in rows], float)
+            for k in ("zeta", "tp_star", "w_cusp", "tp_grazing", "w_grazing", "tp_back_grazing", "w_back_grazing")}
 
 
 def interp_series(series: dict, zeta: float, key: str) -> float:
@@ -50,7 +51,7 @@ def interp_series(series: dict, zeta: float, key: str) -> float:
 
 def exact_margins(case: LoadCase, *, compute: bool = False, w_min: float = 0.1, w_max: float = 2.5,
                   settings=None) -> dict | None:
-    """Tp*, Tp_g at the case's zeta and where the case's load sits between them.
+    """Tp*, Tp_g and Tp_b at the case's zeta and where the case's load sits between them.
 
     For a case of the paper's Table 2 the shipped series is interpolated in zeta (PCHIP on a
     0.002 grid: well below 1e-4 in Tp); otherwise, with ``compute``, :func:`critical_load` runs
@@ -58,26 +59,32 @@ def exact_margins(case: LoadCase, *, compute: bool = False, w_min: float = 0.1, 
     """
 
     series = shipped_series() if mesh_matches_table(case, default_table()) else None
-    star = wc = tg = wg = math.nan
+    star = wc = tg = wg = tb = wb = math.nan
     if series is not None and (w_min, w_max) == (0.1, 2.5):
         star, wc = interp_series(series, case.zeta, "tp_star"), interp_series(series, case.zeta, "w_cusp")
         tg, wg = interp_series(series, case.zeta, "tp_grazing"), interp_series(series, case.zeta, "w_grazing")
+        tb = interp_series(series, case.zeta, "tp_back_grazing")
+        wb = interp_series(series, case.zeta, "w_back_grazing")
         source = "shipped Table 2 series"
     elif compute:
         fixed = not mesh_matches_table(case, default_table())
         r = critical_load(case.zeta, case=case, tp_seed=case.tp, fixed_mesh=fixed, w_min=w_min, w_max=w_max,
-                          settings=settings)
+                          settings=settings, back_grazing=True)
         star, wc, tg, wg = r.tp_star, r.w_cusp, r.tp_grazing, r.w_grazing
+        tb, wb = r.tp_back_grazing, r.w_back_grazing
         source = "computed"
     else:
         return None
     return {"tp": float(case.tp), "zeta": float(case.zeta), "tp_star": star, "w_cusp": wc, "tp_grazing": tg,
-            "w_grazing": wg, "source": source, "text": margin_text(case.tp, star, tg, wc, wg)}
+            "w_grazing": wg, "tp_back_grazing": tb, "w_back_grazing": wb, "source": source,
+            "text": margin_text(case.tp, star, tg, wc, wg, back=tb, w_back=wb)}
 
 
 def margin_text(tp: float, star: float, graze: float, w_cusp: float = math.nan, w_graze: float = math.nan,
-                frequency=None) -> str:
-    """"linear at every frequency above Tp_g = …; jumps end at Tp* = …; this load is …% below it"."""
+                frequency=None, *, back: float = math.nan, w_back: float = math.nan) -> str:
+    """"linear at every frequency above Tp_g = …; jumps end at Tp* = …; this load is …% below it;
+    no back-side contact (rattle on both flanks) above Tp_b = …" (the last part where Tp_b, the
+    top of the back-side grazing curve, is known)."""
     f = frequency or (lambda w: f"ω/ωn {w:.4f}")
     parts = []
     if math.isfinite(graze):
@@ -95,6 +102,12 @@ def margin_text(tp: float, star: float, graze: float, w_cusp: float = math.nan, 
             parts.append(f"this load is {-pct:.1f} % above it: no jump, impacts possible below Tp_g")
     else:
         parts.append("Tp* outside the table's load range")
+    if math.isfinite(back):
+        # below Tp_b the stable orbit near that frequency reaches p = -1: double-sided impacts (D)
+        side = ("this load is below it: the teeth rattle on both flanks near that frequency" if tp < back
+                else "this load is above it: impacts on the drive flank only")
+        parts.append(f"no back-side contact (rattle on both flanks) above Tp_b = {back:.4f} "
+                     f"(touching at {f(w_back)}); {side}")
     return "; ".join(parts)
 
 
