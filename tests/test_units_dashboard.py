@@ -85,6 +85,23 @@ def test_switching_units_relabels_and_rescales_the_spectra_without_a_sweep(dash)
     assert dash.sweeps == []
 
 
+def test_a_zoomed_spectrum_keeps_its_view_across_a_units_switch(dash):
+    """After a zoom BokehJS no longer fits the ranges to the data; the view is carried over."""
+    std, mean = (dash.spectra.figures[v].figure for v in ("fd_std", "fd_mean"))
+    assert std.x_range is mean.x_range  # one shared frequency axis, rescaled once
+    std.x_range.update(start=0.9, end=1.1)  # as the browser syncs a box zoom
+    std.y_range.update(start=0.01, end=0.2)
+    mean.y_range.update(start=0.5, end=1.5)
+    dash.display.units = "physical"
+    assert (std.x_range.start, std.x_range.end) == (pytest.approx(0.9 * HZ, rel=1e-12), pytest.approx(1.1 * HZ, rel=1e-12))
+    assert (std.y_range.start, std.y_range.end) == (pytest.approx(100.0, rel=1e-12), pytest.approx(2000.0, rel=1e-12))
+    assert (mean.y_range.start, mean.y_range.end) == (pytest.approx(5e3, rel=1e-12), pytest.approx(1.5e4, rel=1e-12))
+    dash.display.units = "dimensionless"
+    assert (std.x_range.start, std.x_range.end) == (pytest.approx(0.9, rel=1e-12), pytest.approx(1.1, rel=1e-12))
+    assert (mean.y_range.start, mean.y_range.end) == (pytest.approx(0.5, rel=1e-12), pytest.approx(1.5, rel=1e-12))
+    assert dash.sweeps == []
+
+
 def test_orbit_hovers_keep_their_digits_in_either_units():
     from hypoid.reporting.spectrum_figure import orbit_tooltips
     from hypoid.model.display import DIMENSIONLESS, DisplayUnits

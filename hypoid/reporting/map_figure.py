@@ -21,6 +21,7 @@ from bokeh.transform import factor_cmap
 
 from hypoid.model.display import DIMENSIONLESS, Axis, DisplayUnits
 from hypoid.reporting import map_columns as mc
+from hypoid.reporting.plots import rescale_range
 
 STYLE = {"grazing": ("#00897b", "solid", "grazing curve (impacts below / left of it)"),
          "fold": ("#6a1b9a", "solid", "fold curves (jump edges)"),
@@ -155,19 +156,6 @@ class MapFigure:
                 "load": dict(self.load.data), "title": self.figure.title.text,
                 "contours": {lvl: len(s.data["xs"]) for lvl, s in self.contours.items()},
                 "boundary": {k: len(s.data["xs"]) for k, s in self.curves.items()}}
-
-
-def rescale_range(rng, old: Axis, new: Axis) -> None:
-    """Carry the Bokeh range ``rng`` from ``old``'s display units to ``new``'s, so that the same
-    model interval stays in view.  Needed after a zoom or pan: BokehJS then stops fitting a
-    ``DataRange1d`` to the data (the user's view wins), so new data in new units alone would leave
-    the view on the old numbers.  Unzoomed, BokehJS fits the range to the rescaled data anyway,
-    and the rescaled range is that same fit.  A range not yet known (None, NaN) is left alone."""
-    start, end = rng.start, rng.end
-    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in (start, end)):
-        return
-    rng.update(start=new.to_display(old.from_display(float(start))),
-               end=new.to_display(old.from_display(float(end))))
 
 
 class ZetaLoadFigure:

@@ -7,12 +7,14 @@ kept) instead of rebuilding the plot.  The model is dimensionless; each function
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 import holoviews as hv
 
 from hypoid import ImpactType
-from hypoid.model.display import DIMENSIONLESS, DisplayUnits
+from hypoid.model.display import DIMENSIONLESS, Axis, DisplayUnits
 
 #: The dimensionless labels (the model's quantities); every label and scale, physical ones
 #: included, comes from :mod:`hypoid.model.display`.
@@ -151,3 +153,16 @@ def poincare_plot(points, title: str = "", units: DisplayUnits = DIMENSIONLESS) 
     dots = hv.Scatter((p, v), d["p"], d["dp"]).opts(color="#4a148c", size=4)
     return (lines * dots).opts(title=title, responsive=True, height=240, show_grid=True,
                                xlabel=d["p"].label, ylabel=d["dp"].label)
+
+
+def rescale_range(rng, old: Axis, new: Axis) -> None:
+    """Carry the Bokeh range ``rng`` from ``old``'s display units to ``new``'s, so that the same
+    model interval stays in view.  Needed after a zoom or pan: BokehJS then stops fitting a
+    ``DataRange1d`` to the data (the user's view wins), so new data in new units alone would leave
+    the view on the old numbers.  Unzoomed, BokehJS fits the range to the rescaled data anyway,
+    and the rescaled range is that same fit.  A range not yet known (None, NaN) is left alone."""
+    start, end = rng.start, rng.end
+    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in (start, end)):
+        return
+    rng.update(start=new.to_display(old.from_display(float(start))),
+               end=new.to_display(old.from_display(float(end))))

@@ -188,6 +188,7 @@ class SpectrumFigure:
     def __init__(self, var: str, x_range=None, units: DisplayUnits = DIMENSIONLESS):
         self.var = var
         self.units = units
+        self._owns_x_range = x_range is None  # a shared range is the owner's to rescale
         # what was last shown, in model units, so a change of units can redraw it
         self._shown = {"result": None, "jumps": None, "branches": None, "selected": (None, None)}
         self.figure = fig = figure(height=340, sizing_mode="stretch_width", x_range=x_range or DataRange1d(),
@@ -245,8 +246,12 @@ class SpectrumFigure:
                 tool.tooltips = tips
 
     def set_units(self, units: DisplayUnits) -> None:
-        """Relabel the axes and hovers and redraw what is shown in ``units`` (data only)."""
-        self.units = units
+        """Relabel the axes and hovers and redraw what is shown in ``units`` (data only); a zoomed
+        or panned view keeps the same frequencies and values in view, in the new units."""
+        old, self.units = self.units, units
+        if self._owns_x_range:
+            plots.rescale_range(self.figure.x_range, old.frequency, units.frequency)
+        plots.rescale_range(self.figure.y_range, getattr(old, self.var), getattr(units, self.var))
         self._label()
         shown = self._shown
         self.update(shown["result"], shown["jumps"])
