@@ -7,6 +7,7 @@ import pytest
 import hypoid
 from hypoid.analysis.continuation import compute_branches
 from hypoid.numerics.tangent import MOTION_NAMES, MOTION_NOT_CONVERGED, MOTION_PERIODIC
+from reference import integrate
 
 PERIODIC = MOTION_NAMES.index("periodic")
 
@@ -62,3 +63,41 @@ def test_exponents_are_in_the_csv_and_can_be_switched_off(tmp_path):
     off = hypoid.sweep(case, [0.9, 0.95, 1.0], lyapunov_periods=0).dataset
     assert np.isnan(off["lyapunov"].values).all()
     assert (off["motion"].values == MOTION_PERIODIC).all()  # the steady-state test still decides
+
+
+def reference_envelope(case, w, x0, blocks, per_block=20):
+    """Largest |p| over each block of ``per_block`` periods of the DOP853 reference from x0."""
+    T, x, env = 2 * np.pi / w, np.asarray(x0, float), []
+    for _ in range(blocks):
+        top = 0.0
+        for _ in range(per_block):
+            y, _ = integrate(case, w, [x[0], x[1], 0, 0, 0], 0.0, T, rtol=1e-9, atol=1e-9)
+            x = y[:2]
+            top = max(top, abs(x[0]))
+        env.append(top)
+    return np.array(env)
+
+
+@pytest.mark.parametrize("steps", [256, 1024])
+def test_growth_without_bound_is_diverged_not_chaos(steps):
+    # Tp 0.99, zeta 0.01, up: the period-2 rattle's amplitude runs away near w = 1.8867 (747
+    # half backlashes at 1.885); past it the large-amplitude (bilinear-stiffness) Mathieu
+    # instability makes the response grow without bound at rate ~0.002, too slowly to reach
+    # the blow-up bound in max_periods: its settled positive exponent once read as "chaotic".
+    # The DOP853 reference from the sweep's own entry state decides: bounded at 1.885,
+    # steadily growing at 1.8875; finer RK4 steps do not change the verdict.
+    case = hypoid.LoadCase.from_table(0.99, zeta=0.01)
+    r = hypoid.sweep(case, hypoid.frequency_grid(1.87, 1.8875, 0.0025), direction="up", steps_per_period=steps)
+    bounded, grows = r.point("up", 1.885), r.point("up", 1.8875)
+    assert bounded["motion"] == PERIODIC and bounded["p_max"] > 500
+    assert grows["motion"] == MOTION_NAMES.index("diverged") and grows["status"] == 2
+    assert grows["lyapunov"] > 1e-3  # the growth rate, kept
+    if steps != 256:
+        return
+    x0 = (bounded["end_p"], bounded["end_v"])
+    strobe_max = np.abs(r.branch("up")["sample_p"].sel(frequency=1.885, method="nearest").values).max()
+    env = reference_envelope(case, 1.885, x0, 2)
+    assert env[1] == pytest.approx(env[0], rel=0.02) and env[1] == pytest.approx(strobe_max, rel=0.02)
+    env = reference_envelope(case, 1.8875, x0, 4)
+    rate = np.log(env[3] / env[0]) / (60 * 2 * np.pi / 1.8875)
+    assert np.all(np.diff(env) > 0) and rate > 1e-3, env

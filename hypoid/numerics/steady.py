@@ -43,10 +43,12 @@ from hypoid.numerics.kernels import (
 )
 from hypoid.numerics.tangent import (
     BURN,
+    MOTION_DIVERGED,
     classify_motion,
     exponent_estimate,
     orbit_exponent,
     spectral_radius,
+    state_growth,
     tangent_step,
 )
 from hypoid.numerics.tableau import DOPRI5, DP_A, DP_B, DP_C, DP_E, DP_P, RK4_A, RK4_B, RK4_C
@@ -579,10 +581,6 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
         win_lo = k - nwin
         win_hi = k
         stats[ST_TRANSIENT] = k - nwin
-    stats[ST_STATUS] = status
-    stats[ST_PERIOD] = order
-    stats[ST_CONVERGED] = 1.0 if status == STATUS_OK else 0.0
-    stats[ST_RESIDUAL] = residual
     lam = np.nan
     lam_err = np.nan
     if n_lyap > 0 and status == STATUS_OK:
@@ -598,15 +596,26 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
         lam = orbit_exponent(rho_orbit, order, period)
         lam_err = 0.0
     tan_mask = 0
+    swell = np.nan  # growth rate of the state's own envelope over the tangent window
     if n_lyap > 0 and status == STATUS_NOT_CONVERGED and tan_first >= 0:
         lam, lam_err = exponent_estimate(growth, tan_first + BURN, k, period)
+        swell = state_growth(strobe, tan_first + BURN, k, period)
         for j in range(tan_first + BURN, k):
             tan_mask |= int(pstats[j, PS_MASK])
     stats[ST_LYAPUNOV] = lam
     stats[ST_LYAPUNOV_ERROR] = lam_err
     stats[ST_MOTION] = classify_motion(status == STATUS_OK, status == STATUS_DIVERGED, lam, lam_err,
                                        settings[S_LYAPUNOV_TOL] if n_lyap > 0 else 0.0,
-                                       tan_mask == BIT_DRIVE or tan_mask == BIT_BACK or tan_mask == BIT_GAP)
+                                       tan_mask == BIT_DRIVE or tan_mask == BIT_BACK or tan_mask == BIT_GAP, swell)
+    if stats[ST_MOTION] == MOTION_DIVERGED:
+        # growing without bound at its settled exponent (tangent.state_growth), only slower than
+        # the blow-up bound catches within max_periods: flagged and restarted like a blow-up
+        # (the exponent stays: it is the rate of the growth)
+        status = STATUS_DIVERGED
+    stats[ST_STATUS] = status
+    stats[ST_PERIOD] = order
+    stats[ST_CONVERGED] = 1.0 if status == STATUS_OK else 0.0
+    stats[ST_RESIDUAL] = residual
     if status == STATUS_OK:
         fill_samples(samples, orbit, order)
     else:

@@ -100,7 +100,35 @@ def exponent_estimate(growth, lo, hi, period):
 
 
 @njit(cache=True, nogil=True)
-def classify_motion(status_ok, diverged, lam, err, tol, one_regime):
+def state_growth(strobe, lo, hi, period):
+    """Rate at which the stroboscopic states ``strobe[lo:hi + 1]`` (rows ``(p, p')``) grow:
+    ``ln(E4 / E1) / (3 n T / 4)`` with ``E_q`` the largest ``|x|`` in quarter q of the n periods,
+    NaN unless ``E1 < E2 < E3 < E4`` (steady growth) or with fewer than :data:`MIN_PERIODS`.
+
+    Why: the equation is piecewise linear with bounded forcing, so at amplitudes far beyond the
+    backlash the gap and the forcing vanish relative to the state and the state itself evolves
+    like a tangent vector.  Where that homogeneous limit is parametrically unstable (the
+    bilinear-stiffness Mathieu tongues at light damping: Tp 0.99, zeta 0.01, w 1.8875, growth
+    rate 0.0021, the same with DOP853 and RK4 at 256-4096 steps) the response grows without
+    bound at the rate of its own Lyapunov exponent, slowly enough not to reach
+    ``DIVERGENCE_BOUND`` within ``max_periods``; a bounded attractor's envelope does not grow.
+    The envelope over quarters (not single samples) makes a period-m rotation irrelevant.
+    """
+    n = hi - lo
+    if n < MIN_PERIODS:
+        return np.nan
+    q = n // 4
+    env = np.zeros(4)
+    for i in range(4):
+        for j in range(lo + 1 + i * q, lo + 1 + (i + 1) * q):
+            env[i] = max(env[i], np.sqrt(strobe[j, 0] * strobe[j, 0] + strobe[j, 1] * strobe[j, 1]))
+    if not (0.0 < env[0] < env[1] < env[2] < env[3] and np.isfinite(env[3])):
+        return np.nan
+    return np.log(env[3] / env[0]) / (3 * q * period)
+
+
+@njit(cache=True, nogil=True)
+def classify_motion(status_ok, diverged, lam, err, tol, one_regime, growth):
     """The motion code of a point (:data:`MOTION_NAMES`).
 
     Periodic where the steady-state test passed; diverged where the state blew up.  Elsewhere
@@ -113,6 +141,10 @@ def classify_motion(status_ok, diverged, lam, err, tol, one_regime):
     there, and an affine map has no chaotic or quasi-periodic attractor: a positive exponent is
     the slow escape from an unstable orbit (the in-contact Mathieu instability near w = 2), a
     transient, so not converged.
+
+    ``growth``: :func:`state_growth` over the same window.  A settled positive exponent with the
+    state itself growing steadily faster than ``tol`` is a response growing without bound
+    (diverged), not chaos: a chaotic attractor is bounded.
     """
     if diverged:
         return MOTION_DIVERGED
@@ -124,6 +156,8 @@ def classify_motion(status_ok, diverged, lam, err, tol, one_regime):
         return MOTION_NOT_CONVERGED
     if one_regime:
         return MOTION_PERIODIC if lam < -tol else MOTION_NOT_CONVERGED
+    if lam > tol and growth > tol:
+        return MOTION_DIVERGED
     if lam > tol:
         return MOTION_CHAOTIC
     if lam < -tol:
