@@ -1,7 +1,8 @@
 """Benchmark of the beyond-periodic tools (#18), all measured in this process:
 
 - what the stroboscopic samples (K = 32) add to a 482-point sweep (ratio to ``samples=0``);
-- what the Lyapunov exponents add to it (seconds and ratio to ``lyapunov_periods=0``);
+- what the Lyapunov exponents add to it (seconds and ratio to ``lyapunov_periods=0``) and the
+  whole sweep with them, wall and CPU seconds (the issue's goal: <= 2 s);
 - a basin of attraction at Tp 0.99, w = 1.84: the attractor search (continuation) and the grid
   (``--grid`` per axis, local threads), with the periods integrated per second; and, on a
   ``--compare`` grid, the checked early capture against waiting for the plain tolerance
@@ -22,13 +23,19 @@ from hypoid.analysis.basins import basins, find_attractors
 
 
 def best(fn, repeat: int) -> float:
+    return best_wall_cpu(fn, repeat)[0]
+
+
+def best_wall_cpu(fn, repeat: int) -> tuple[float, float]:
+    """Best wall and best CPU seconds (all threads of the process) of ``repeat`` warm runs; the
+    CPU time is what to read on a loaded machine, where the wall time waits for the cores."""
     fn()  # warm: load or compile the kernels
-    out = np.inf
+    wall = cpu = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        out = min(out, time.perf_counter() - t0)
-    return out
+        wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
 def main() -> None:
@@ -41,11 +48,12 @@ def main() -> None:
     for tp in () if args.skip_sweeps else (2.01, 0.99):
         case = hypoid.LoadCase.from_table(tp)
         plain = best(lambda: hypoid.sweep(case, samples=0, lyapunov_periods=0), args.repeat)
-        samples = best(lambda: hypoid.sweep(case, samples=32, lyapunov_periods=0), args.repeat)
-        full = best(lambda: hypoid.sweep(case), args.repeat)
+        samples, samples_cpu = best_wall_cpu(lambda: hypoid.sweep(case, samples=32, lyapunov_periods=0), args.repeat)
+        full, full_cpu = best_wall_cpu(lambda: hypoid.sweep(case), args.repeat)
         print(f"Tp {tp}: 482-point sweep {plain:.3f} s without samples or exponents; "
               f"samples (K = 32) x{samples / plain:.3f}; "
-              f"exponents add {full - samples:+.3f} s (x{full / samples:.3f})")
+              f"exponents add {full - samples:+.3f} s (x{full / samples:.3f}); with them the sweep takes "
+              f"{full:.3f} s wall, {full_cpu:.3f} s CPU ({full_cpu - samples_cpu:+.3f} s CPU for the exponents)")
     case = hypoid.LoadCase.from_table(0.99)
     t0 = time.perf_counter()
     atts = find_attractors(case, 1.84)
