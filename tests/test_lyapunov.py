@@ -101,3 +101,29 @@ def test_growth_without_bound_is_diverged_not_chaos(steps):
     env = reference_envelope(case, 1.8875, x0, 4)
     rate = np.log(env[3] / env[0]) / (60 * 2 * np.pi / 1.8875)
     assert np.all(np.diff(env) > 0) and rate > 1e-3, env
+
+
+def test_chaotic_point_exponent_agrees_with_two_trajectory_dop853():
+    # The one sustained chaotic window found (Tp 0.5, below the table: coefficients
+    # extrapolated; zeta 0.005; w 0.62 up; bounded, p within 0.27..3.75; still chaotic with
+    # 3,000 periods).  Independent estimate: Benettin's two trajectories with the DOP853
+    # reference from the sweep's end state, the neighbour renormalised to 1e-8 every period.
+    case = hypoid.LoadCase.from_table(0.5, zeta=0.005, extrapolate=True)
+    w = 0.62
+    pt = hypoid.sweep(case, hypoid.frequency_grid(0.1, w, 0.01), direction="up").point("up", w)
+    assert pt["motion"] == MOTION_NAMES.index("chaotic") and pt["p_max"] < 10
+    T, d0 = 2 * np.pi / w, 1e-8
+
+    def period_map(z):
+        return integrate(case, w, [z[0], z[1], 0, 0, 0], 0.0, T, rtol=1e-10, atol=1e-12)[0][:2]
+
+    x = np.array([pt["end_p"], pt["end_v"]])
+    y, total, n = x + [d0, 0.0], 0.0, 200
+    for _ in range(n):
+        x, y = period_map(x), period_map(y)
+        d = np.linalg.norm(y - x)
+        total += np.log(d / d0)
+        y = x + (y - x) * d0 / d
+    # finite-time exponents of a chaotic attractor scatter like 1 / sqrt(n) (RK4 two-trajectory
+    # runs of 600 periods at 256 and 1024 steps: 0.050, 0.045; the sweep's window: 0.048)
+    assert total / (n * T) == pytest.approx(pt["lyapunov"], rel=0.2)
