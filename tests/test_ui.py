@@ -78,14 +78,17 @@ def test_clicking_a_spectrum_point_updates_the_inspector(app):
             if b == "down" and t != current.name]
     assert down, "the sweep shows more than one impact type"
     impacting = [c for c in down if c[2] in ("D", "S1", "S2")]
-    w, v, t = max(impacting or down, key=lambda c: c[1])  # the highest is clear of the other branch
-    for attempt in range(3):  # a click can be lost while the page is still laying out
+    # the highest points are clear of the other branch; a click can be lost while the page is
+    # still laying out, or land where another glyph is drawn over the marker: the next candidate
+    candidates = sorted(impacting or down, key=lambda c: -c[1])[:3]
+    for attempt, (w, v, t) in enumerate(candidates):
         page.mouse.click(*point_xy(page, "fd_std", w, v))
         try:
-            _wait(lambda: (d.selection.branch, d.selection.w) == ("down", w), timeout=30.0, what="selection")
+            _wait(lambda: (d.selection.branch, d.selection.w) == ("down", w), timeout=30.0,
+                  what=f"selection of the down point at w {w} (before the click: {d.selection.branch} {d.selection.w})")
             break
         except AssertionError:
-            if attempt == 2:
+            if attempt == len(candidates) - 1:
                 raise
     text = _wait(lambda: (s := page.locator(".inspector-text h3").first.inner_text()) and s.startswith(t) and s,
                  what="inspector text")
