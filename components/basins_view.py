@@ -22,7 +22,7 @@ from hypoid.analysis.basins import ROWS_PER_CELL, basins, find_attractors, stabl
 from hypoid.reporting.basins_figure import BasinsFigure
 
 from .branches import MAX_PERIOD, BranchRunner, branch_key
-from .latest import LatestWins
+from .latest import Abandoned, LatestWins, page_outcome
 from .parameters import PointSelection
 from .spectra import on_document
 from .text import markdown_literal
@@ -34,10 +34,6 @@ GRID = 80
 EXPLAIN = ("Each pixel is a start state (p0, p0′) at phase 0 of the mesh period, coloured by the stable "
            "response it settles on (grey: none of them within the period budget). The markers are the "
            "attractors' stroboscopic points.")
-
-
-class Abandoned(Exception):
-    """Raised inside an outdated basin computation (a newer request exists) to stop it."""
 
 
 class BasinsView(SweepView):
@@ -141,24 +137,13 @@ class BasinsView(SweepView):
 
     def _execute(self, case, w: float, bs, ticket: int) -> None:
         t0 = time.perf_counter()
-        ds, error = None, ""
         try:
-            atts = find_attractors(case, w, branches=bs, max_period=MAX_PERIOD)
-            if not self.requests.current(ticket):
-                return
-            if len(atts) < 2:
-                error = f"Only {len(atts)} stable response at ω/ωn = {w:.4g} after polishing: no basins to show."
-            else:
-                with self.requests.applying(ticket) as current:
-                    if current:
-                        self.status = f"Computing basins… ({len(atts)} attractors)"
-                ds = basins(case, w, grid=GRID, attractors=atts, progress=self._progress(ticket))
+            ds, error = page_outcome(lambda: self._compute(case, w, bs, ticket), "basins", "basin computation",
+                                     markdown_literal)
         except Abandoned:
             return
-        except hypoid.ValidationError as err:
-            error = f"No basins for this input — {markdown_literal(err)}"
-        except Exception as err:  # shown in the page, never as a traceback
-            error = f"The basin computation failed: {markdown_literal(f'{type(err).__name__}: {err}')}"
+        if isinstance(ds, str):  # fewer than two attractors: nothing to compute
+            ds, error = None, ds
         seconds = time.perf_counter() - t0
         with self.requests.applying(ticket) as current:
             if not current:
@@ -172,6 +157,18 @@ class BasinsView(SweepView):
                                          f"· {GRID} × {GRID} start states · {seconds:.1f} s")
         self.button.disabled = False
         self._draw()
+
+    def _compute(self, case, w: float, bs, ticket: int):
+        """The basins dataset, or why there are none (str)."""
+        atts = find_attractors(case, w, branches=bs, max_period=MAX_PERIOD)
+        if not self.requests.current(ticket):
+            raise Abandoned
+        if len(atts) < 2:
+            return f"Only {len(atts)} stable response at ω/ωn = {w:.4g} after polishing: no basins to show."
+        with self.requests.applying(ticket) as current:
+            if current:
+                self.status = f"Computing basins… ({len(atts)} attractors)"
+        return basins(case, w, grid=GRID, attractors=atts, progress=self._progress(ticket))
 
     # -- drawing ------------------------------------------------------------------------------
     def _draw(self) -> None:

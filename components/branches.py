@@ -23,7 +23,7 @@ import hypoid
 from hypoid.analysis.continuation import BranchSet, compute_branches
 
 from .compute import CACHE_ITEMS, Run, SweepRunner
-from .latest import LatestWins
+from .latest import Abandoned, LatestWins, page_outcome
 from .parameters import KEY_HASH_FUNCS, case_from_key
 
 #: At most this many seed frequencies per direction (the seed grid is the sweep's own grid,
@@ -31,10 +31,6 @@ from .parameters import KEY_HASH_FUNCS, case_from_key
 MAX_SEEDS = 500
 #: Branches of period 1..MAX_PERIOD mesh cycles are followed.
 MAX_PERIOD = 2
-
-
-class Abandoned(Exception):
-    """Raised inside an outdated branch computation (a newer request exists) to stop it."""
 
 
 class _SeedProgress:
@@ -156,15 +152,11 @@ class BranchRunner(param.Parameterized):
 
     def _execute(self, key: tuple, ticket: int, method: str) -> None:
         t0 = time.perf_counter()
-        bs, error = None, ""
         try:
-            bs = cached_branches(key, _SeedProgress(self, ticket))
+            bs, error = page_outcome(lambda: cached_branches(key, _SeedProgress(self, ticket)), "branches",
+                                     "branch computation")
         except Abandoned:
             return
-        except hypoid.ValidationError as err:
-            error = f"No branches for this input — {err}"
-        except Exception as err:  # shown in the page, never as a traceback
-            error = f"The branch computation failed: {type(err).__name__}: {err}"
         seconds = time.perf_counter() - t0
         with self.requests.applying(ticket) as current:
             if not current:

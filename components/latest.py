@@ -15,7 +15,29 @@ from typing import Callable
 
 import panel as pn
 
+import hypoid
+
 from .lifecycle import session_document, session_ended
+
+
+class Abandoned(Exception):
+    """Raised from a progress report of outdated work (a newer request exists) to stop it there."""
+
+
+def page_outcome(compute: Callable[[], object], subject: str, work: str,
+                 escape: Callable[[str], str] = str) -> tuple[object, str]:
+    """``(compute(), "")``, or ``(None, message)`` for the page when it fails: bad input names
+    ``subject`` ("No basins for this input — ..."), anything else names ``work`` ("The basin
+    computation failed: ..."), never a traceback.  ``escape`` prepares the error's text for the
+    pane it goes to; :class:`Abandoned` propagates (outdated work shows nothing)."""
+    try:
+        return compute(), ""
+    except Abandoned:
+        raise
+    except hypoid.ValidationError as err:
+        return None, f"No {subject} for this input — {escape(str(err))}"
+    except Exception as err:  # shown in the page, never as a traceback
+        return None, f"The {work} failed: {escape(f'{type(err).__name__}: {err}')}"
 
 
 class LatestWins:

@@ -98,6 +98,32 @@ def test_button_only_where_the_overlay_has_coexisting_orbits_and_a_change_cancel
     assert view.done_cells == 0
 
 
+def test_bad_input_and_failures_are_messages_not_tracebacks(monkeypatch):
+    import hypoid.components.basins_view as basins_mod
+
+    d = Dashboard(params=SweepParameters(tp=0.99, w_min=1.7, w_max=2.0), sync_url=False)
+    view = d.inspector.basins
+    d.selection.w = W
+    d.spectra.orbits.enabled = True
+    assert view.button.visible
+
+    def bad(*a, **k):
+        raise hypoid.ValidationError("grid", "expected at least 2 start states per axis, got 1")
+
+    def broken(*a, **k):
+        raise FloatingPointError("overflow in the period map")
+
+    for fake, expected in [(bad, "No basins for this input — grid: expected at least 2 start states per axis, "
+                                 "got 1"),
+                           (broken, "The basin computation failed: FloatingPointError: overflow in the period "
+                                    "map")]:
+        monkeypatch.setattr(basins_mod, "basins", fake)
+        view.request(threaded=False)
+        assert view.status.replace("\\", "") == expected
+        assert "Traceback" not in view.status and view.result is None and not view.busy
+        assert not view.button.disabled  # the user can try again
+
+
 @pytest.mark.ui
 @pytest.mark.skipif(chromium_path() is None, reason="needs Debian's chromium")
 def test_basins_view_in_chromium_matches_the_cli(tmp_path):
