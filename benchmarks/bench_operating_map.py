@@ -30,28 +30,31 @@ sys.path.insert(0, str(ROOT))
 
 from dashboard_browser import browser_page, map_data, served_dashboard, wait_for_spectra, wait_until  # noqa: E402
 
-#: JS: on the next click, time (page clock, each animation frame) until the map's cell source holds
-#: 12 and then 48 distinct loads: window.__map = {coarse, fine} in ms.
+#: JS: on the next click, time (page clock) until the map's cell source holds 12 and then 48
+#: distinct loads: window.__map = {coarse, fine} in ms.  Listens to the source's data changes (a
+#: polling loop on animation frames would itself cost the page a core's fraction to measure).
 JS_ARM = """() => {
   window.__map = {};
-  const loads = () => {
+  const find = () => {
     for (const doc of Bokeh.documents) {
       const src = doc.get_model_by_name('map-cells');
-      if (!src) continue;
-      const d = src.data instanceof Map ? Object.fromEntries(src.data) : src.data;
-      return d.tp ? new Set(Array.from(d.tp)).size : 0;
+      if (src) return src;
     }
-    return 0;
+    return null;
   };
   document.addEventListener('click', () => {
     const t0 = performance.now();
-    const tick = () => {
-      const n = loads();
-      if (n >= 12 && window.__map.coarse === undefined) window.__map.coarse = performance.now() - t0;
-      if (n >= 48) { window.__map.fine = performance.now() - t0; return; }
-      requestAnimationFrame(tick);
+    const watch = () => {
+      const src = find();
+      if (!src) return setTimeout(watch, 20);  // the tab's models are not built yet
+      src.connect(src.properties.data.change, () => {
+        const d = src.data instanceof Map ? Object.fromEntries(src.data) : src.data;
+        const n = d.tp ? new Set(Array.from(d.tp)).size : 0, t = performance.now() - t0;
+        if (n >= 12 && window.__map.coarse === undefined) window.__map.coarse = t;
+        if (n >= 48 && window.__map.fine === undefined) window.__map.fine = t;
+      });
     };
-    tick();
+    watch();
   }, {once: true, capture: true});
 }"""
 

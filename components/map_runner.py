@@ -46,6 +46,8 @@ MAP_WORK_FACTOR = REFINEMENT_LOADS[-1]
 #: Rows kept (each ~5 kB at the default grid): 40 maps of 48 loads.
 ROW_CACHE_ITEMS = 2000
 BOUNDARY_CACHE_ITEMS = 16
+#: Seconds between two progress reports of the rows (each redraws the map's title).
+PROGRESS_INTERVAL = 1.0
 #: The dask scheduler the rows go to (``hypoid serve --scheduler``); None: the environment, then local.
 SCHEDULER: str | None = None
 ENV_SCHEDULER = "HYPOID_SCHEDULER"
@@ -181,8 +183,15 @@ class MapRunner(param.Parameterized):
             for k, (loads, lw) in enumerate(levels):
                 t0 = time.perf_counter()
 
-                def progress(done, total, n=loads.size):
-                    if current():
+                shown = [None]  # when the status last changed (None: not yet at this level)
+
+                def progress(done, total, n=loads.size, shown=shown):
+                    # The status is the map's title: each change repaints the whole canvas in the
+                    # browser (thousands of cells) on the cores the rows need, so it changes at most
+                    # every PROGRESS_INTERVAL s, and at a level's first and last report.
+                    now = time.perf_counter()
+                    if current() and (shown[0] is None or done == total or now - shown[0] >= PROGRESS_INTERVAL):
+                        shown[0] = now
                         self.param.update(done=done, total=total,
                                           status=f"computing {n} loads: rows {done}/{total} — on {where}")
 

@@ -126,15 +126,22 @@ def fresh_caches(empty_caches, monkeypatch):
     return map_runner
 
 
-def test_dashboard_coarse_map_is_the_thinned_grid_and_the_refinements_replace_it(fresh_caches):
+def test_dashboard_coarse_map_is_the_thinned_grid_and_the_refinements_replace_it(fresh_caches, monkeypatch):
     """The runner's first map: 12 loads on every 4th frequency, each row equal to an independent
     sweep of that load on that thin grid; then 24 and 48 loads on the full grid replace it."""
     from hypoid.components.parameters import SweepParameters, case_from_key
 
     params = SweepParameters(w_min=0.8, w_max=1.28, w_step=0.01)  # 49 frequencies: 13 in the coarse map
-    runner, shown = fresh_caches.MapRunner(), []
+    runner, shown, progress = fresh_caches.MapRunner(), [], []
     runner.param.watch(lambda e: shown.append(e.new), ["dataset"])
+    runner.param.watch(lambda e: progress.append(e.new.split(" — ")[0]), ["status"])
+    # each status redraws the map's title in the browser: between a level's first and last row at
+    # most one per PROGRESS_INTERVAL (here: none)
+    monkeypatch.setattr(fresh_caches, "PROGRESS_INTERVAL", 1e9)
     runner.request(params.key(), threaded=False)
+    # (the 48-load level starts with the 24 rows it shares with the 24-load level, from the cache)
+    assert [s for s in progress if "rows" in s] == [f"computing {n} loads: rows {k}/{n}"
+                                                    for n, first in ((12, 0), (24, 0), (48, 24)) for k in (first, n)]
     w = hypoid.frequency_grid(0.8, 1.28, 0.01)
     maps = [ds for i, ds in enumerate(shown) if i == 0 or ds is not shown[i - 1]]  # (the curves re-apply the last)
     assert [(ds.sizes["tp"], ds.sizes["frequency"]) for ds in maps] == [(12, 13), (24, 49), (48, 49)]
