@@ -8,6 +8,7 @@ import pytest
 import hypoid
 from helpers import paper_branches, paper_sweep
 from hypoid.model.errors import ValidationError
+from hypoid.numerics import follow
 from hypoid.numerics import kernels as kk
 from hypoid.numerics import steady as sk
 from hypoid.numerics.tableau import DOPRI5, RK4, RK4_A, RK4_B, RK4_C
@@ -91,22 +92,101 @@ def test_accelerate_must_be_a_bool():
 # -- jumps located from folds ------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def sweeps_for_jumps():
-    return {tp: paper_sweep(tp) for tp in (1.37, 2.01)}  # hypoid.sweep(LoadCase.from_table(tp)), shared
+    return {tp: paper_sweep(tp) for tp in (0.99, 1.37, 2.01)}  # hypoid.sweep(LoadCase.from_table(tp)), shared
 
 
-@pytest.mark.parametrize("tp", [1.37, 2.01])
+def _by_fold(jump) -> bool:
+    """Located by the fold, not by the bisection fallback: the bracket starts at the fold orbit."""
+    return abs(jump.bracket[0] - jump.w_located) <= 1e-9
+
+
+def _stable_orbit(case, settings, w, x, m):
+    """(converged and stable, state) of Newton on P^m(x) = x at w from x."""
+    y = np.array(x, float)
+    ok, rho, _, _, _ = follow.orbit_at(case.to_array(), w, y, m, settings.to_array(), np.zeros((0, 2)),
+                                       np.empty((2, 2)), np.empty((m, 2)))
+    return bool(ok and rho < 1.0), y
+
+
+@pytest.mark.parametrize("tp", [0.99, 1.37, 2.01])
 def test_jumps_located_at_folds_agree_with_fine_bisection(sweeps_for_jumps, tp):
+    """The default (fold) location against a tol = 1e-4 bisection with fresh transients: the same
+    jumps, kinds and impact types; where the fold located it, within 1e-4 -- or, just beyond a
+    fold, the bisection is late because its points there do not converge (the transient lingers
+    near the vanished orbit for more than max_periods), which is checked point by point."""
     from hypoid.analysis.jumps import find_jumps
 
     result = sweeps_for_jumps[tp]
-    fold = find_jumps(result, refine=True, locate="fold")
+    fold = find_jumps(result, refine=True)
     bisect = find_jumps(result, refine=True, tol=1e-4, locate="bisect")
-    assert len(fold.jumps) == len(bisect.jumps) >= 1
+    assert len(fold.jumps) == len(bisect.jumps) >= 2
+    assert sum(map(_by_fold, fold.jumps)) >= 2
+    settings = result.settings
+    sa = settings.to_array()
     for a, b in zip(fold.jumps, bisect.jumps):
-        assert (a.branch, a.kind, a.w_before) == (b.branch, b.kind, b.w_before)
-        assert abs(a.w - b.w) <= 1e-4, (a, b)
-        # located by the fold, not by the fallback: the bracket starts at the fold orbit itself
-        assert a.bracket[0] == pytest.approx(a.w_located, abs=1e-9)
+        assert (a.branch, a.kind, a.w_before, a.impact_before, a.impact_after) == \
+               (b.branch, b.kind, b.w_before, b.impact_before, b.impact_after)
+        if not _by_fold(a) or abs(a.w - b.w) <= 1e-4:
+            continue
+        sign = 1.0 if a.w_after > a.w_before else -1.0
+        assert sign * (b.w - a.w) > 0, (a, b)  # the bisection leaves the branch late, never early
+        # from the orbit nearest the fold, the points up to the bisection's jump never settle
+        prm = result.case.to_array()
+        x_fold = _orbit_near_fold(result, a)
+        for w in np.linspace(a.w + sign * 2e-5, b.w, 4):
+            stats, _, _ = sk.sweep_branch(prm, np.array([w]), x_fold, sa)
+            assert stats[0, sk.ST_STATUS] == sk.STATUS_NOT_CONVERGED, (a, w)
+
+
+def _orbit_near_fold(result, jump):
+    """The pre-jump sweep orbit followed to 1e-6 before the located fold (geometric steps: the
+    orbit moves like the square root of the distance to the fold)."""
+    b = result.branch(jump.branch)
+    i = int(np.argmin(np.abs(result.frequency - jump.w_before)))
+    x = np.array([float(b.end_p[i]), float(b.end_v[i])])
+    m = int(b.period[i])
+    sign = 1.0 if jump.w_after > jump.w_before else -1.0
+    gap = abs(jump.w_located - jump.w_before)
+    for w in jump.w_located - sign * np.geomspace(gap, 1e-6, 24)[1:]:
+        ok, x = _stable_orbit(result.case, result.settings, w, x, m)
+        assert ok, (jump, w)
+    return x
+
+
+@pytest.mark.parametrize("tp", [1.37, 2.01])
+def test_located_folds_end_the_pre_jump_branch(sweeps_for_jumps, tp):
+    """Independently of the locator's extrapolation: the pre-jump orbit, followed in small steps,
+    is stable 1e-6 before each located fold with a multiplier close to +1, and Newton finds no
+    stable orbit of that period near it 1e-5 beyond."""
+    from hypoid.analysis.jumps import find_jumps
+
+    result = sweeps_for_jumps[tp]
+    located = [j for j in find_jumps(result, refine=True).jumps if _by_fold(j)]
+    assert len(located) >= 2
+    for jump in located:
+        sign = 1.0 if jump.w_after > jump.w_before else -1.0
+        m = int(result.branch(jump.branch).period[int(np.argmin(np.abs(result.frequency - jump.w_before)))])
+        x = _orbit_near_fold(result, jump)
+        J = np.empty((2, 2))
+        follow.orbit_at(result.case.to_array(), jump.w_located - sign * 1e-6, x.copy(), m,
+                        result.settings.to_array(), np.zeros((0, 2)), J, np.empty((m, 2)))
+        multipliers = np.linalg.eigvals(J)
+        assert np.max(multipliers.real) > 0.97 and np.all(np.abs(multipliers) < 1.0), (jump, multipliers)
+        beyond, _ = _stable_orbit(result.case, result.settings, jump.w_located + sign * 1e-5, x, m)
+        assert not beyond, jump
+
+
+def test_jump_sizes_at_folds_agree_with_the_transient(sweeps_for_jumps):
+    """The amplitude after a fold jump, from the sweep's post-jump orbit followed back to the fold,
+    against the fine bisection's (fresh transients) on the Tp 2.01 sweep: within 2 %."""
+    from hypoid.analysis.jumps import find_jumps
+
+    result = sweeps_for_jumps[2.01]
+    fold = find_jumps(result, refine=True)
+    bisect = find_jumps(result, refine=True, tol=1e-4, locate="bisect")
+    for a, b in zip(fold.jumps, bisect.jumps):
+        assert _by_fold(a)
+        assert a.size_located == pytest.approx(b.size_located, rel=0.02), (a, b)
 
 
 def test_fold_jump_declines_a_steep_flank():
@@ -118,7 +198,8 @@ def test_fold_jump_declines_a_steep_flank():
     b = r.branch("up")
     x = np.array([float(b.end_p[0]), float(b.end_v[0])])
     s = b.fd_std.values
-    verdict = fold_jump(case.to_array(), r.settings.to_array(), 1.2, x, s[0], 1, 1.21, s[1])
+    x_b = np.array([float(b.end_p[1]), float(b.end_v[1])])
+    verdict = fold_jump(case.to_array(), r.settings.to_array(), 1.2, x, s[0], 1, 1.21, s[1], x_b)
     assert verdict["ok"] and not verdict["is_jump_shape"]
 
 

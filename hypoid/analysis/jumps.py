@@ -23,13 +23,14 @@ Hysteresis intervals are where the up and down branches differ (coexisting respo
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from hypoid.analysis.continuation import Continuation
-from hypoid.analysis.orbits import ShootingError, newton_fixed_point
 from hypoid.model.errors import ValidationError
+from hypoid.numerics import follow
 from hypoid.numerics import steady as sk
 from hypoid.solve.sweep import SweepResult
 
@@ -241,8 +242,11 @@ def refine_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np
             "is_jump_shape": bool(persistence >= math.sqrt(width / h0)) if h0 > 0 else False}
 
 
-#: Fold location: continuation steps allowed between the pre-jump point and the search limit.
-FOLD_MAX_STEPS = 60
+#: Fold location: orbit-following steps per grid interval, and how close (relative, in the
+#: state) the followed orbit must come to the sweep's own state at the interval's end for the
+#: interval to be a flank the sweep crossed on one branch.
+FOLLOW_SUBSTEPS = 2
+FLANK_MATCH = 1e-4
 
 
 def _flank(w_a, s_a, w_b, s_b) -> dict:
@@ -251,97 +255,71 @@ def _flank(w_a, s_a, w_b, s_b) -> dict:
             "d0": abs(float(s_b - s_a)), "d_final": 0.0, "persistence": 0.0, "is_jump_shape": False}
 
 
+def _followed_std(prm, settings_array, w_from, x_from, period, w_to, h0) -> float | None:
+    """Fd STD of the stable period-``period`` orbit through ``x_from`` at ``w_from``, followed to
+    ``w_to`` (:data:`FOLLOW_SUBSTEPS` steps per grid step ``h0``); None if it cannot be."""
+    if period not in (1, 2) or w_to == w_from:
+        return None
+    info = np.zeros(follow.NFI)
+    n_sub = max(1, int(math.ceil(abs(w_to - w_from) / h0 * FOLLOW_SUBSTEPS - 1e-9)))
+    follow.follow_orbit(prm, settings_array, float(w_from), np.asarray(x_from, np.float64), int(period),
+                        float(w_to), np.zeros(2), n_sub, 0, math.inf, info)
+    return float(info[follow.FI_FD_STD]) if int(info[follow.FI_CODE]) == follow.FOLLOW_REACHED else None
+
+
 def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.ndarray, s_a: float,
-              period: int, w_b: float, s_b: float, tol: float = 1e-3):
+              period: int, w_b: float, s_b: float, x_b: np.ndarray, tol: float = 1e-3,
+              period_b: int = 0):
     """Locate a jump from the fold where the pre-jump branch ends (issue #15).
 
     The sweep's state ``x_a`` at ``w_a`` (the last point before the jump, a period-``period``
-    orbit of the RK4 map) seeds pseudo-arclength continuation of that orbit towards ``w_b``; the
-    fold is the first sign change of ``det(J - I)`` along it, located by the continuation's
-    secant on the arclength (:meth:`~hypoid.continuation.Continuation.locate`), i.e. Newton on
-    the fold condition.  No transient is integrated, except one from the fold orbit to a point
-    ``tol / 2`` beyond it, to measure the amplitude after the jump.  The search runs as far as
-    the bisection would (:data:`MAX_EXTENSION_STEPS` grid steps beyond ``w_b``: a coarse step
-    can leave a shrinking basin before the fold).
+    orbit of the RK4 map) is followed towards ``w_b`` by Newton on the shooting equation
+    (:func:`hypoid.numerics.follow.follow_orbit`, jitted; no transient).  If the followed orbit
+    reaches ``w_b`` stable and equal to the sweep's state ``x_b`` there, the sweep never left
+    the branch: a steep flank (``is_jump_shape`` False).  If the orbit ends at a fold (``det(J
+    - I) -> 0``) before the search limit -- as far as the bisection looks,
+    :data:`MAX_EXTENSION_STEPS` grid steps beyond ``w_b``, since a coarse step can leave a
+    shrinking basin before the fold -- the jump is there.  The amplitude after the jump, at
+    ``w_fold + tol / 2`` (sweep direction), is that of the orbit the sweep jumped to: the
+    sweep's period-``period_b`` state ``x_b`` at ``w_b`` followed there (stable all the way);
+    where it cannot be followed (``period_b`` not 1 or 2, Newton fails, it turns unstable), one
+    transient from the orbit nearest the fold measures it instead.
 
-    Returns the :func:`refine_jump` dict -- a flank's (``is_jump_shape`` False) when the branch
-    passes ``w_b`` at the sweep's own amplitude there -- or None when the branch reaches the
-    search limit, meets another bifurcation first, or the continuation fails: the jump is then
-    not a fold (or not a clean one) and the caller bisects.
+    Returns the :func:`refine_jump` dict (with ``w_fold`` for a fold), or None when the orbit
+    is lost otherwise (Newton fails away from a fold, a multiplier leaves the unit circle
+    through -1 or as a complex pair, the search limit): the jump is then not a clean fold and
+    the caller bisects.
     """
-
     if int(settings_array[sk.S_METHOD]) != sk.METHOD_RK4 or period not in (1, 2):
         return None
-    n_min = int(settings_array[sk.S_STEPS])
-    h0 = abs(w_b - w_a)
+    info = np.zeros(follow.NFI)
+    follow.follow_orbit(prm, settings_array, float(w_a), np.asarray(x_a, np.float64), int(period),
+                        float(w_b), np.asarray(x_b, np.float64), FOLLOW_SUBSTEPS, MAX_EXTENSION_STEPS,
+                        FLANK_MATCH, info)
+    code = int(info[follow.FI_CODE])
+    if code == follow.FOLLOW_REACHED:
+        return _flank(w_a, s_a, w_b, s_b)
+    if code != follow.FOLLOW_FOLD:
+        return None
+    w_fold = float(info[follow.FI_W])
     sign = 1.0 if w_b > w_a else -1.0
-    limit = w_a + sign * (1 + MAX_EXTENSION_STEPS) * h0
-    cont = Continuation(prm, n_min, period, ds=0.5 * h0 / 0.1, dw_max=0.5 * h0)
-    try:
-        x, J, _ = newton_fixed_point(prm, w_a, x_a, period, n_min)
-        u = np.array([x[0], x[1], w_a / cont.ws])
-        _, J, A = cont.system(u)
-        tau = cont.tangent(A, np.array([0.0, 0.0, sign]))
-        ds = cont.ds0
-        fold = None
-        passed_b = False
-        for _ in range(FOLD_MAX_STEPS):
-            ds_try = min(ds, cont.dw_max / cont.ws / max(abs(tau[2]), 1e-12))
-            step = cont.correct(u + ds_try * tau, tau)
-            if step is None:
-                ds = 0.5 * ds_try
-                if ds < cont.ds_min:
-                    return None
-                continue
-            u_new, J_new, A_new, it = step
-            tau_new = cont.tangent(A_new, tau)
-            kind = cont._crossing(J, J_new)
-            if kind == "fold":
-                fold = cont.locate("fold", u, tau, ds_try, J, J_new)
-                w_old = u[2] * cont.ws
-                if fold is not None and not passed_b and sign * (fold.w - w_b) > 0.0:
-                    # the step passed w_b on its way to the fold: the same flank test as below
-                    s_old = s_a if w_old == w_a else cont.orbit(u, J).fd_std
-                    s_at_b = s_old + (fold.fd_std - s_old) * (w_b - w_old) / (fold.w - w_old)
-                    if abs(s_at_b - s_b) < 0.25 * abs(s_b - s_a):
-                        return _flank(w_a, s_a, w_b, s_b)
-                break
-            if kind is not None or float(np.dot(tau_new, tau)) < 0.0:
-                return None  # another bifurcation first: not a fold jump
-            w_old, w_new = u[2] * cont.ws, u_new[2] * cont.ws
-            if not passed_b and sign * (w_new - w_b) >= 0.0:
-                # The branch reaches w_b without a fold: if the sweep's amplitude there is this
-                # branch's, the sweep had not left it -- a steep flank, not this jump.  If not,
-                # a coarse step left the shrinking basin early: look for the fold beyond w_b.
-                passed_b = True
-                s_old = s_a if w_old == w_a else cont.orbit(u, J).fd_std
-                s_new = cont.orbit(u_new, J_new).fd_std
-                s_at_b = s_old + (s_new - s_old) * (w_b - w_old) / (w_new - w_old)
-                if abs(s_at_b - s_b) < 0.25 * abs(s_b - s_a):
-                    return _flank(w_a, s_a, w_b, s_b)
-            u, J, tau = u_new, J_new, tau_new
-            if sign * (u[2] * cont.ws - limit) > 0.0:
-                return None
-            if it <= 3:
-                ds = min(cont.ds_max, 1.5 * ds_try)
-    except (ShootingError, np.linalg.LinAlgError):
-        return None
-    if fold is None or sign * (fold.w - w_a) <= 0.0 or sign * (fold.w - limit) > 0.0:
-        return None
-    # the amplitude just beyond the fold, where the sweep has jumped (from the fold orbit)
-    w_hi = fold.w + sign * 0.5 * tol
-    stats, _ = _solve(prm, settings_array, [w_hi], fold.x)
-    if stats[0, sk.ST_STATUS] == sk.STATUS_DIVERGED:
-        return {"ok": False}
-    s_lo, s_hi = float(fold.fd_std), float(stats[0, sk.ST_FD_STD])
+    h0 = abs(w_b - w_a)
+    w_hi = w_fold + sign * 0.5 * tol
+    s_lo = float(info[follow.FI_FD_STD])
+    s_hi = _followed_std(prm, settings_array, w_b, x_b, period_b, w_hi, h0)
+    if s_hi is None:  # the transient from the orbit at the fold, just beyond it
+        stats, _ = _solve(prm, settings_array, [w_hi], info[follow.FI_P:follow.FI_V + 1])
+        if stats[0, sk.ST_STATUS] == sk.STATUS_DIVERGED:
+            return {"ok": False}
+        s_hi = float(stats[0, sk.ST_FD_STD])
     d0 = abs(s_b - s_a)
     d_final = abs(s_hi - s_lo)
     persistence = d_final / d0 if d0 > 0 else 0.0
     width = 0.5 * tol
-    return {"ok": True, "w_lo": float(fold.w), "w_hi": float(w_hi), "s_lo": s_lo, "s_hi": s_hi,
+    return {"ok": True, "w_lo": w_fold, "w_hi": float(w_hi), "s_lo": s_lo, "s_hi": s_hi,
             "d0": float(d0), "d_final": float(d_final), "persistence": float(persistence),
             "is_jump_shape": bool(persistence >= math.sqrt(width / h0)) if h0 > 0 else False,
-            "w_fold": float(fold.w)}
+            "w_fold": w_fold}
 
 
 def _candidates(s: np.ndarray, status: np.ndarray, floor: float, forced: set[int]) -> list[int]:
@@ -389,7 +367,7 @@ def hysteresis_intervals(result: SweepResult, rel: float = HYSTERESIS_REL) -> li
 
 
 def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
-               min_jump: float | None = None, locate: str = "bisect") -> JumpAnalysis:
+               min_jump: float | None = None, locate: str = "fold") -> JumpAnalysis:
     """Detect, classify and (with ``refine``) locate the jumps of a sweep; evaluate the criteria.
 
     ``min_jump`` is the smallest amplitude change that counts (default ``0.02 max(Fs, max
@@ -397,13 +375,18 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
     the grid alone (a change exceeding its neighbours' mean by :data:`UNREFINED_FACTOR`) -- a
     step-dependent heuristic; ``w_located`` is then None.
 
-    ``locate="bisect"`` (default) bisects every candidate by re-running the branch;
-    ``locate="fold"`` places a jump at the fold where its pre-jump branch ends
-    (:func:`fold_jump`: exact, agrees with a ``tol = 1e-4`` bisection to 1e-4), falling back to
-    bisection for jumps that are not at a fold.  A fold's ``w_located`` is the fold itself; a
-    bisection's is its final bracket's midpoint (within ``tol / 4`` of the jump).  The fold path
-    is not the default yet: its continuation re-tabulates the coefficients at every shooting
-    evaluation and is slower than bisection on accelerated sweeps (issue #15).
+    ``locate="fold"`` (default) places a jump at the fold where its pre-jump branch ends
+    (:func:`fold_jump`: the sweep's orbit followed by Newton, no transient) and settles a
+    steep flank the same way (the orbit followed to the next grid point is the sweep's state
+    there); candidates that are neither -- the pre-jump point not converged, a flip, Newton
+    lost away from a fold -- are bisected.  ``locate="bisect"`` bisects every candidate by
+    re-running the branch with finer steps (the cross-check).  A fold's ``w_located`` is the
+    fold itself; a bisection's is its final bracket's midpoint (within ``tol / 4`` of where a
+    finer-stepped sweep leaves the branch).  The two agree to 1e-4 with a ``tol = 1e-4``
+    bisection wherever the bisection's points converge; just beyond a fold they may not (the
+    transient lingers near the vanished orbit for more than ``max_periods``), and there the
+    bisection places the jump up to ~2e-4 late.  The up and down branches are refined on
+    two threads.
     """
     if locate not in ("fold", "bisect"):
         raise ValidationError("locate", f"expected 'fold' or 'bisect', got {locate!r}")
@@ -426,52 +409,23 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
     w_grid = result.frequency
     hyst = hysteresis_intervals(result)
 
-    jumps: list[Jump] = []
     prm = settings_array = None
     if refine:
         prm = result.case.to_array()
         settings_array = result.settings.to_array()
-    for branch in result.directions:
-        w, s, status, impact, ends = _branch_arrays(result, branch)
+    arrays = {}
+    for branch in result.directions:  # the xarray reads here; the kernels below on threads
         period = result.branch(branch)["period"].values.astype(int)
-        if branch == "down":
-            period = period[::-1]
-        # Grid points at the edges of hysteresis intervals: a branch change must happen there.
-        forced = set()
-        for lo, hi in hyst:
-            for edge in (lo, hi):
-                k = int(np.argmin(np.abs(w - edge)))
-                forced.update({k - 1, k})
-        found: list[Jump] = []
-        for i in _candidates(s, status, floor, forced):
-            jump = Jump(branch=branch, w_before=float(w[i]), w_after=float(w[i + 1]), w_located=None,
-                        std_before=float(s[i]), std_after=float(s[i + 1]),
-                        kind=_kind(w[i], s[i], w[i + 1], s[i + 1]),
-                        impact_before=int(impact[i]), impact_after=int(impact[i + 1]))
-            verdict = None
-            if refine:
-                r = None
-                if locate == "fold" and status[i] == sk.STATUS_OK:
-                    r = fold_jump(prm, settings_array, w[i], ends[i], s[i], int(period[i]),
-                                  w[i + 1], s[i + 1], tol)
-                if r is None:
-                    r = refine_jump(prm, settings_array, w[i], ends[i], s[i],
-                                    w[i + 1], s[i + 1], tol)
-                if r["ok"]:
-                    verdict = r["is_jump_shape"] and r["d_final"] >= floor
-                    if verdict:
-                        jump.w_located = round(r.get("w_fold", 0.5 * (r["w_lo"] + r["w_hi"])), 9)
-                        jump.bracket = (r["w_lo"], r["w_hi"])
-                        jump.persistence = r["persistence"]
-                        jump.size_located = r["s_hi"] - r["s_lo"]
-                        jump.kind = _kind(r["w_lo"], r["s_lo"], r["w_hi"], r["s_hi"])
-            if verdict is None:  # not refined (or refinement diverged): judge from the grid
-                d = np.abs(np.diff(s))
-                nbs = [d[k] for k in (i - 1, i + 1) if 0 <= k < d.size and np.isfinite(d[k])]
-                verdict = bool(d[i] > UNREFINED_FACTOR * (np.mean(nbs) if nbs else 0.0))
-            if verdict:
-                found.append(jump)
-        jumps.extend(_merge(found, tol))
+        arrays[branch] = (*_branch_arrays(result, branch), period[::-1] if branch == "down" else period)
+
+    def job(branch):
+        return _branch_jumps(branch, *arrays[branch], hyst, floor, refine, prm, settings_array, tol, locate)
+
+    if refine and len(arrays) > 1:  # the up and down branches' refinements are independent
+        with ThreadPoolExecutor(max_workers=min(len(arrays), os.cpu_count() or 1)) as ex:
+            jumps = [j for found in ex.map(job, list(arrays)) for j in found]
+    else:
+        jumps = [j for branch in arrays for j in job(branch)]
     jumps.sort(key=lambda j: (j.branch != "up", j.w))
 
     if refine:
@@ -488,6 +442,48 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
         criterion_agrees=criterion_jump == bool(jumps),
         load=float(ds.attrs.get("tp", math.nan)), zeta=float(ds.attrs.get("zeta", math.nan)),
         refined=bool(refine), tol=tol)
+
+
+def _branch_jumps(branch, w, s, status, impact, ends, period, hyst, floor, refine, prm, settings_array,
+                  tol, locate) -> list[Jump]:
+    """The jumps of one branch (arrays in sweep order), refined and merged (:func:`find_jumps`)."""
+    # Grid points at the edges of hysteresis intervals: a branch change must happen there.
+    forced = set()
+    for lo, hi in hyst:
+        for edge in (lo, hi):
+            k = int(np.argmin(np.abs(w - edge)))
+            forced.update({k - 1, k})
+    found: list[Jump] = []
+    for i in _candidates(s, status, floor, forced):
+        jump = Jump(branch=branch, w_before=float(w[i]), w_after=float(w[i + 1]), w_located=None,
+                    std_before=float(s[i]), std_after=float(s[i + 1]),
+                    kind=_kind(w[i], s[i], w[i + 1], s[i + 1]),
+                    impact_before=int(impact[i]), impact_after=int(impact[i + 1]))
+        verdict = None
+        if refine:
+            r = None
+            if locate == "fold" and status[i] == sk.STATUS_OK:
+                r = fold_jump(prm, settings_array, w[i], ends[i], s[i], int(period[i]),
+                              w[i + 1], s[i + 1], ends[i + 1], tol,
+                              int(period[i + 1]) if status[i + 1] == sk.STATUS_OK else 0)
+            if r is None:
+                r = refine_jump(prm, settings_array, w[i], ends[i], s[i],
+                                w[i + 1], s[i + 1], tol)
+            if r["ok"]:
+                verdict = r["is_jump_shape"] and r["d_final"] >= floor
+                if verdict:
+                    jump.w_located = round(r.get("w_fold", 0.5 * (r["w_lo"] + r["w_hi"])), 9)
+                    jump.bracket = (r["w_lo"], r["w_hi"])
+                    jump.persistence = r["persistence"]
+                    jump.size_located = r["s_hi"] - r["s_lo"]
+                    jump.kind = _kind(r["w_lo"], r["s_lo"], r["w_hi"], r["s_hi"])
+        if verdict is None:  # not refined (or refinement diverged): judge from the grid
+            d = np.abs(np.diff(s))
+            nbs = [d[k] for k in (i - 1, i + 1) if 0 <= k < d.size and np.isfinite(d[k])]
+            verdict = bool(d[i] > UNREFINED_FACTOR * (np.mean(nbs) if nbs else 0.0))
+        if verdict:
+            found.append(jump)
+    return _merge(found, tol)
 
 
 def _merge(found: list[Jump], tol: float) -> list[Jump]:

@@ -1,0 +1,179 @@
+"""Following a stable period-m orbit of the RK4 map in frequency, up to the fold where it ends.
+
+:func:`follow_orbit` is the jitted core of jump location (:func:`hypoid.analysis.jumps.fold_jump`):
+natural-parameter continuation of a sweep point's orbit towards the next grid frequency, each
+point solved by Newton on the shooting equation ``P^m(x) = x`` with the exact Jacobian of the
+period map (:func:`hypoid.numerics.steady.newton_orbit`, the sweeps' own Newton on the sweeps'
+own map), each checked stable (spectral radius of the monodromy below 1).  No transient is
+integrated, so the cost is a few Newton periods per point instead of the tens to hundreds of
+transient periods a finer-stepped re-run of the sweep spends near a jump.
+
+Two outcomes say something:
+
+* ``FOLLOW_REACHED``: the orbit is followed, stable all the way, to ``w_b`` and it *is* the
+  sweep's state there: the sweep never left this branch across the interval (a steep flank);
+* ``FOLLOW_FOLD``: the orbit ends at a fold (saddle-node: ``det(J - I) -> 0``) before the search
+  limit.  Near a fold ``det(J - I)`` vanishes like ``sqrt(w_fold - w)``, so ``det^2`` is linear
+  in ``w`` to leading order: the fold is extrapolated from the last two stable points and
+  approached (to 0.8 of the remaining distance each time, with the predictor ``x = x_f + a
+  sqrt(w_fold - w)``) until the estimate moves less than :data:`FOLD_W_TOL`.
+
+Everything else (Newton fails away from a fold, a multiplier leaves the unit circle through -1
+or as a complex pair, the search limit) is ``FOLLOW_NONE``: the caller bisects.  (Flips are
+left to the bisection: at the Tp 0.99 sweep's two the pre-jump point has not converged -- its
+period-1 orbit is already unstable there -- so there is no stable orbit to follow.)
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hypoid.numerics.equation import ETA, NCOEF, TP, coefficient_table, grid_phases
+from hypoid.numerics.kernels import NPS, window_statistics
+from hypoid.numerics.steady import S_SS_TOL, S_STEPS, newton_orbit, steps_per_period
+from hypoid.numerics.tangent import spectral_radius
+
+FOLLOW_NONE, FOLLOW_REACHED, FOLLOW_FOLD = 0, 1, 2
+#: ``info`` array of :func:`follow_orbit`.
+(FI_CODE, FI_W, FI_P, FI_V, FI_FD_STD, FI_PERIODS, FI_DET, FI_POINTS) = range(8)
+NFI = 8
+#: The fold is located when successive estimates (and the last stable point) agree to this [-].
+FOLD_W_TOL = 1e-7
+#: A located fold must have brought det(J - I)^2 down to this fraction of its value at the start
+#: (it vanishes at the fold; a Newton failure elsewhere leaves it large).
+FOLD_DET_DROP = 1e-2
+#: Approach steps of the fold location at most.
+FOLD_MAX_STEPS = 40
+
+
+@njit(cache=True, nogil=True)
+def orbit_at(prm, w, x, m, settings, phases, J, pts):
+    """Newton on ``P^m(x) = x`` at ``w`` from ``x`` (updated in place to the orbit).
+
+    Returns ``(ok, rho, det, fd_std, periods)``: ``ok`` when Newton converged to a finite orbit;
+    ``rho`` the spectral radius of its monodromy ``J``, ``det = det(J - I)``, ``fd_std`` the
+    orbit's Fd STD (its ``m`` periods' statistics, as a sweep's steady window), ``periods`` the
+    periods integrated; ``pts[j]`` = ``P^j(x)``, ``j < m``.  ``phases``: the
+    :func:`~hypoid.numerics.equation.grid_phases` of ``w``'s step count if the caller has it
+    (any other length: computed here).
+    """
+    n_steps = steps_per_period(w, settings[S_STEPS])
+    period = 2.0 * np.pi / w
+    h = period / n_steps
+    shift = (1.0 + prm[ETA]) * prm[TP]
+    table = np.empty((2 * n_steps + 1, NCOEF))
+    if phases.shape[0] != 2 * n_steps:
+        phases = grid_phases(n_steps)
+    coefficient_table(w, prm, phases, table)
+    maps = np.zeros((3, n_steps, 6))
+    built = np.zeros(3, dtype=np.int64)
+    ps_win = np.empty((m, NPS))
+    x_end = np.empty(2)
+    x_first = np.empty(2)
+    ok, res, used = newton_orbit(x, prm, w, h, table, maps, built, shift, m, settings[S_SS_TOL],
+                                 ps_win, pts, x_end, J, x_first)
+    if not ok:
+        return False, np.inf, np.nan, np.nan, used
+    det = (J[0, 0] - 1.0) * (J[1, 1] - 1.0) - J[0, 1] * J[1, 0]
+    fd_std = window_statistics(ps_win, 0, m, period, shift)[0]
+    return True, spectral_radius(J), det, fd_std, used
+
+
+@njit(cache=True, nogil=True)
+def _distance(pts, m, x_b):
+    """Relative distance of the nearest of the orbit's ``m`` stroboscopic points to ``x_b``."""
+    scale = 1.0 + max(abs(x_b[0]), abs(x_b[1]))
+    best = np.inf
+    for j in range(m):
+        best = min(best, max(abs(pts[j, 0] - x_b[0]), abs(pts[j, 1] - x_b[1])) / scale)
+    return best
+
+
+@njit(cache=True, nogil=True)
+def _predict(x, xq0, xq1, xp0, xp1, t):
+    """``x = x_q + t (x_q - x_p)``: the predictor from the last two stable points."""
+    x[0] = xq0 + t * (xq0 - xp0)
+    x[1] = xq1 + t * (xq1 - xp1)
+
+
+@njit(cache=True, nogil=True)
+def _point(prm, w, x, m, settings, phases, J, pts, info):
+    """:func:`orbit_at`, counted in ``info``; returns ``(ok, rho, det, fd_std)``."""
+    ok, rho, det, s, used = orbit_at(prm, w, x, m, settings, phases, J, pts)
+    info[FI_PERIODS] += used
+    info[FI_POINTS] += 1
+    return ok, rho, det, s
+
+
+@njit(cache=True, nogil=True)
+def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, info):
+    """Follow the stable period-``m`` orbit through ``x_a`` at ``w_a`` towards ``w_b``.
+
+    Steps of ``(w_b - w_a) / n_sub`` run to ``w_b`` and on for ``n_ext`` more grid intervals
+    (a coarse sweep step can leave a shrinking basin before its fold).  At ``w_b`` the orbit is
+    compared with the sweep's state ``x_b`` there: within ``match_tol`` (relative, nearest
+    stroboscopic point) it is ``FOLLOW_REACHED``.  ``info`` (:data:`NFI`) receives the code,
+    the frequency (``w_b`` or the fold), the last stable orbit's state and Fd STD (at ``w_b``,
+    or nearest the fold), the periods integrated, ``det(J - I)`` there and the points solved.
+    """
+    info[FI_CODE] = FOLLOW_NONE
+    info[FI_PERIODS] = 0.0
+    info[FI_POINTS] = 0.0
+    J = np.empty((2, 2))
+    pts = np.empty((m, 2))
+    x = x_a.copy()
+    phases = grid_phases(steps_per_period(w_a, settings[S_STEPS]))  # shared while N holds
+    ok, rho, det0, s = _point(prm, w_a, x, m, settings, phases, J, pts, info)
+    if not ok or not rho < 1.0 or det0 == 0.0:
+        return
+    step = (w_b - w_a) / n_sub
+    n_total = n_sub * (1 + n_ext)
+    # the last two stable points (w, x, det): p = older, q = newer
+    wp, xp0, xp1, dp = np.nan, 0.0, 0.0, np.nan
+    wq, xq0, xq1, dq, sq = w_a, x[0], x[1], det0, s
+    w_fail = np.nan
+    for k in range(1, n_total + 1):
+        w = w_a + k * step
+        # secant predictor (none from the first point)
+        _predict(x, xq0, xq1, xp0, xp1, (w - wq) / (wq - wp) if np.isfinite(wp) else 0.0)
+        ok, rho, det, s = _point(prm, w, x, m, settings, phases, J, pts, info)
+        if not ok or not rho < 1.0 or det * dq <= 0.0:
+            w_fail = w
+            break
+        wp, xp0, xp1, dp = wq, xq0, xq1, dq
+        wq, xq0, xq1, dq, sq = w, x[0], x[1], det, s
+        if k == n_sub and _distance(pts, m, x_b) <= match_tol:
+            info[FI_CODE] = FOLLOW_REACHED
+            info[FI_W], info[FI_P], info[FI_V], info[FI_FD_STD], info[FI_DET] = w, xq0, xq1, sq, dq
+            return
+    if not np.isfinite(w_fail):
+        return  # stable up to the search limit: no fold here
+    # Locate the fold between wq (stable) and w_fail.
+    w_hi = w_fail
+    for _ in range(FOLD_MAX_STEPS):
+        wf = np.nan
+        if np.isfinite(wp) and dq * dq < dp * dp:
+            wf = wq + (wq - wp) * dq * dq / (dp * dp - dq * dq)
+        if np.isfinite(wf) and abs(wf - wq) <= FOLD_W_TOL and dq * dq <= FOLD_DET_DROP * det0 * det0:
+            if (wf - wq) * (w_hi - wq) >= 0.0 and abs(wf - wq) <= abs(w_hi - wq) + FOLD_W_TOL:
+                info[FI_CODE] = FOLLOW_FOLD
+                info[FI_W], info[FI_P], info[FI_V], info[FI_FD_STD], info[FI_DET] = wf, xq0, xq1, sq, dq
+            return
+        if abs(w_hi - wq) <= FOLD_W_TOL:
+            return  # the branch is lost here without det(J - I) vanishing: not a fold
+        target = w_hi
+        if np.isfinite(wf) and (wf - wq) * (w_hi - wq) > 0.0 and abs(wf - wq) < abs(w_hi - wq):
+            target = wf
+        w = wq + 0.8 * (target - wq)
+        # predictor x = x_f + a sqrt(wf - w), fitted to the last two points (none without them)
+        t = 0.0
+        if np.isfinite(wf) and target == wf and np.isfinite(wp):
+            r_q = np.sqrt(abs(wf - wq))
+            t = (np.sqrt(abs(wf - w)) - r_q) / (r_q - np.sqrt(abs(wf - wp)))
+        _predict(x, xq0, xq1, xp0, xp1, t)
+        ok, rho, det, s = _point(prm, w, x, m, settings, phases, J, pts, info)
+        if ok and rho < 1.0 and det * dq > 0.0:
+            wp, xp0, xp1, dp = wq, xq0, xq1, dq
+            wq, xq0, xq1, dq, sq = w, x[0], x[1], det, s
+        else:
+            w_hi = w
