@@ -269,7 +269,7 @@ def _followed_std(prm, settings_array, w_from, x_from, period, w_to, h0) -> floa
 
 def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.ndarray, s_a: float,
               period: int, w_b: float, s_b: float, x_b: np.ndarray, tol: float = 1e-3,
-              period_b: int = 0):
+              period_b: int = 0, det_a: float = math.nan):
     """Locate a jump from the fold where the pre-jump branch ends (issue #15).
 
     The sweep's state ``x_a`` at ``w_a`` (the last point before the jump, a period-``period``
@@ -285,6 +285,9 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
     where it cannot be followed (``period_b`` not 1 or 2, Newton fails, it turns unstable), one
     transient from the orbit nearest the fold measures it instead.
 
+    ``det_a``: ``det(J - I)`` of the orbit at ``w_a`` when the previous interval's call followed
+    it there (a flank's dict carries it as ``det_b``): its Newton solution is then not repeated.
+
     Returns the :func:`refine_jump` dict (with ``w_fold`` for a fold), or None when the orbit
     is lost otherwise (Newton fails away from a fold, a multiplier leaves the unit circle
     through -1 or as a complex pair, the search limit): the jump is then not a clean fold and
@@ -295,10 +298,10 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
     info = np.zeros(follow.NFI)
     follow.follow_orbit(prm, settings_array, float(w_a), np.asarray(x_a, np.float64), int(period),
                         float(w_b), np.asarray(x_b, np.float64), FOLLOW_SUBSTEPS, MAX_EXTENSION_STEPS,
-                        FLANK_MATCH, info)
+                        FLANK_MATCH, info, float(det_a), float(s_a))
     code = int(info[follow.FI_CODE])
     if code == follow.FOLLOW_REACHED:
-        return _flank(w_a, s_a, w_b, s_b)
+        return {**_flank(w_a, s_a, w_b, s_b), "det_b": float(info[follow.FI_DET])}
     if code != follow.FOLLOW_FOLD:
         return None
     w_fold = float(info[follow.FI_W])
@@ -454,6 +457,7 @@ def _branch_jumps(branch, w, s, status, impact, ends, period, hyst, floor, refin
             k = int(np.argmin(np.abs(w - edge)))
             forced.update({k - 1, k})
     found: list[Jump] = []
+    carried = (-1, math.nan)  # (grid point, det(J - I)) of an orbit a flank's follow reached
     for i in _candidates(s, status, floor, forced):
         jump = Jump(branch=branch, w_before=float(w[i]), w_after=float(w[i + 1]), w_located=None,
                     std_before=float(s[i]), std_after=float(s[i + 1]),
@@ -465,7 +469,9 @@ def _branch_jumps(branch, w, s, status, impact, ends, period, hyst, floor, refin
             if locate == "fold" and status[i] == sk.STATUS_OK:
                 r = fold_jump(prm, settings_array, w[i], ends[i], s[i], int(period[i]),
                               w[i + 1], s[i + 1], ends[i + 1], tol,
-                              int(period[i + 1]) if status[i + 1] == sk.STATUS_OK else 0)
+                              int(period[i + 1]) if status[i + 1] == sk.STATUS_OK else 0,
+                              carried[1] if carried[0] == i and period[i] == period[i - 1] else math.nan)
+                carried = (i + 1, r["det_b"]) if r is not None and "det_b" in r else (-1, math.nan)
             if r is None:
                 r = refine_jump(prm, settings_array, w[i], ends[i], s[i],
                                 w[i + 1], s[i + 1], tol)

@@ -106,8 +106,11 @@ def _point(prm, w, x, m, settings, phases, J, pts, info):
 
 
 @njit(cache=True, nogil=True)
-def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, info):
+def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, info, det_a=np.nan, s_a=np.nan):
     """Follow the stable period-``m`` orbit through ``x_a`` at ``w_a`` towards ``w_b``.
+
+    ``det_a``, ``s_a``: ``det(J - I)`` and Fd STD of that orbit when a previous call followed it
+    to ``w_a`` already (it was stable there; its Newton solution is not repeated), else NaN.
 
     Steps of ``(w_b - w_a) / n_sub`` run to ``w_b`` and on for ``n_ext`` more grid intervals
     (a coarse sweep step can leave a shrinking basin before its fold).  At ``w_b`` the orbit is
@@ -123,8 +126,13 @@ def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, 
     pts = np.empty((m, 2))
     x = x_a.copy()
     phases = grid_phases(steps_per_period(w_a, settings[S_STEPS]))  # shared while N holds
-    ok, rho, det0, s = _point(prm, w_a, x, m, settings, phases, J, pts, info)
-    if not ok or not rho < 1.0 or det0 == 0.0:
+    if np.isfinite(det_a):
+        det0, s = det_a, s_a
+    else:
+        ok, rho, det0, s = _point(prm, w_a, x, m, settings, phases, J, pts, info)
+        if not ok or not rho < 1.0:
+            return
+    if det0 == 0.0:
         return
     step = (w_b - w_a) / n_sub
     n_total = n_sub * (1 + n_ext)
