@@ -122,7 +122,7 @@ class BasinsView(SweepView):
         self._layout.visible = True
         self.button.disabled = True
         self._draw()
-        case = run.result.case
+        case = run.case
         self.requests.start(lambda: self._execute(case, w, bs, ticket), threaded)
 
     def _progress(self, ticket: int):

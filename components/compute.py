@@ -17,6 +17,7 @@ import os
 import threading
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import panel as pn
 import param
@@ -120,6 +121,12 @@ class Run:
     key: tuple
     result: hypoid.SweepResult
     seconds: float
+
+    @cached_property
+    def case(self) -> hypoid.LoadCase:
+        """The case swept, built once per run (the views read it on every slider step; building a
+        LoadCase is ~4 ms of param objects).  Shared by the views: copy it to change it."""
+        return self.result.case
 
 
 class SweepRunner(param.Parameterized):

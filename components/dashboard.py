@@ -154,6 +154,7 @@ class Dashboard(Viewer):
 
     def _on_tab_state(self, *events) -> None:
         self.tabs.active = TABS.index(self.map_state.tab)
+        self.bifurcation.shown = self.map_state.tab == "bifurcation"
         if self.map_state.tab == "map":
             self.map_view.active = True  # from now on the map follows the parameters
 

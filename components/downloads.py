@@ -112,7 +112,7 @@ class DownloadsView(Viewer):
         ds = None if self.map_runner is None else self.map_runner.dataset
         if ds is None:
             return False
-        same = (float(ds["zeta"]) == run.result.case.zeta and ds.attrs.get("mesh_table") == table_of(run.key).describe()
+        same = (float(ds["zeta"]) == run.case.zeta and ds.attrs.get("mesh_table") == table_of(run.key).describe()
                 and np.array_equal(ds["frequency"].values, run.result.frequency))
         return ds if same else False
 

@@ -23,21 +23,23 @@ SECTION_POINTS = 300
 FLUSH_DELAY_MS = 60
 
 
-def _simulate(key: tuple, result: hypoid.SweepResult, branch: str, w: float) -> hypoid.Simulation:
-    """The steady orbit of a sweep point: start from the point's recorded end state, so the
-    time history is exactly that branch's response (not whichever orbit a cold start finds)."""
+def _simulate(key: tuple, result: hypoid.SweepResult, case: hypoid.LoadCase, branch: str,
+              w: float) -> hypoid.Simulation:
+    """The steady orbit of a sweep point (``case``: the result's): start from the point's recorded
+    end state, so the time history is exactly that branch's response (not whichever orbit a cold
+    start finds)."""
     pt = result.point(branch, w)
-    return hypoid.simulate(result.case, pt["frequency"], x0=(pt["end_p"], pt["end_v"]), periods=PERIODS,
+    return hypoid.simulate(case, pt["frequency"], x0=(pt["end_p"], pt["end_v"]), periods=PERIODS,
                            settings=result.settings)
 
 
-#: Memoised on (sweep key, branch, frequency); the result object is not part of the key.
+#: Memoised on (sweep key, branch, frequency); the result and its case are not part of the key.
 cached_simulation = pn.cache(_simulate, max_items=4 * CACHE_ITEMS, policy="LRU",
-                             hash_funcs={hypoid.SweepResult: lambda _: b"result"})
+                             hash_funcs={hypoid.SweepResult: lambda _: b"result", hypoid.LoadCase: lambda _: b"case"})
 
 
 def point_simulation(run, branch: str, w: float) -> hypoid.Simulation:
-    return cached_simulation(run.key, run.result, branch, float(run.result.point(branch, w)["frequency"]))
+    return cached_simulation(run.key, run.result, run.case, branch, float(run.result.point(branch, w)["frequency"]))
 
 
 def describe(sim: hypoid.Simulation, branch: str, units: DisplayUnits = DIMENSIONLESS) -> str:
@@ -165,7 +167,7 @@ class InspectorView(SweepView):
         if int(pt.get("status", 0)) == 2:
             self.section = None
             return
-        self.section = hypoid.poincare_section(run.result.case, pt["frequency"], x0=(pt["end_p"], pt["end_v"]),
+        self.section = hypoid.poincare_section(run.case, pt["frequency"], x0=(pt["end_p"], pt["end_v"]),
                                                points=SECTION_POINTS, settings=run.result.settings)
 
     def __panel__(self):

@@ -93,6 +93,7 @@ class OperatingMapView(Viewer):
 
     def _on_active(self, *events) -> None:
         if self.active:
+            self._on_load()
             self.runner.request(self.params.key())
 
     # -- drawing (data only) -----------------------------------------------------------------
@@ -128,7 +129,8 @@ class OperatingMapView(Viewer):
         self._apply(relabel)
 
     def _on_load(self, *events) -> None:
-        self._apply(lambda: (self.map.set_load(self.params.tp), self._draw_zeta()))
+        if self.active:  # else drawn when the tab is first opened (a slider step pays for visible views)
+            self._apply(lambda: (self.map.set_load(self.params.tp), self._draw_zeta()))
 
     def _draw_zeta(self) -> None:
         try:

@@ -124,7 +124,7 @@ class UnitsControls(Viewer):
 
     def _describe(self, *events) -> None:
         run = None if self.runner is None else self.runner.run
-        eta = None if run is None else run.result.case.mesh.eta
+        eta = None if run is None else run.case.mesh.eta
         self.info.object = pair_text(self.display, self.params.tp, self.params.zeta, eta)
 
     def __panel__(self):

@@ -7,12 +7,12 @@ import panel as pn
 from .views import SweepView
 
 
-def verdict(result, jumps=None) -> dict:
+def verdict(result, jumps=None, case=None) -> dict:
     """The numbers the verdict card shows.
 
     The paper's boundary: a jump appears when the dynamic mesh force STD exceeds the mean mesh
     force Fs.  ``ratio`` is max STD / Fs over both branches; ``found`` is what the jump analysis
-    located (None while it is still running)."""
+    located (None while it is still running).  ``case``: ``result.case`` if already built."""
     s = result.summary()
     ratio = s["max_std_over_fs"]
     out = {"ratio": ratio, "expected": ratio > 1.0, "fs": s["fs"], "max_std": s["max_std"], "found": None}
@@ -20,11 +20,11 @@ def verdict(result, jumps=None) -> dict:
         out.update(ratio=jumps.max_std_over_fs, expected=bool(jumps.criterion_jump), found=len(jumps.jumps),
                    kinds=sorted(set(j.kind for j in jumps.jumps)), hysteresis=list(jumps.hysteresis),
                    contact_loss=bool(jumps.contact_loss))
-    out["exact"] = exact_margins(result)
+    out["exact"] = exact_margins(result, case)
     return out
 
 
-def exact_margins(result) -> dict | None:
+def exact_margins(result, case=None) -> dict | None:
     """The exact boundary at this case's zeta (issue #16): Tp_g, Tp* and where the load sits.
 
     Only for a case of the paper's Table 2 over the default range (the shipped series, so the
@@ -35,7 +35,7 @@ def exact_margins(result) -> dict | None:
     if not (abs(w[0] - 0.1) < 1e-9 and abs(w[-1] - 2.5) < 1e-9):
         return None
     try:
-        return margins(result.case)
+        return margins(result.case if case is None else case)
     except Exception:  # noqa: BLE001  (the card must render whatever the case)
         return None
 
@@ -73,7 +73,7 @@ class VerdictView(SweepView):
         if run is None:
             self.text.object = "No sweep yet."
             return
-        v = verdict(run.result, self.runner.jumps)
+        v = verdict(run.result, self.runner.jumps, run.case)
         u = self.display.current
         self.ratio.value = round(v["ratio"], 6)
         head = "**Jumps expected**" if v["expected"] else "**Linear**"

@@ -66,6 +66,27 @@ def test_case_report_has_the_diagram_offline(tmp_path):
     assert_self_contained(page)
 
 
+def test_hidden_tab_draws_only_when_shown_and_then_the_current_sweep():
+    from hypoid.components.dashboard import Dashboard
+    from hypoid.components.parameters import SweepParameters
+
+    d = Dashboard(params=SweepParameters(tp=0.99, w_min=1.7, w_max=2.0, w_step=0.02), sync_url=False)
+    view = d.bifurcation
+    assert not view.shown  # the dashboard opens on the spectra
+    first = view.plotted()["up"]["value"].copy()
+    d.params.tp = 1.1  # a slider step: the hidden diagram is not redrawn
+    np.testing.assert_array_equal(view.plotted()["up"]["value"], first)
+    d.map_state.tab = "bifurcation"  # shown: it draws the sweep now on screen
+    b = d.runner.run.result.branch("up")
+    expected = np.concatenate([np.unique(b.sample_p.values[i]) for i in range(b.sizes["frequency"])])
+    np.testing.assert_allclose(np.sort(view.plotted()["up"]["value"]), np.sort(expected))
+    assert not np.array_equal(np.sort(first), np.sort(expected))
+    d.params.tp = 1.2  # and follows every sweep while shown
+    b = d.runner.run.result.branch("up")
+    expected = np.concatenate([np.unique(b.sample_p.values[i]) for i in range(b.sizes["frequency"])])
+    np.testing.assert_allclose(np.sort(view.plotted()["up"]["value"]), np.sort(expected))
+
+
 @pytest.mark.ui
 @pytest.mark.skipif(chromium_path() is None, reason="needs Debian's chromium")
 def test_dashboard_tab_draws_the_engines_samples_offline():

@@ -179,9 +179,21 @@ class SweepResult:
         return float(self.dataset.attrs["fs"])
 
     def branch(self, direction: str) -> xr.Dataset:
-        if direction not in self.directions:
-            raise ValidationError("direction", f"this sweep has no {direction!r} branch (has {self.directions})")
-        return self.dataset.sel(direction=direction)
+        """One direction's points.  The selection is kept for this ``dataset`` object (a slider
+        step of the dashboard asks for each branch a dozen times, at ~1.5 ms a selection), so
+        treat it as read-only."""
+        held = self.__dict__.get("_branches")
+        if held is None or held[0] is not self.dataset:
+            held = self.__dict__["_branches"] = (self.dataset, {})
+        views = held[1]
+        if direction not in views:
+            if direction not in self.directions:
+                raise ValidationError("direction", f"this sweep has no {direction!r} branch (has {self.directions})")
+            views[direction] = self.dataset.sel(direction=direction)
+        return views[direction]
+
+    def __getstate__(self) -> dict:  # the kept selections are not sent along (dask, pickle)
+        return {k: v for k, v in self.__dict__.items() if k != "_branches"}
 
     def impacts(self, direction: str) -> list[ImpactType]:
         return [ImpactType(int(c)) for c in self.branch(direction)["impact"].values]
@@ -196,17 +208,24 @@ class SweepResult:
         return row
 
     def summary(self) -> dict:
+        # on the arrays, not through xarray's reductions: the dashboard asks for it several
+        # times per slider step (~10x cheaper; NaN-skipping like xarray's max/min/mean)
         ds = self.dataset
-        counts = {t.name: int((ds["impact"] == t.value).sum()) for t in ImpactType if t.value}
+        impact, status = ds["impact"].values, ds["status"].values
+        fd_std, fd_mean = ds["fd_std"].values, ds["fd_mean"].values
+        counts = {t.name: int(np.count_nonzero(impact == t.value)) for t in ImpactType if t.value}
+        max_std = float(np.nanmax(fd_std)) if np.isfinite(fd_std).any() else float("nan")
+        finite_mean = fd_mean[np.isfinite(fd_mean)]
         return {
             "tp": float(ds.attrs["tp"]), "zeta": float(ds.attrs["zeta"]), "fs": self.fs,
-            "points": int(ds["fd_std"].size),
-            "max_std": float(ds["fd_std"].max()), "max_std_over_fs": float(ds["fd_std"].max()) / self.fs,
-            "mean_range": [float(ds["fd_mean"].min()), float(ds["fd_mean"].max())],
+            "points": int(fd_std.size),
+            "max_std": max_std, "max_std_over_fs": max_std / self.fs,
+            "mean_range": ([float(finite_mean.min()), float(finite_mean.max())] if finite_mean.size
+                           else [float("nan"), float("nan")]),
             "impacts": counts,
-            "not_converged": int((ds["status"] == sk.STATUS_NOT_CONVERGED).sum()),
-            "diverged": int((ds["status"] == sk.STATUS_DIVERGED).sum()),
-            "mean_transient_periods": float(ds["transient_periods"].mean()),
+            "not_converged": int(np.count_nonzero(status == sk.STATUS_NOT_CONVERGED)),
+            "diverged": int(np.count_nonzero(status == sk.STATUS_DIVERGED)),
+            "mean_transient_periods": float(np.nanmean(ds["transient_periods"].values)),
         }
 
     # -- units -------------------------------------------------------------------------------
