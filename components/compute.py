@@ -106,7 +106,9 @@ cached_sweep = pn.cache(_sweep, max_items=CACHE_ITEMS, policy="LRU",
 def _jumps(key: tuple, result: hypoid.SweepResult):
     """Jump analysis of a sweep, refined: grid-only detection flags steep flanks as jumps (8
     candidates at Tp 2.01 against the 2 that survive refinement), so the dashboard pays for
-    refinement (0.15 s at Tp 2.01, 0.6 s at 0.99 on 2 cores) but applies it after the spectra."""
+    refinement (jumps located at folds, up and down on two threads: ~70 ms at Tp 2.01, ~0.5 s
+    at 0.99 where two jumps are still bisected, measured on the shared machine) but applies it
+    after the spectra."""
     return find_jumps(result, refine=True)
 
 

@@ -63,14 +63,12 @@ def points_frame(result) -> pd.DataFrame:
     """One row per sweep point: branch, frequency, values, impact type (name and description)."""
     if result is None:
         return pd.DataFrame({c: [] for c in ["branch", "frequency", "fd_std", "fd_mean", "impact"]})
-    ds = result.dataset
     frames = []
     for d in result.directions:
-        b = ds.sel(direction=d)
-        frames.append(pd.DataFrame({"branch": d, "frequency": ds["frequency"].values,
-                                    "fd_std": b["fd_std"].values, "fd_mean": b["fd_mean"].values,
-                                    "impact": b["impact"].values.astype(int),
-                                    "end_p": b["end_p"].values, "end_v": b["end_v"].values}))
+        frames.append(pd.DataFrame({"branch": d, "frequency": result.frequency,
+                                    **{k: result.values(k, d) for k in ("fd_std", "fd_mean")},
+                                    "impact": result.values("impact", d).astype(int),
+                                    **{k: result.values(k, d) for k in ("end_p", "end_v")}}))
     return pd.concat(frames, ignore_index=True)
 
 

@@ -54,13 +54,13 @@ def marker_columns(result, var: str, units: DisplayUnits = DIMENSIONLESS) -> dic
     df = plots.points_frame(result)
     names = [ImpactType(int(c)).name for c in df["impact"]]
     # a flagged point (not converged / diverged) is a hollow grey marker labelled by its flag
-    status = np.concatenate([result.branch(d)["status"].values for d in result.directions]).astype(int)
+    status = np.concatenate([result.values("status", d) for d in result.directions]).astype(int)
     flags = [STATUS_NAMES.get(int(c), "not converged") for c in status]
     labels = [plots.impact_label(ImpactType[n]) if n != "UNKNOWN" else "unknown" for n in names]
     ds = result.dataset
     if "motion" in ds:
-        motion = [MOTION_NAMES[int(c)] for d in result.directions for c in ds["motion"].sel(direction=d).values]
-        lam = np.concatenate([ds["lyapunov"].sel(direction=d).values for d in result.directions])
+        motion = [MOTION_NAMES[int(c)] for d in result.directions for c in result.values("motion", d)]
+        lam = np.concatenate([result.values("lyapunov", d) for d in result.directions])
     else:  # a sweep file written before the exponents existed
         motion, lam = ["–"] * len(names), np.full(len(names), np.nan)
     flags = [MOTION_LABELS[m][0] if m in MOTION_LABELS else f for m, f in zip(motion, flags)]
@@ -80,7 +80,7 @@ def marker_columns(result, var: str, units: DisplayUnits = DIMENSIONLESS) -> dic
 def branch_columns(result, var: str, branch: str, units: DisplayUnits = DIMENSIONLESS) -> dict:
     if result is None or branch not in result.directions:
         return {"frequency": [], "value": []}
-    return _scaled({"frequency": result.frequency, "value": result.branch(branch)[var].values}, units,
+    return _scaled({"frequency": result.frequency, "value": result.values(var, branch)}, units,
                    x=("frequency",), y=("value",))
 
 

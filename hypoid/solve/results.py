@@ -195,14 +195,32 @@ class SweepResult:
     def __getstate__(self) -> dict:  # the kept selections are not sent along (dask, pickle)
         return {k: v for k, v in self.__dict__.items() if k != "_branches"}
 
+    def values(self, name: str, direction: str) -> np.ndarray:
+        """``branch(direction)[name].values`` as a numpy view of the variable, without a
+        DataArray built per call (the spectra ask per column on the dashboard's event loop)."""
+        if direction not in self.directions:
+            self.branch(direction)  # its error names the branches there are
+        var = self.dataset.variables[name]
+        return np.take(var.values, self.directions.index(direction), axis=var.dims.index("direction"))
+
     def impacts(self, direction: str) -> list[ImpactType]:
         return [ImpactType(int(c)) for c in self.branch(direction)["impact"].values]
 
     def point(self, direction: str, w: float) -> dict:
-        """All recorded values at the frequency nearest ``w`` on a branch."""
-        b = self.branch(direction)
+        """All recorded values at the frequency nearest ``w`` on a branch.
+
+        Read from the dataset's variables directly (no ``sel``: the dashboard asks for points on
+        its event loop, where xarray's per-variable objects cost ~5 ms a point)."""
+        if direction not in self.directions:
+            self.branch(direction)  # its error names the branches there are
+        ds = self.dataset
+        k = self.directions.index(direction)
         i = int(np.argmin(np.abs(self.frequency - w)))
-        row = {k: b[k].values[i].item() for k in b.data_vars if "sample" not in b[k].dims}
+        row = {}
+        for name in ds.data_vars:
+            var = ds.variables[name]
+            if "sample" not in var.dims:
+                row[name] = var.values[tuple(k if d == "direction" else i for d in var.dims)].item()
         row["frequency"] = float(self.frequency[i])
         row["impact_type"] = ImpactType(int(row["impact"]))
         return row
