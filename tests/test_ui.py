@@ -74,12 +74,17 @@ def test_clicking_a_spectrum_point_updates_the_inspector(app):
     # a point on the down branch whose impact type differs from the inspector's current one
     current = d.inspector.sim.impact
     shown = spectrum_data(page, "fd_std")
+    up = {w: v for w, v, b in zip(shown["frequency"], shown["value"], shown["branch"]) if b == "up"}
+    span = max(shown["value"]) - min(shown["value"])
+    # only where the two branches differ does a click name the down branch: where both sit on the
+    # same orbit their markers overlap and the nearest point is the up one (the rule of
+    # spectra.nearest_point), as the notebook test chooses too
     down = [(w, v, t) for w, v, t, b in zip(shown["frequency"], shown["value"], shown["type"], shown["branch"])
-            if b == "down" and t != current.name]
-    assert down, "the sweep shows more than one impact type"
+            if b == "down" and t != current.name and abs(v - up[w]) > 0.05 * span]
+    assert down, "the sweep shows a hysteresis with more than one impact type"
     impacting = [c for c in down if c[2] in ("D", "S1", "S2")]
-    # the highest points are clear of the other branch; a click can be lost while the page is
-    # still laying out, or land where another glyph is drawn over the marker: the next candidate
+    # a click can be lost inside a full run (seen on a clear hysteresis point; cause not found):
+    # then the next candidate
     candidates = sorted(impacting or down, key=lambda c: -c[1])[:3]
     for attempt, (w, v, t) in enumerate(candidates):
         page.mouse.click(*point_xy(page, "fd_std", w, v))
