@@ -20,7 +20,7 @@ from hypoid.reporting.map_figure import MapFigure, ZetaLoadFigure
 
 from .map_runner import MapRunner
 from .parameters import PointSelection, SweepParameters, case_from_key
-from .spectra import on_document
+from .spectra import combined, on_document
 from .text import literal
 from .units_controls import DisplaySettings
 
@@ -98,7 +98,10 @@ class OperatingMapView(Viewer):
 
     # -- drawing (data only) -----------------------------------------------------------------
     def _apply(self, fn) -> None:
-        on_document(self.map.figure, fn)
+        def edit():
+            with combined(self.map.figure):  # labels, ranges and cells reach the page together
+                fn()
+        on_document(self.map.figure, edit)
         pn.io.push_notebook(*self.panes)
 
     def _on_map(self, *events) -> None:

@@ -1,6 +1,8 @@
 """Fd STD and Fd mean against frequency, both branches, with a tap to pick a point."""
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 import panel as pn
 import param
@@ -34,6 +36,28 @@ def on_document(model, fn) -> None:
         doc.add_next_tick_callback(fn)
     else:
         fn()
+
+
+@contextmanager
+def combined(model):
+    """The edits made inside go to the page as one patch message (one repaint, and never a new
+    label beside old data).
+
+    Served, ``model``'s document is held and released around the edits (the release also flushes
+    a hold Panel may have placed).  In a notebook Panel keeps the document held for good and sends
+    the held changes over the comm when pushing (``pn.io.push_notebook``): an ``unhold`` there
+    would dispatch them locally instead and end Panel's hold, so no update of an embedded
+    dashboard reached the page; there the document is held only if nothing holds it."""
+    doc = model.document
+    served = doc is not None and doc.session_context is not None
+    ours = doc is not None and (served or doc.callbacks.hold_value is None)
+    if ours:
+        doc.hold("combine")
+    try:
+        yield
+    finally:
+        if ours:
+            doc.unhold()
 
 
 class SpectrumView(SweepView):
@@ -113,25 +137,10 @@ class SpectrumView(SweepView):
         self._apply(lambda: [f.update_jumps(jumps) for f in self.figures.values()])
 
     def _each_figure(self, fn) -> None:
-        """``fn(var, figure)`` for both spectra, as one patch message (one repaint in the browser).
-
-        Served, the document is held and released around the edits, so both figures' changes
-        go out in one message (the release also flushes a hold Panel may have placed, as
-        before).  In a notebook Panel keeps the document held for good and sends the held
-        changes over the comm when pushing (``_push_notebook``): an ``unhold`` there would
-        dispatch them locally instead and end Panel's hold, so no update of the embedded
-        dashboard reached the page; there the document is held only if nothing holds it."""
-        doc = self.figures["fd_std"].figure.document
-        served = doc is not None and doc.session_context is not None
-        ours = doc is not None and (served or doc.callbacks.hold_value is None)
-        if ours:
-            doc.hold("combine")
-        try:
+        """``fn(var, figure)`` for both spectra, as one patch message (one repaint in the browser)."""
+        with combined(self.figures["fd_std"].figure):
             for var, f in self.figures.items():
                 fn(var, f)
-        finally:
-            if ours:
-                doc.unhold()
 
     def _draw_orbits(self) -> None:
         branches = self.orbits.branches
