@@ -134,9 +134,17 @@ def test_units_switch_relabels_and_rescales(app):
     page, d, _ = app
     before = wait_for_map(page, 48)
     page.locator(".units-switch button:has-text('physical')").first.click()
+
+    def rescaled():
+        # the page as the server drew it in the units it holds now: labels and cells both physical
+        # (in full runs the labels were once read before the cells; the page gets there)
+        m, units = map_data(page), d.display.current
+        return (m and "N·m" in m["ylabel"] and len(m["x"]) == len(before["x"])
+                and np.allclose(m["x"], np.array(before["x"]) * units.frequency.scale, rtol=1e-12)
+                and (m, units))
+
     try:
-        after = wait_until(lambda: (m := map_data(page)) and "N·m" in m["ylabel"] and m, "physical axes")
-        units = d.display.current  # read once the server has applied the click (the page shows it)
+        after, units = wait_until(rescaled, "physical axes and cells")
         assert "Hz" in after["xlabel"] and units.frequency.scale != 1.0
         np.testing.assert_allclose(after["x"], np.array(before["x"]) * units.frequency.scale, rtol=1e-12)
         np.testing.assert_allclose(after["y"], np.array(before["tp"]) * units.load.scale, rtol=1e-12)
