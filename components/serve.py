@@ -29,7 +29,7 @@ import json
 import logging
 import re
 
-from hypoid.cli.options import UsageError
+from hypoid.cli.options import UsageError, subcommand
 from hypoid.model.errors import ValidationError
 from hypoid.model.tables import MAX_TABLE_BYTES
 
@@ -250,7 +250,7 @@ def cmd_serve(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("serve", help="open the dashboard (Panel server)")
+    p = subcommand(sub, "serve", cmd_serve, "open the dashboard (Panel server)")
     p.add_argument("--port", default=str(DEFAULT_PORT), metavar="P", help=f"port (default {DEFAULT_PORT}; 0: any free port)")
     p.add_argument("--address", default="127.0.0.1", metavar="A",
                    help="address to listen on (default 127.0.0.1; any other needs --allow-websocket-origin)")
@@ -270,4 +270,3 @@ def register(sub) -> None:
     p.add_argument("--unused-session-lifetime", default=str(UNUSED_LIFETIME_MS), metavar="MS",
                    help=f"discard a session this long after its last tab closed (default {UNUSED_LIFETIME_MS} ms)")
     p.add_argument("--show", action="store_true", help="open a browser tab")
-    p.set_defaults(func=cmd_serve)

@@ -56,6 +56,8 @@ CASES = [
     ("sweep-unknown-method", ["sweep", "--load", "2.01", "--method", "euler", "-o", "{tmp}/s.csv"], "method"),
     ("sweep-too-few-steps", ["sweep", "--load", "2.01", "--steps-per-period", "3", "-o", "{tmp}/s.csv"],
      "steps_per_period"),
+    ("sweep-progress-and-no-progress", ["sweep", "--load", "2.01", "--progress", "--no-progress",
+                                        "-o", "{tmp}/s.csv"], "not allowed with"),
     ("sweep-bad-max-periods", ["sweep", "--load", "2.01", "--max-periods", "abc", "-o", "{tmp}/s.csv"],
      "--max-periods"),
     ("sweep-bad-phase", ["sweep", "--load", "2.01", "--phi-k", "zz", "-o", "{tmp}/s.csv"], "phase"),

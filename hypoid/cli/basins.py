@@ -4,7 +4,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hypoid.cli.options import UsageError, add_case_options, case_from_args, finite_float, progress_bar
+from hypoid.cli.options import (UsageError, add_case_options, add_output_option, add_progress_options, case_from_args,
+                                finite_float, progress_bar, show_progress, subcommand)
 from hypoid.cli.study import add_backend_options, runner_from_args
 
 OUTPUT_TYPES = (".nc",)
@@ -34,7 +35,7 @@ def cmd_basins(args) -> int:
     case = case_from_args(args)
     runner = runner_from_args(args)
     cells = -(-args.grid // 8)
-    with progress_bar(cells, "basins", enabled=bool(args.progress), unit="cell") as bar:
+    with progress_bar(cells, "basins", enabled=show_progress(args), unit="cell") as bar:
         ds = basins(case, args.w, grid=args.grid, p_range=args.p_range, v_range=args.v_range,
                     max_periods=args.max_periods, runner=runner, progress=bar.update)
     ds.to_netcdf(args.output)
@@ -47,8 +48,9 @@ def cmd_basins(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("basins", help="basins of attraction at one mesh frequency: the stable response each "
-                                      "initial state (p0, p0') reaches; write netCDF")
+    p = subcommand(sub, "basins", cmd_basins,
+                   "basins of attraction at one mesh frequency: the stable response each "
+                   "initial state (p0, p0') reaches; write netCDF")
     add_case_options(p)
     p.add_argument("--w", type=finite_float, required=True, help="mesh frequency")
     p.add_argument("--grid", type=int, default=200, help="start states per axis (default 200)")
@@ -58,7 +60,6 @@ def register(sub) -> None:
                    help="p0' range (default: around all attractors)")
     p.add_argument("--max-periods", type=int, default=2000,
                    help="mesh periods per start before it counts as 'other' (default 2000)")
-    p.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
+    add_progress_options(p)
     add_backend_options(p)
-    p.add_argument("--output", "-o", required=True, metavar="FILE.nc")
-    p.set_defaults(func=cmd_basins)
+    add_output_option(p, "FILE.nc")

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hypoid.cli.options import UsageError, add_table_option, finite_float, table_from_args
+from hypoid.cli.options import (UsageError, add_output_option, add_steps_option, add_table_option, finite_float,
+                                subcommand, table_from_args)
 from hypoid.cli.jumps import check_output, value_grid
 from hypoid.model.units import PhysicalSystem
 import xarray as xr
@@ -161,8 +162,9 @@ def _fmt(x) -> str:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("boundary", help="exact jump/linear boundary: Tp*(zeta) at the cusp, grazing load Tp_g; "
-                                        "JSON or netCDF")
+    p = subcommand(sub, "boundary", cmd_boundary,
+                   "exact jump/linear boundary: Tp*(zeta) at the cusp, grazing load Tp_g; "
+                   "JSON or netCDF")
     p.add_argument("--zeta", type=value_grid, default=np.array([0.04]), metavar="LO:HI:N",
                    help="damping ratios (N values, ends included; default 0.04); with --parameter zeta the one "
                         "ratio the folds are seeded at")
@@ -178,10 +180,9 @@ def register(sub) -> None:
     add_table_option(p)
     p.add_argument("--w-min", type=finite_float, default=0.1, help="lowest frequency (default 0.1)")
     p.add_argument("--w-max", type=finite_float, default=2.5, help="highest frequency (default 2.5)")
-    p.add_argument("--steps-per-period", type=int, metavar="N", help="RK4 steps per mesh period (default 256)")
+    add_steps_option(p)
     p.add_argument("--units", choices=["dimensionless", "physical"], default="dimensionless",
                    help="physical: torques also in N·m, frequencies in mesh Hz and pinion rpm")
     p.add_argument("--system", metavar="FILE.json",
                    help="with --units physical: the gear pair in SI (default: the paper's Table 1 pair)")
-    p.add_argument("--output", "-o", required=True, metavar="FILE.json|FILE.nc", help="output file, or - for stdout")
-    p.set_defaults(func=cmd_boundary)
+    add_output_option(p, "FILE.json|FILE.nc", "output file, or - for stdout")

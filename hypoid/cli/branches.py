@@ -5,7 +5,8 @@ import math
 import sys
 from pathlib import Path
 
-from hypoid.cli.options import UsageError, add_case_options, case_from_args, finite_float
+from hypoid.cli.options import (UsageError, add_case_options, add_output_option, add_steps_option, case_from_args,
+                                finite_float, subcommand)
 
 OUTPUT_TYPES = (".json", ".nc")
 
@@ -50,8 +51,9 @@ def cmd_branches(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("branches", help="periodic orbits by shooting and continuation: stable and unstable "
-                                        "branches, folds, period doublings; write JSON or netCDF")
+    p = subcommand(sub, "branches", cmd_branches,
+                   "periodic orbits by shooting and continuation: stable and unstable "
+                   "branches, folds, period doublings; write JSON or netCDF")
     add_case_options(p)
     p.add_argument("--w-min", type=finite_float, required=True, help="lowest mesh frequency")
     p.add_argument("--w-max", type=finite_float, required=True, help="highest mesh frequency")
@@ -59,6 +61,5 @@ def register(sub) -> None:
                    help="follow branches of period up to this many mesh cycles (default 2)")
     p.add_argument("--seed-step", type=finite_float,
                    help="frequency step of the seeding sweeps (default (w_max - w_min) / 100)")
-    p.add_argument("--steps-per-period", type=int, metavar="N", help="RK4 steps per mesh period (default 256)")
-    p.add_argument("--output", "-o", required=True, metavar="FILE", help="FILE.json or FILE.nc")
-    p.set_defaults(func=cmd_branches)
+    add_steps_option(p)
+    add_output_option(p, "FILE", "FILE.json or FILE.nc")

@@ -1,7 +1,7 @@
 """``hypoid convert``: physical gear-pair data to the model's dimensionless parameters."""
 from __future__ import annotations
 
-from hypoid.cli.options import emit_json, finite_float
+from hypoid.cli.options import emit_json, finite_float, subcommand
 
 
 def cmd_convert(args) -> int:
@@ -15,7 +15,8 @@ def cmd_convert(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("convert", help="physical gear data (SI) to eta, Tp, omega_n, Fs and frequency scales")
+    p = subcommand(sub, "convert", cmd_convert,
+                   "physical gear data (SI) to eta, Tp, omega_n, Fs and frequency scales")
     p.add_argument("--ip", type=finite_float, required=True, metavar="KG_M2", help="pinion inertia")
     p.add_argument("--ig", type=finite_float, required=True, metavar="KG_M2", help="gear inertia")
     p.add_argument("--lambda-pm", type=finite_float, required=True, metavar="M", help="pinion mean directional radius")
@@ -25,4 +26,3 @@ def register(sub) -> None:
     p.add_argument("--torque", type=finite_float, required=True, metavar="N_M", help="pinion torque")
     p.add_argument("--pinion-teeth", type=int, required=True, metavar="N")
     p.add_argument("--zeta", type=finite_float, default=0.04)
-    p.set_defaults(func=cmd_convert)

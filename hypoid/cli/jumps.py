@@ -9,9 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hypoid.cli.options import (UsageError, add_solver_options, add_sweep_options, add_table_option, add_units_options,
-                  finite_float, progress_bar, show_progress, solver_from_args, sweep_from_args, table_from_args,
-                  units_from_args)
+from hypoid.cli.options import (UsageError, add_output_option, add_progress_options, add_solver_options,
+                                add_sweep_options, add_table_option, add_units_options, finite_float, progress_bar,
+                                show_progress, solver_from_args, subcommand, sweep_from_args, table_from_args,
+                                units_from_args)
 from hypoid.cli.study import add_backend_options, runner_from_args
 
 
@@ -126,16 +127,17 @@ def _name_table(ds, table):
 
 
 def register(sub) -> None:
-    p = sub.add_parser("jumps", help="detect, classify and locate the jumps of one case; write JSON")
+    p = subcommand(sub, "jumps", cmd_jumps,
+                   "detect, classify and locate the jumps of one case; write JSON")
     add_sweep_options(p)
     p.add_argument("--tol", type=finite_float, default=1e-3, help="jump location tolerance |dw| (default 1e-3)")
     p.add_argument("--no-refine", action="store_true", help="judge jumps from the sweep grid only (no location)")
-    p.add_argument("--output", "-o", required=True, metavar="FILE.json", help="FILE.json, or - for stdout")
-    p.add_argument("--progress", action="store_true", default=None, help="show a progress bar on stderr")
+    add_output_option(p, "FILE.json", "FILE.json, or - for stdout")
+    add_progress_options(p)
     add_units_options(p)  # physical: the located frequencies also in Hz and rpm, STD and Fs in N
-    p.set_defaults(func=cmd_jumps)
 
-    p = sub.add_parser("map", help="boundary map over (Tp, zeta), or with --regime the impact map over (w, Tp)")
+    p = subcommand(sub, "map", cmd_map,
+                   "boundary map over (Tp, zeta), or with --regime the impact map over (w, Tp)")
     p.add_argument("--tp", type=value_grid, required=True, metavar="LO:HI:N", help="loads (N values, ends included)")
     p.add_argument("--zeta", type=value_grid, default=np.array([0.04]), metavar="LO:HI:M",
                    help="damping ratios (default 0.04; one value for --regime)")
@@ -152,6 +154,5 @@ def register(sub) -> None:
                    help="also narrow each bracketed Tp* by bisection on Tp to DTP (extra sweeps)")
     add_backend_options(p)
     add_solver_options(p)
-    p.add_argument("--output", "-o", required=True, metavar="FILE.nc")
-    p.add_argument("--progress", action="store_true", default=None, help="show a progress bar on stderr")
-    p.set_defaults(func=cmd_map)
+    add_output_option(p, "FILE.nc")
+    add_progress_options(p)

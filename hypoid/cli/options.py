@@ -49,6 +49,13 @@ def finite_float(text: str) -> float:
     return value
 
 
+def subcommand(sub, name: str, func, help: str) -> argparse.ArgumentParser:
+    """The parser of subcommand ``name``, which runs ``func(args)``."""
+    p = sub.add_parser(name, help=help)
+    p.set_defaults(func=func)
+    return p
+
+
 def add_case_options(p: argparse.ArgumentParser, load_required: bool = True) -> None:
     g = p.add_argument_group("load case")
     g.add_argument("--load", type=finite_float, required=load_required, metavar="TP",
@@ -131,10 +138,26 @@ def units_from_args(args, case):
     return resolve_units(getattr(args, "units", None), system_from_args(args), tp=case.tp)
 
 
+def add_steps_option(g) -> None:
+    g.add_argument("--steps-per-period", type=int, metavar="N", help="RK4 steps per mesh period (default 256)")
+
+
+def add_output_option(p: argparse.ArgumentParser, metavar: str, help: str | None = None) -> None:
+    """The required ``--output`` / ``-o`` of every subcommand that writes a file."""
+    p.add_argument("--output", "-o", required=True, metavar=metavar, help=help)
+
+
+def add_progress_options(p: argparse.ArgumentParser) -> None:
+    """``--progress`` / ``--no-progress``; with neither, :func:`show_progress` asks whether stderr is a terminal."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--progress", action="store_true", default=None, help="show a progress bar on stderr")
+    g.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+
+
 def add_solver_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("solver")
     g.add_argument("--method", choices=["rk4", "dopri5"], default="rk4")
-    g.add_argument("--steps-per-period", type=int, metavar="N", help="RK4 steps per mesh period (default 256)")
+    add_steps_option(g)
     g.add_argument("--rtol", type=finite_float, help="dopri5 relative tolerance")
     g.add_argument("--max-periods", type=int, help="maximum transient periods per point")
 

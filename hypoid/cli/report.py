@@ -7,8 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from hypoid.cli.options import (UsageError, add_sweep_options, add_units_options, case_from_args, frequencies_from_args,
-                  solver_from_args, table_from_args, units_from_args)
+from hypoid.cli.options import (UsageError, add_output_option, add_sweep_options, add_units_options, case_from_args,
+                                frequencies_from_args, solver_from_args, subcommand, table_from_args, units_from_args)
 
 
 def check_output(path: str) -> None:
@@ -67,8 +67,9 @@ def cmd_report(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("report", help="write an offline, interactive HTML report of a case (--load) or of the "
-                                      "paper reproduction (--paper)")
+    p = subcommand(sub, "report", cmd_report,
+                   "write an offline, interactive HTML report of a case (--load) or of the "
+                   "paper reproduction (--paper)")
     add_sweep_options(p)
     add_units_options(p)  # --load optional: --paper or --system replaces it
     p.add_argument("--paper", action="store_true",
@@ -77,5 +78,4 @@ def register(sub) -> None:
     p.add_argument("--map-loads", type=int, default=12, metavar="N",
                    help="the operating map over N loads of the table's range, with the exact boundary curves "
                         "(default 12; 0: no map)")
-    p.add_argument("--output", "-o", required=True, metavar="FILE.html")
-    p.set_defaults(func=cmd_report)
+    add_output_option(p, "FILE.html")

@@ -4,8 +4,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hypoid.cli.options import (UsageError, add_case_options, add_solver_options, add_sweep_options, add_units_options,
-                  case_from_args, emit_json, finite_float, solver_from_args, sweep_from_args, units_from_args)
+from hypoid.cli.options import (UsageError, add_case_options, add_output_option, add_progress_options,
+                                add_solver_options, add_sweep_options, add_units_options, case_from_args, emit_json,
+                                finite_float, solver_from_args, subcommand, sweep_from_args, units_from_args)
 
 OUTPUT_TYPES = (".csv", ".nc", ".json")
 
@@ -58,17 +59,18 @@ def cmd_simulate(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("sweep", help="sweep the mesh frequency up and down; write CSV, netCDF or JSON")
+    p = subcommand(sub, "sweep", cmd_sweep,
+                   "sweep the mesh frequency up and down; write CSV, netCDF or JSON")
     add_sweep_options(p)
-    p.add_argument("--output", "-o", required=True, metavar="FILE", help="FILE.csv, FILE.nc, FILE.json, or - (CSV on stdout)")
-    p.add_argument("--progress", action="store_true", default=None, help="show a progress bar on stderr")
+    add_output_option(p, "FILE", "FILE.csv, FILE.nc, FILE.json, or - (CSV on stdout)")
+    add_progress_options(p)
     p.add_argument("--samples", type=int, metavar="K",
                    help="stroboscopic samples (p, p' at t = kT) kept per point for the bifurcation diagram, "
                         "in .nc and .json output (default 32; 0: none)")
     add_units_options(p)
-    p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("simulate", help="steady time history at one frequency (t, p, dp, fd)")
+    p = subcommand(sub, "simulate", cmd_simulate,
+                   "steady time history at one frequency (t, p, dp, fd)")
     add_case_options(p)
     p.add_argument("--w", type=finite_float, required=True, help="mesh frequency")
     p.add_argument("--from", dest="from_w", type=finite_float, metavar="W0",
@@ -77,5 +79,4 @@ def register(sub) -> None:
     p.add_argument("--periods", type=int, default=8, help="mesh periods to record (default 8)")
     add_solver_options(p)
     add_units_options(p)
-    p.add_argument("--output", "-o", required=True, metavar="FILE.csv")
-    p.set_defaults(func=cmd_simulate)
+    add_output_option(p, "FILE.csv")

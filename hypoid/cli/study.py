@@ -14,7 +14,8 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from hypoid.cli.options import UsageError, add_table_option, table_from_args
+from hypoid.cli.options import (UsageError, add_output_option, add_progress_options, add_table_option, show_progress,
+                                subcommand, table_from_args)
 
 
 def add_backend_options(p, workers_help: str = "threads (local) or worker processes (dask LocalCluster); "
@@ -84,7 +85,7 @@ def cmd_study(args) -> int:
           f"{', '.join(study.dims)}), task {study.task}, {study.frequencies.size} frequencies; "
           f"backend {args.backend}; store {store}"
           + (f"; resuming: {done} done, {study.n_cells - done} to compute" if args.resume else ""), file=sys.stderr)
-    show = args.progress if args.progress is not None else sys.stderr.isatty()
+    show = show_progress(args)
     try:
         with _sigterm_as_interrupt(), tqdm(total=study.n_cells, initial=done, desc="study", unit="cell",
                                            file=sys.stderr, disable=not show, leave=False) as bar:
@@ -103,14 +104,13 @@ def cmd_study(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("study", help="grid or Monte Carlo study from a config file (local or dask; resumable)")
+    p = subcommand(sub, "study", cmd_study,
+                   "grid or Monte Carlo study from a config file (local or dask; resumable)")
     p.add_argument("--config", required=True, metavar="FILE", help="study config (.toml or .json)")
-    p.add_argument("--output", "-o", required=True, metavar="FILE.nc|DIR.zarr", help="consolidated result")
+    add_output_option(p, "FILE.nc|DIR.zarr", "consolidated result")
     p.add_argument("--store", metavar="DIR", help="per-cell store (default: OUTPUT.cells next to the output)")
     p.add_argument("--resume", action="store_true", help="keep the cells already in the store, compute the rest")
     p.add_argument("--keep-store", action="store_true", help="keep the per-cell store after consolidating")
     add_table_option(p)  # replaces the config's table (its content is part of the study: --resume checks it)
     add_backend_options(p)
-    p.add_argument("--progress", action="store_true", default=None, help="show a progress bar on stderr")
-    p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
-    p.set_defaults(func=cmd_study)
+    add_progress_options(p)
