@@ -28,26 +28,42 @@ PHASE_LIMIT = 100.0  # radians; any phase is allowed, absurd ones are typos
 
 
 class FloatList(param.List):
-    """A list of finite floats, each within ``item_bounds``."""
+    """A list of finite floats, each within ``item_bounds``, or within the bounds its owner holds
+    in the attribute ``owner_bounds`` names (one range per instance without a per-instance copy
+    of the parameter, which param makes at ~0.5 ms each)."""
 
-    __slots__ = ["item_bounds"]
+    __slots__ = ["item_bounds", "owner_bounds"]
 
-    def __init__(self, default=None, *, item_bounds=(None, None), **kwargs):
+    def __init__(self, default=None, *, item_bounds=(None, None), owner_bounds=None, **kwargs):
         self.item_bounds = item_bounds
+        self.owner_bounds = owner_bounds
         super().__init__(default=default if default is not None else [], **kwargs)
 
+    def __set__(self, obj, val):
+        bounds = getattr(obj, self.owner_bounds, None) if obj is not None and self.owner_bounds else None
+        if bounds is not None:
+            self.check_items(val, bounds)
+        super().__set__(obj, val)
+
     def _validate(self, val):
+        self.check_items(val, self.item_bounds)
+
+    def check_items(self, val, bounds) -> None:
         name = self.name or "value"
         if not isinstance(val, (list, tuple, np.ndarray)):
             raise ValidationError(name, f"expected a list of numbers, got {val!r}")
         if len(val) > MAX_HARMONICS:
             raise ValidationError(name, f"at most {MAX_HARMONICS} harmonics are supported, got {len(val)}")
-        lo, hi = self.item_bounds
+        lo, hi = bounds
         for i, x in enumerate(val):
             if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(float(x)):
                 raise ValidationError(f"{name}[{i}]", f"must be a finite number, got {x!r}")
             if (lo is not None and x < lo) or (hi is not None and x > hi):
                 raise ValidationError(f"{name}[{i}]", f"{x!r} is outside the allowed range [{lo}, {hi}]")
+
+
+def _floats(values) -> list:
+    return [float(a) if isinstance(a, numbers.Real) and not isinstance(a, bool) else a for a in values]
 
 
 class HarmonicSeries(param.Parameterized):
@@ -59,48 +75,46 @@ class HarmonicSeries(param.Parameterized):
 
     quantity = param.Selector(default="k", objects=list(QUANTITY_INFO), constant=True,
                               doc="Which mesh quantity this series describes.")
-    amplitudes = FloatList(default=[0.0], doc="Harmonic amplitudes a_n, n = 1, 2, … [same unit as the quantity]")
+    amplitudes = FloatList(default=[0.0], owner_bounds="_bounds",
+                           doc="Harmonic amplitudes a_n, n = 1, 2, … [same unit as the quantity]")
     phases = FloatList(default=[0.0], item_bounds=(-PHASE_LIMIT, PHASE_LIMIT),
                        doc="Harmonic phases phi_n [rad]")
 
     def __init__(self, quantity="k", amplitudes=(0.0,), phases=None, **params):
-        amplitudes = [float(a) if isinstance(a, numbers.Real) and not isinstance(a, bool) else a for a in amplitudes]
-        if phases is None:
-            phases = [0.0] * len(amplitudes)
-        phases = [float(a) if isinstance(a, numbers.Real) and not isinstance(a, bool) else a for a in phases]
+        amplitudes = _floats(amplitudes)
+        phases = [0.0] * len(amplitudes) if phases is None else _floats(phases)
         if quantity not in QUANTITY_INFO:
             raise ValidationError("quantity", f"unknown mesh quantity {quantity!r}; expected one of {list(QUANTITY_INFO)}")
-        super().__init__(quantity=quantity, name=quantity, **params)
+        self._check_pair(quantity, amplitudes, phases)  # before any value is set: a bad pair sets nothing
+        super().__init__(quantity=quantity, name=quantity, amplitudes=amplitudes, phases=phases, **params)
+        #: this quantity's amplitude range, which every later assignment is checked against
         self._bounds = QUANTITY_INFO[quantity][1]
-        # an instance-level copy of the parameter carries this quantity's amplitude range
-        self.param.amplitudes.item_bounds = self._bounds
-        self.set(amplitudes=amplitudes, phases=phases)
+
+    @classmethod
+    def _check_pair(cls, quantity: str, amps, phs) -> None:
+        try:
+            cls.param.amplitudes.check_items(amps, QUANTITY_INFO[quantity][1])
+            cls.param.phases._validate(phs)
+        except ValidationError as err:
+            raise ValidationError(f"{quantity}.{err.field}", str(err).split(": ", 1)[1]) from None
+        if len(amps) != len(phs):
+            raise ValidationError(f"{quantity}.phases", f"expected {len(amps)} phases (one per amplitude), got {len(phs)}")
+        if quantity != "e" and sum(amps) >= 1.0:
+            raise ValidationError(f"{quantity}.amplitudes",
+                                  f"amplitudes sum to {sum(amps):.4g}; must stay below 1 so {quantity} stays positive")
 
     def set(self, amplitudes=None, phases=None):
         """Set amplitudes and phases together (validated as a pair)."""
         amps = list(self.amplitudes if amplitudes is None else amplitudes)
         phs = list(self.phases if phases is None else phases)
-        field = self.quantity
-        try:
-            self.param.amplitudes._validate(amps)
-            self.param.phases._validate(phs)
-        except ValidationError as err:
-            raise ValidationError(f"{field}.{err.field}", str(err).split(": ", 1)[1]) from None
-        self.check(amps, phs)
+        self._check_pair(self.quantity, amps, phs)
         with param.parameterized.discard_events(self):
             self.param.update(amplitudes=amps, phases=phs)
         self.param.trigger("amplitudes", "phases")
 
-    def check(self, amps=None, phs=None):
-        """Cross-field checks: one phase per amplitude; radii and stiffness stay positive."""
-        amps = self.amplitudes if amps is None else amps
-        phs = self.phases if phs is None else phs
-        field = self.quantity
-        if len(amps) != len(phs):
-            raise ValidationError(f"{field}.phases", f"expected {len(amps)} phases (one per amplitude), got {len(phs)}")
-        if field != "e" and sum(amps) >= 1.0:
-            raise ValidationError(f"{field}.amplitudes",
-                                  f"amplitudes sum to {sum(amps):.4g}; must stay below 1 so {field} stays positive")
+    def check(self):
+        """Cross-field checks of the current values: one phase per amplitude; radii and stiffness stay positive."""
+        self._check_pair(self.quantity, self.amplitudes, self.phases)
 
     @property
     def nharm(self) -> int:
