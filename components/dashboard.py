@@ -19,7 +19,7 @@ from .downloads import DownloadsView
 from .bifurcation import BifurcationView
 from .gallery import GalleryView
 from .inspector import InspectorView
-from .lifecycle import SessionBusyIndicator, release_links, serve_resources_locally, track
+from .lifecycle import SessionBusyIndicator, release_links, serialize_busy_count, serve_resources_locally, track
 from .map_runner import MapRunner
 from .map_view import MapState, OperatingMapView
 from .notebook import extension as notebook_extension
@@ -48,7 +48,9 @@ notebook_extension()
 
 
 def ensure_thread_pool(n: int = THREADS) -> None:
-    """Panel's thread pool (``config.nthreads``) so sweeps run off the event loop."""
+    """Panel's thread pool (``config.nthreads``) so sweeps run off the event loop, and its busy
+    count safe for the pool's threads (:func:`~hypoid.components.lifecycle.serialize_busy_count`)."""
+    serialize_busy_count()
     if not pn.config.nthreads:
         pn.config.nthreads = n
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ctypes
 import gc
+import threading
 import weakref
 
 from panel.widgets.indicators import LoadingSpinner
@@ -47,6 +48,34 @@ def session_ended(doc) -> bool:
     Bokeh's and Panel's ``Document.destroy`` drop the session context first.  None (no server
     session: a notebook, a test) never ends."""
     return doc is not None and doc.session_context is None
+
+
+def serialize_busy_count() -> None:
+    """Make Panel's server-wide busy count change on one thread at a time (idempotent).
+
+    With ``config.nthreads`` every widget event is processed on the pool, and each one adds itself
+    to ``state._busy_counter`` and removes itself again, each a read-modify-write of that list
+    under ``edit_readonly(state)``, which clears the parameters' read-only flags for the edit and
+    then restores the flags it found.  Two pool threads interleaving there lose each other's
+    updates (an event that has finished stays counted, so ``state.busy`` and the page's spinner
+    stay on until the 30 s clean-up), restore each other's flags (``busy`` left writable), or find
+    ``busy`` read-only in the middle of an edit: ``TypeError: Read-only parameter 'busy' cannot be
+    modified``, which the server logged as a traceback in a full test run.  One re-entrant lock
+    around the three methods that edit the count (the watcher that sets ``busy`` runs inside them)
+    serializes the edits.
+    """
+    from panel.io.state import state
+
+    if getattr(state, "_hypoid_busy_lock", None) is not None:
+        return
+    lock = threading.RLock()
+    for name in ("_add_busy_event", "_remove_busy_event", "_cleanup_busy_counter"):
+        def locked(*args, _method=getattr(state, name), **kwargs):
+            with lock:
+                return _method(*args, **kwargs)
+
+        setattr(state, name, locked)
+    state._hypoid_busy_lock = lock
 
 
 class SessionBusyIndicator(LoadingSpinner):

@@ -170,3 +170,48 @@ def test_a_session_destroyed_under_a_pool_job_gets_no_update_and_logs_no_traceba
         pn.config.nthreads = had_threads
     problems = [r for r in records if r.exc_info or "Traceback" in r.getMessage()]
     assert problems == [], [f"{r.name}: {r.getMessage()} {r.exc_info and r.exc_info[1]!r}" for r in problems]
+
+
+def test_the_busy_count_stays_exact_when_pool_threads_change_it_together():
+    """Panel's busy count (``state._busy_counter``, ``state.busy``: the page's spinner) is a
+    read-modify-write under ``edit_readonly(state)``; pool threads processing events at once lost
+    updates (a finished event stayed counted: busy left True), left ``busy`` writable, or found it
+    read-only (a traceback in the server log).  With ``ensure_thread_pool``'s lock the count after
+    4 threads x 2,000 overlapping add/remove pairs is exactly empty, busy False, the flag restored.
+    (Without it this machine ends with busy True and the flag cleared in every run.)"""
+    import sys
+    import uuid
+
+    from panel.io.state import state
+
+    from hypoid.components.dashboard import ensure_thread_pool
+
+    ensure_thread_pool()
+    lock = state._hypoid_busy_lock
+    ensure_thread_pool()  # idempotent: the same lock, the methods wrapped once
+    assert state._hypoid_busy_lock is lock
+    errors, start = [], threading.Barrier(4)
+
+    def events():
+        start.wait()
+        for _ in range(2000):
+            eid = uuid.uuid4().hex
+            try:
+                state._add_busy_event(eid)
+                state._remove_busy_event(eid)
+            except Exception as err:  # noqa: BLE001 - any error is the failure
+                errors.append(repr(err))
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter can
+    try:
+        threads = [threading.Thread(target=events) for _ in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert errors == []
+    assert state._busy_counter == [] and state.busy is False
+    assert state.param["busy"].readonly is True
