@@ -180,20 +180,25 @@ def harmonic_phasors(prm):
 
 
 @njit(cache=True, nogil=True)
-def tabulated_series(phasors, w, j, phases, mean):
-    """:func:`harmonic_series` at grid point ``t_j`` from :func:`grid_phases` and one quantity's
-    :func:`harmonic_phasors` (angle addition: ``a cos(x + phi) = a cos phi cos x - a sin phi
-    sin x``)."""
+def tabulated_series(phasors, quantity, w, j, phases, mean):
+    """:func:`harmonic_series` at grid point ``t_j`` from :func:`grid_phases` and quantity
+    ``quantity``'s row of :func:`harmonic_phasors` (angle addition: ``a cos(x + phi) = a cos phi
+    cos x - a sin phi sin x``).  The phase index of harmonic n is ``n j mod 2N``, accumulated
+    (``j <= 2N``, so one subtraction reduces each sum; no integer division).  The arrays are
+    indexed, never sliced: a slice per call costs a reference count pair in a hot loop."""
     v = mean
     dv = 0.0
     dd_neg = 0.0
     period = phases.shape[0]
-    for n in range(1, phasors.shape[0] + 1):
-        ac = phasors[n - 1, 0]
-        a_s = phasors[n - 1, 1]
+    q = 0
+    for n in range(1, phasors.shape[1] + 1):
+        q += j
+        if q >= period:
+            q -= period
+        ac = phasors[quantity, n - 1, 0]
+        a_s = phasors[quantity, n - 1, 1]
         if ac != 0.0 or a_s != 0.0:
             nw = n * w
-            q = (n * j) % period
             c = ac * phases[q, 0] - a_s * phases[q, 1]
             s = a_s * phases[q, 0] + ac * phases[q, 1]
             v += c
@@ -208,10 +213,10 @@ def coefficient_table(w, prm, phases, out):
     mesh period into ``out[j, 0:6]``; ``phases = grid_phases(N)``."""
     ph = harmonic_phasors(prm)
     for j in range(out.shape[0]):
-        lp, dlp, _ = tabulated_series(ph[0], w, j, phases, 1.0)
-        lg, dlg, _ = tabulated_series(ph[1], w, j, phases, 1.0)
-        k, dk, _ = tabulated_series(ph[2], w, j, phases, 1.0)
-        _, _, e_dd_neg = tabulated_series(ph[3], w, j, phases, 0.0)
+        lp, dlp, _ = tabulated_series(ph, 0, w, j, phases, 1.0)
+        lg, dlg, _ = tabulated_series(ph, 1, w, j, phases, 1.0)
+        k, dk, _ = tabulated_series(ph, 2, w, j, phases, 1.0)
+        _, _, e_dd_neg = tabulated_series(ph, 3, w, j, phases, 0.0)
         (out[j, COEF_C], out[j, COEF_F], out[j, COEF_K], out[j, COEF_DK], out[j, COEF_L],
          out[j, COEF_DL]) = combine_coefficients(lp, dlp, lg, dlg, k, dk, e_dd_neg, prm)
 

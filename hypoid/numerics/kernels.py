@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from hypoid.numerics.equation import (
+    COEF_C,
     COEF_DK,
     COEF_DL,
     COEF_F,
@@ -252,36 +253,22 @@ def linear_fields(table, r, prm, out):
     """``f(t_j, y) = A_j y + b_j`` for ``(p, v)`` at every table row in regime ``r``:
     ``out[j] = (A00, A01, A10, A11, b0, b1)``.
 
-    Within one regime the equation is linear in ``(p, v)``; its matrix and offset are read off
-    :func:`~hypoid.numerics.equation.derivatives` at the origin and the two unit vectors (exact:
-    the right-hand side is affine there), so the equation is still written in one place.
+    Within one regime the equation is linear in ``(p, v)``: ``p' = v`` and ``v' =``
+    :func:`~hypoid.numerics.equation.acceleration`, whose matrix row and offset are read off at
+    the origin and the two unit vectors (exact: it is affine there), so the equation is still
+    written in one place.  The table is indexed, not sliced per row (a slice in a loop costs a
+    reference count pair, more than the arithmetic here).
     """
-    y = np.zeros(NSTATE)
-    f0 = np.empty(NSTATE)
-    f = np.empty(NSTATE)
     for j in range(out.shape[0]):
-        cf = table[j]
-        y[0] = 0.0
-        y[1] = 0.0
-        derivatives(cf, y, r, prm, 0.0, f0)
-        y[0] = 1.0
-        derivatives(cf, y, r, prm, 0.0, f)
-        out[j, 0] = f[0] - f0[0]
-        out[j, 2] = f[1] - f0[1]
-        y[0] = 0.0
-        y[1] = 1.0
-        derivatives(cf, y, r, prm, 0.0, f)
-        out[j, 1] = f[0] - f0[0]
-        out[j, 3] = f[1] - f0[1]
-        out[j, 4] = f0[0]
-        out[j, 5] = f0[1]
-
-
-@njit(cache=True, nogil=True)
-def _add_scaled(acc, c, row):
-    """acc += c * row over the six entries of an affine 2x2 map (matrix row-major, then offset)."""
-    for j in range(6):
-        acc[j] += c * row[j]
+        c = table[j, COEF_C]
+        F = table[j, COEF_F]
+        a0 = acceleration(0.0, 0.0, r, c, F, prm)
+        out[j, 0] = 0.0
+        out[j, 1] = 1.0
+        out[j, 2] = acceleration(1.0, 0.0, r, c, F, prm) - a0
+        out[j, 3] = acceleration(0.0, 1.0, r, c, F, prm) - a0
+        out[j, 4] = 0.0
+        out[j, 5] = a0
 
 
 @njit(cache=True, nogil=True)
@@ -292,34 +279,50 @@ def build_affine_maps(table, h, r, prm, A, B, C, maps):
     (:func:`linear_fields`), so the generic RK step is affine and its map follows from the
     stages carried as affine functions of the start state: ``K_i = A(t_i) Y_i + b(t_i)`` with
     ``Y_i = y + h sum_j A[i, j] K_j``, all 2x2 matrix algebra (``maps[n] = (M00, M01, M10, M11,
-    d0, d1)``); stepping is then a 2x2 multiply-add, with no coefficient evaluation.
+    d0, d1)``); stepping is then a 2x2 multiply-add, with no coefficient evaluation.  All
+    arrays are indexed element-wise (no row slices in the loop: see :func:`linear_fields`).
     """
     s = C.shape[0]
     lin = np.empty((table.shape[0], 6))
     linear_fields(table, r, prm, lin)
+    row = np.empty(s, dtype=np.int64)  # stage i reads table row 2 n + row[i] (t_n + C[i] h)
+    for i in range(s):
+        row[i] = int(round(2.0 * C[i]))
     # stage i as an affine function of y: K_i = [[K[i,0], K[i,1]], [K[i,2], K[i,3]]] y + K[i,4:6];
-    # Y likewise for the stage argument y + h sum_m A[i, m] K_m (and for the weighted sum of stages)
+    # Y_i = y + h sum_m A[i, m] K_m likewise (matrix part y00..y11, offset yd0, yd1)
     K = np.empty((s, 6))
-    Y = np.empty(6)
     for n in range(maps.shape[0]):
         for i in range(s):
-            # Y_i = y + h sum_m A[i, m] K_m: matrix part YM, offset Yd
-            Y[0], Y[1], Y[2], Y[3], Y[4], Y[5] = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
+            y00, y01, y10, y11, yd0, yd1 = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
             for m in range(i):
                 if A[i, m] != 0.0:
-                    _add_scaled(Y, h * A[i, m], K[m])
-            y00, y01, y10, y11, yd0, yd1 = Y[0], Y[1], Y[2], Y[3], Y[4], Y[5]
-            f = lin[2 * n + int(round(2.0 * C[i]))]
-            K[i, 0] = f[0] * y00 + f[1] * y10
-            K[i, 1] = f[0] * y01 + f[1] * y11
-            K[i, 2] = f[2] * y00 + f[3] * y10
-            K[i, 3] = f[2] * y01 + f[3] * y11
-            K[i, 4] = f[0] * yd0 + f[1] * yd1 + f[4]
-            K[i, 5] = f[2] * yd0 + f[3] * yd1 + f[5]
-        Y[:] = 0.0
+                    c = h * A[i, m]
+                    y00 += c * K[m, 0]
+                    y01 += c * K[m, 1]
+                    y10 += c * K[m, 2]
+                    y11 += c * K[m, 3]
+                    yd0 += c * K[m, 4]
+                    yd1 += c * K[m, 5]
+            q = 2 * n + row[i]
+            f0 = lin[q, 0]
+            f1 = lin[q, 1]
+            f2 = lin[q, 2]
+            f3 = lin[q, 3]
+            K[i, 0] = f0 * y00 + f1 * y10
+            K[i, 1] = f0 * y01 + f1 * y11
+            K[i, 2] = f2 * y00 + f3 * y10
+            K[i, 3] = f2 * y01 + f3 * y11
+            K[i, 4] = f0 * yd0 + f1 * yd1 + lin[q, 4]
+            K[i, 5] = f2 * yd0 + f3 * yd1 + lin[q, 5]
+        m00, m01, m10, m11, d0, d1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         for i in range(s):
-            _add_scaled(Y, B[i], K[i])
-        m00, m01, m10, m11, d0, d1 = Y[0], Y[1], Y[2], Y[3], Y[4], Y[5]
+            b = B[i]
+            m00 += b * K[i, 0]
+            m01 += b * K[i, 1]
+            m10 += b * K[i, 2]
+            m11 += b * K[i, 3]
+            d0 += b * K[i, 4]
+            d1 += b * K[i, 5]
         maps[n, 0] = 1.0 + h * m00
         maps[n, 1] = h * m01
         maps[n, 2] = h * m10
@@ -329,12 +332,14 @@ def build_affine_maps(table, h, r, prm, A, B, C, maps):
 
 
 @njit(cache=True, nogil=True)
-def point_values(p, v, r, cf, prm):
-    """Fd, dFd/dt, L and dL/dt at one state: the endpoint data of the quadrature."""
-    a = acceleration(p, v, r, cf[0], cf[COEF_F], prm)
-    fd = mesh_force(p, v, r, cf[COEF_K], prm)
-    dfd = mesh_force_rate(p, v, a, r, cf[COEF_K], cf[COEF_DK], prm)
-    return fd, dfd, cf[COEF_L], cf[COEF_DL]
+def point_values(p, v, r, table, j, prm):
+    """Fd, dFd/dt, L and dL/dt at one state, coefficients from row ``j`` of ``table``: the
+    endpoint data of the quadrature."""
+    k = table[j, COEF_K]
+    a = acceleration(p, v, r, table[j, COEF_C], table[j, COEF_F], prm)
+    fd = mesh_force(p, v, r, k, prm)
+    dfd = mesh_force_rate(p, v, a, r, k, table[j, COEF_DK], prm)
+    return fd, dfd, table[j, COEF_L], table[j, COEF_DL]
 
 
 @njit(cache=True, nogil=True)
@@ -605,7 +610,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     s = C.shape[0]
     stage_cf, K, ytmp, y = stage_workspace(s)
     yout = np.zeros(NSTATE)
-    cfe = np.empty(NCOEF)
+    cfe = np.empty((1, NCOEF))  # coefficients at a switch time
     D = np.empty((2, 4))
     Ja = np.empty((2, 2))
     g = np.zeros(2)  # d(switch time within the step) / d(start state of the step)
@@ -616,8 +621,9 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
         build_affine_maps(table, h, r, prm, A, B, C, maps[r + 1])
         built[r + 1] = 1
     fd0 = dfd0 = l0 = dl0 = 0.0
+    fd1 = dfd1 = l1 = dl1 = 0.0
     if values:
-        fd0, dfd0, l0, dl0 = point_values(p, v, r, table[0], prm)
+        fd0, dfd0, l0, dl0 = point_values(p, v, r, table, 0, prm)
     if stats:
         observe(ps, p, fd0, r)
     for n in range(n_steps):
@@ -625,19 +631,25 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
             rec[rec_off + n, 0] = p
             rec[rec_off + n, 1] = v
             rec[rec_off + n, 2] = fd0
-        m = maps[r + 1, n]
-        p1 = m[0] * p + m[1] * v + m[4]
-        v1 = m[2] * p + m[3] * v + m[5]
-        cf1 = table[2 * n + 2]
+        # the step's map read as scalars, the end's table row as an index: a row slice here
+        # costs a reference count pair per step, several times the step's arithmetic
+        m0 = maps[r + 1, n, 0]
+        m1 = maps[r + 1, n, 1]
+        m2 = maps[r + 1, n, 2]
+        m3 = maps[r + 1, n, 3]
+        p1 = m0 * p + m1 * v + maps[r + 1, n, 4]
+        v1 = m2 * p + m3 * v + maps[r + 1, n, 5]
+        j1 = 2 * n + 2
         if not leaves(r, p1):
+            if values:
+                fd1, dfd1, l1, dl1 = point_values(p1, v1, r, table, j1, prm)
             if stats:
-                fd1, dfd1, l1, dl1 = point_values(p1, v1, r, cf1, prm)
                 quad_add(ps, h, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
             if jac:
-                j00 = m[0] * J[0, 0] + m[1] * J[1, 0]
-                j01 = m[0] * J[0, 1] + m[1] * J[1, 1]
-                j10 = m[2] * J[0, 0] + m[3] * J[1, 0]
-                j11 = m[2] * J[0, 1] + m[3] * J[1, 1]
+                j00 = m0 * J[0, 0] + m1 * J[1, 0]
+                j01 = m0 * J[0, 1] + m1 * J[1, 1]
+                j10 = m2 * J[0, 0] + m3 * J[1, 0]
+                j11 = m2 * J[0, 1] + m3 * J[1, 1]
                 J[0, 0], J[0, 1], J[1, 0], J[1, 1] = j00, j01, j10, j11
             if stats:
                 observe_step(ps, p, v, p1, v1, h, r)
@@ -659,15 +671,16 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
             while True:
                 rem = h - tau
                 if n_switch >= MAX_SWITCHES_PER_STEP or not leaves(ra, pb) or rem <= 1e-13 * h:
+                    if values:
+                        fd1, dfd1, l1, dl1 = point_values(pb, vb, ra, table, j1, prm)
                     if stats:
-                        fd1, dfd1, l1, dl1 = point_values(pb, vb, ra, cf1, prm)
                         quad_add(ps, rem, fda, dfda, la, dla, fd1, dfd1, l1, dl1, shift)
                     if jac:
                         if n_switch == 0:
                             # the full affine step was accepted as is
                             for j in range(2):
-                                J[0, j] = m[0] * Ja[0, j] + m[1] * Ja[1, j]
-                                J[1, j] = m[2] * Ja[0, j] + m[3] * Ja[1, j]
+                                J[0, j] = m0 * Ja[0, j] + m1 * Ja[1, j]
+                                J[1, j] = m2 * Ja[0, j] + m3 * Ja[1, j]
                         elif rem > 1e-13 * h:
                             # last sub-step, switch -> grid point t_{n+1}: its start time moves
                             # with the switch time, its end time does not
@@ -708,14 +721,14 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                     g[1] += ds1
                 if stats:
                     t_e = t_n + tau + theta * rem
-                    coefficient_row(t_e, w, prm, cfe)
-                    fde, dfde, le, dle = point_values(b, ve, ra, cfe, prm)
+                    coefficient_row(t_e, w, prm, cfe[0])
+                    fde, dfde, le, dle = point_values(b, ve, ra, cfe, 0, prm)
                     quad_add(ps, theta * rem, fda, dfda, la, dla, fde, dfde, le, dle, shift)
                     observe(ps, b, fde, ra)
                 ra = regime_after(ra, b)
                 if stats:
                     ps[PS_EVENTS] += 1.0
-                    fda, dfda, la, dla = point_values(b, ve, ra, cfe, prm)
+                    fda, dfda, la, dla = point_values(b, ve, ra, cfe, 0, prm)
                     observe(ps, b, fda, ra)
                 tau += theta * rem
                 pa = b
@@ -737,7 +750,8 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
         p = p1
         v = v1
         if values:
-            fd0, dfd0, l0, dl0 = point_values(p, v, r, cf1, prm)
+            # the step's end values (point_values at (p, v, r), computed above) start the next
+            fd0, dfd0, l0, dl0 = fd1, dfd1, l1, dl1
         if stats:
             observe(ps, p, fd0, r)
     x[0] = p

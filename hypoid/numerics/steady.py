@@ -374,7 +374,8 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
         coefficient_table(w, prm, phases, table)
     else:
         table = np.zeros((1, 6))
-    maps = np.zeros((3, n_steps if method == METHOD_RK4 else 1, 6))
+    # a regime's maps are built on first use (``built``), so they need no zero fill
+    maps = np.empty((3, n_steps if method == METHOD_RK4 else 1, 6))
     built = np.zeros(3, dtype=np.int64)
     hs = np.zeros(2)
     empty = np.zeros((0, 3))
