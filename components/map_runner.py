@@ -4,9 +4,7 @@ A request computes the map at 12 loads over the mesh table's range on every 4th 
 grid (wide cells: the first map appears in about a third of a full level's time), then at 24 and
 48 loads on the full grid (:func:`hypoid.analysis.operating_map.refinement_plan`; the loads are
 nested, so the 48-load level computes only the 24 loads it adds) in Panel's thread pool, and
-applies each finished level as the new map (the figure keeps its zoom).  All levels' rows are
-queued at once (:func:`hypoid.analysis.operating_map.progressive_map`): the cores go on with the
-next level's rows while a finished one is drawn.  Rows (one load's up/down
+applies each finished level as the new map (the figure keeps its zoom).  Rows (one load's up/down
 sweep on one grid) are kept in a bounded cache shared by the server's sessions and keyed by
 everything that determines them, so a refinement, a return to earlier parameters, or a change that
 leaves the rows alone (the load itself, for a mesh that follows the table) recomputes nothing (the
@@ -30,13 +28,12 @@ import os
 import threading
 import time
 from collections import OrderedDict
-from contextlib import closing
 
 import param
 
 import hypoid
 from hypoid.analysis.exact_boundary import ParameterPath, boundary_curves
-from hypoid.analysis.operating_map import (REFINEMENT_LOADS, attach_boundary, boundary_of, progressive_map,
+from hypoid.analysis.operating_map import (REFINEMENT_LOADS, attach_boundary, boundary_of, operating_map,
                                            refinement_plan)
 from hypoid.solve.settings import resolve_settings
 
@@ -183,35 +180,32 @@ class MapRunner(param.Parameterized):
             settings = resolve_settings(method=key[6])
             bkey = (map_key(key), float(w[0]), float(w[-1]))
             self.where = where
-            t0 = time.perf_counter()
-            shown = {}  # level -> when its status last changed
+            for k, (loads, lw) in enumerate(levels):
+                t0 = time.perf_counter()
 
-            def progress(k, done, total):
-                # The status is the map's title: each change repaints the whole canvas in the
-                # browser (thousands of cells) on the cores the rows need, so it changes at most
-                # every PROGRESS_INTERVAL s, and at a level's first and last report.
-                now = time.perf_counter()
-                if current() and (k not in shown or done == total or now - shown[k] >= PROGRESS_INTERVAL):
-                    shown[k] = now
-                    self.param.update(done=done, total=total,
-                                      status=f"computing {levels[k][0].size} loads: rows {done}/{total} — on {where}")
+                shown = [None]  # when the status last changed (None: not yet at this level)
 
-            maps = progressive_map(case, levels, settings, table=table_of(key), backend=backend, rows=ROWS,
-                                   progress=progress, cancelled=lambda: not current())
-            with closing(maps):
-                for k, ds in maps:
-                    loads, lw = levels[k]
-                    more = k + 1 < len(levels)
-                    note = (" · refining…" if more else
-                            f" · {REFINEMENT_LOADS[-1]} loads would exceed the work limit"
-                            if levels[-1][0].size < REFINEMENT_LOADS[-1] else "")
-                    grid = f"{lw.size} of {w.size}" if lw.size < w.size else f"{w.size}"
-                    if not self._apply(ticket, ds, BOUNDARIES.get(bkey, _MISSING),
-                                       f"{loads.size} loads × {grid} frequencies "
-                                       f"({time.perf_counter() - t0:.1f} s) — on {where}{note}"):
-                        return
-            if not current():
-                return
+                def progress(done, total, n=loads.size, shown=shown):
+                    # The status is the map's title: each change repaints the whole canvas in the
+                    # browser (thousands of cells) on the cores the rows need, so it changes at most
+                    # every PROGRESS_INTERVAL s, and at a level's first and last report.
+                    now = time.perf_counter()
+                    if current() and (shown[0] is None or done == total or now - shown[0] >= PROGRESS_INTERVAL):
+                        shown[0] = now
+                        self.param.update(done=done, total=total,
+                                          status=f"computing {n} loads: rows {done}/{total} — on {where}")
+
+                ds = operating_map(case, loads=loads, frequencies=lw, settings=settings, table=table_of(key),
+                                   backend=backend, rows=ROWS, progress=progress, cancelled=lambda: not current())
+                more = k + 1 < len(levels)
+                note = (" · refining…" if more else
+                        f" · {REFINEMENT_LOADS[-1]} loads would exceed the work limit"
+                        if levels[-1][0].size < REFINEMENT_LOADS[-1] else "")
+                grid = f"{lw.size} of {w.size}" if lw.size < w.size else f"{w.size}"
+                if not self._apply(ticket, ds, BOUNDARIES.get(bkey, _MISSING),
+                                   f"{loads.size} loads × {grid} frequencies "
+                                   f"({time.perf_counter() - t0:.1f} s) — on {where}{note}"):
+                    return
             if BOUNDARIES.get(bkey, _MISSING) is _MISSING:
                 with self.requests.applying(ticket) as ok:
                     if not ok:

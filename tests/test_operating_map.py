@@ -9,8 +9,7 @@ import xarray as xr
 
 import hypoid
 from hypoid.analysis.jumps import hysteresis_intervals
-from hypoid.analysis.operating_map import (attach_boundary, boundary_of, operating_map, progressive_map,
-                                           refinement_levels,
+from hypoid.analysis.operating_map import (attach_boundary, boundary_of, operating_map, refinement_levels,
                                            refinement_plan, regime_map, thinned_grid)
 from hypoid.studies.backends import make_backend
 
@@ -29,7 +28,7 @@ class RecordingBackend:
 
     def __init__(self):
         self.inner = make_backend("local", workers=2)
-        self.loads, self.calls = [], []
+        self.loads = []
 
     def __enter__(self):
         self.inner.__enter__()
@@ -39,8 +38,7 @@ class RecordingBackend:
         self.inner.__exit__(*exc)
 
     def imap_unordered(self, fn, items):
-        self.loads += [c.tp for c, _ in items]
-        self.calls.append(len(items))
+        self.loads += [c.tp for c in items]
         return self.inner.imap_unordered(fn, items)
 
 
@@ -89,21 +87,6 @@ def test_rows_are_reused_across_refinements_and_a_cancelled_map_keeps_its_finish
                         progress=lambda done, total: seen.append((done, total)), cancelled=lambda: True)
     assert out is None and seen == [(0, 3), (1, 3)]
     assert len(rows) == 5 + 1
-
-
-def test_progressive_map_queues_every_level_at_once_and_each_level_equals_its_operating_map():
-    w = hypoid.frequency_grid(0.9, 1.38, 0.01)  # 49 frequencies: 13 in the thin level
-    plan = refinement_plan(2.0, 2.2, w, counts=(3, 5))
-    be, seen = RecordingBackend(), []
-    got = list(progressive_map(CASE, plan, backend=be, progress=lambda *a: seen.append(a)))
-    assert [k for k, _ in got] == [0, 1]
-    assert be.calls == [3 + 5]  # one stream: the 3 thin rows and the 5 full ones, queued together
-    for (_, ds), (loads, lw) in zip(got, plan):
-        ref = operating_map(CASE, loads=loads, frequencies=lw)
-        assert ds.attrs.pop("created") and ref.attrs.pop("created")
-        xr.testing.assert_identical(ds, ref)
-    assert seen[0] == (0, 0, 3) and seen[-1] == (1, 5, 5)
-    assert [a for a in seen if a[0] == 0][-1] == (0, 3, 3)
 
 
 def test_thinned_grid_keeps_every_4th_frequency_and_both_ends():
@@ -156,13 +139,9 @@ def test_dashboard_coarse_map_is_the_thinned_grid_and_the_refinements_replace_it
     # most one per PROGRESS_INTERVAL (here: none)
     monkeypatch.setattr(fresh_caches, "PROGRESS_INTERVAL", 1e9)
     runner.request(params.key(), threaded=False)
-    # two reports a level: its first (the rows of the next level run while one is incomplete, so
-    # it starts where they are: the 48-load level with at least the 24 rows it shares with the
-    # 24-load level) and its last
-    reports = [s.removeprefix("computing ").split(" loads: rows ") for s in progress if "rows" in s]
-    assert [n for n, _ in reports] == ["12", "12", "24", "24", "48", "48"]
-    for (n, first), (_, last), least in zip(reports[::2], reports[1::2], (0, 0, 24)):
-        assert least <= int(first.split("/")[0]) <= int(n) and first.endswith(f"/{n}") and last == f"{n}/{n}"
+    # (the 48-load level starts with the 24 rows it shares with the 24-load level, from the cache)
+    assert [s for s in progress if "rows" in s] == [f"computing {n} loads: rows {k}/{n}"
+                                                    for n, first in ((12, 0), (24, 0), (48, 24)) for k in (first, n)]
     w = hypoid.frequency_grid(0.8, 1.28, 0.01)
     maps = [ds for i, ds in enumerate(shown) if i == 0 or ds is not shown[i - 1]]  # (the curves re-apply the last)
     assert [(ds.sizes["tp"], ds.sizes["frequency"]) for ds in maps] == [(12, 13), (24, 49), (48, 49)]

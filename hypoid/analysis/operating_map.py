@@ -22,7 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from contextlib import closing, nullcontext
+from contextlib import nullcontext
 from functools import partial
 from typing import Callable, MutableMapping, Sequence
 
@@ -123,24 +123,6 @@ def row_key(case: LoadCase, frequencies: np.ndarray, settings: SolverSettings) -
 
 
 # -- running the rows -----------------------------------------------------------------------------
-def _row(item: tuple, settings: SolverSettings) -> dict:
-    case, frequencies = item
-    return regime_cell(case, frequencies, settings)
-
-
-def _computed_rows(items: Sequence[tuple], settings: SolverSettings, backend, workers: int | None):
-    """``(i, row)`` for each item ``(case, frequencies)`` as it finishes on ``backend`` (None: local
-    threads), all queued at once in the order given.  Closing the generator stops the work (rows
-    in flight on a cluster are cancelled, the queued ones dropped)."""
-    with nullcontext() if backend is None else backend as be:
-        task = partial(_row, settings=settings)
-        results = imap_local(task, items, workers) if be is None else be.imap_unordered(task, items)
-        try:
-            yield from results
-        finally:
-            results.close()  # stops what is still queued (the generators' own finally)
-
-
 def compute_rows(cases: Sequence[LoadCase], frequencies: np.ndarray, settings: SolverSettings, *, backend=None,
                  rows: MutableMapping | None = None, progress: Callable[[int, int], None] | None = None,
                  cancelled: Callable[[], bool] | None = None, workers: int | None = None) -> list[dict] | None:
@@ -148,71 +130,32 @@ def compute_rows(cases: Sequence[LoadCase], frequencies: np.ndarray, settings: S
     local threads).  ``progress(done, total)`` after each row (cached ones count as done at
     once); ``cancelled()`` is asked after each row, and True stops the work (rows in flight on
     a cluster are cancelled) and returns None."""
-    levels = progressive_rows([(cases, frequencies)], settings, backend=backend, rows=rows, cancelled=cancelled,
-                              progress=None if progress is None else lambda k, done, total: progress(done, total),
-                              workers=workers)
-    with closing(levels):
-        return next((level for _, level in levels), None)
-
-
-def progressive_rows(levels: Sequence[tuple[Sequence[LoadCase], np.ndarray]], settings: SolverSettings, *,
-                     backend=None, rows: MutableMapping | None = None,
-                     progress: Callable[[int, int, int], None] | None = None,
-                     cancelled: Callable[[], bool] | None = None, workers: int | None = None):
-    """The rows of each level ``(cases, frequencies)``, coarsest first, yielded as ``(k, rows of
-    level k in the order of its cases)`` as soon as level k's last row is in.  Rows known to
-    ``rows`` (row key -> row; it keeps the new ones) come from it; every other row of every level
-    is queued at once (a row that levels share, once), so the cores never wait between levels,
-    nor while the caller shows one.  ``progress(k, done, total)``: the rows done of the first
-    level not yet complete (the cached ones in one report); ``cancelled()`` is asked after each
-    row, and True ends the generator and stops the work (as closing it does)."""
-    items, keys, owners, index = [], [], [], {}
-    for k, (cases, w) in enumerate(levels):
-        for j, c in enumerate(cases):
-            key = row_key(c, w, settings)
-            if key not in index:
-                index[key] = len(items)
-                items.append((c, w))
-                keys.append(key)
-                owners.append([])
-            owners[index[key]].append((k, j))
-    out = [[None] * len(cases) for cases, _ in levels]
-    missing = [len(cases) for cases, _ in levels]
-    first = 0
-
-    def place(i: int, row: dict) -> None:
-        for k, j in owners[i]:
-            out[k][j] = row
-            missing[k] -= 1
-
-    def complete():  # the levels completed by the rows placed so far, then the progress
-        nonlocal first
-        while first < len(levels) and missing[first] == 0:
-            if progress is not None:
-                progress(first, len(out[first]), len(out[first]))
-            yield first, out[first]
-            first += 1
-        if progress is not None and first < len(levels):
-            progress(first, len(out[first]) - missing[first], len(out[first]))
-
-    todo = []
-    for i, key in enumerate(keys):
-        row = None if rows is None else rows.get(key)
-        if row is None:
-            todo.append(i)
-        else:
-            place(i, row)
-    yield from complete()
+    keys = [row_key(c, frequencies, settings) for c in cases]
+    out: list = [None if rows is None else rows.get(k) for k in keys]
+    todo = [i for i, r in enumerate(out) if r is None]
+    total, done = len(cases), len(cases) - len(todo)
+    if progress is not None:
+        progress(done, total)
     if not todo:
-        return
-    with closing(_computed_rows([items[i] for i in todo], settings, backend, workers)) as computed:
-        for j, row in computed:
-            if rows is not None:
-                rows[keys[todo[j]]] = row
-            place(todo[j], row)
-            yield from complete()
-            if cancelled is not None and cancelled():
-                return
+        return out
+    task = partial(regime_cell, frequencies=frequencies, settings=settings)
+    items = [cases[i] for i in todo]
+    with nullcontext() if backend is None else backend as be:
+        results = imap_local(task, items, workers) if be is None else be.imap_unordered(task, items)
+        try:
+            for j, row in results:
+                i = todo[j]
+                out[i] = row
+                if rows is not None:
+                    rows[keys[i]] = row
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+                if cancelled is not None and cancelled():
+                    return None
+        finally:
+            results.close()  # stops what is still queued (the generators' own finally)
+    return out
 
 
 # -- the dataset ----------------------------------------------------------------------------------
@@ -305,7 +248,9 @@ def operating_map(case: LoadCase | None = None, loads=None, frequencies=None, se
                          cancelled=cancelled, workers=workers)
     if cells is None:
         return None
-    ds = _operating_dataset(cells, w, settings, case, path)
+    ds = map_dataset(cells, w, settings, case.zeta, kind="operating")
+    ds.attrs.update(case_tp=float(case.tp), mesh=path.mode, case_json=json.dumps(case.to_dict()),
+                    mesh_table=path.table.describe())
     if boundary is not False and boundary is not None:
         if boundary is True:
             from hypoid.analysis.exact_boundary import boundary_curves
@@ -317,37 +262,6 @@ def operating_map(case: LoadCase | None = None, loads=None, frequencies=None, se
                 return None
         ds = attach_boundary(ds, boundary)
     return ds
-
-
-def _operating_dataset(cells: Sequence[dict], w: np.ndarray, settings: SolverSettings, case: LoadCase,
-                       path: ParameterPath) -> xr.Dataset:
-    ds = map_dataset(cells, w, settings, case.zeta, kind="operating")
-    ds.attrs.update(case_tp=float(case.tp), mesh=path.mode, case_json=json.dumps(case.to_dict()),
-                    mesh_table=path.table.describe())
-    return ds
-
-
-def progressive_map(case: LoadCase, plan: Sequence[tuple[np.ndarray, np.ndarray]],
-                    settings: SolverSettings | None = None, *, fixed_mesh: bool | None = None, table=None,
-                    extrapolate: bool = False, backend=None, workers: int | None = None,
-                    rows: MutableMapping | None = None, progress: Callable[[int, int, int], None] | None = None,
-                    cancelled: Callable[[], bool] | None = None):
-    """:func:`operating_map` of ``case`` at each level ``(loads, frequencies)`` of ``plan`` (e.g.
-    :func:`refinement_plan`), yielded as ``(k, dataset)`` coarsest first, each as soon as its last
-    row is in: the rows of all levels run as one stream (:func:`progressive_rows`, whose
-    ``progress``, ``cancelled`` and ``rows`` these are), so a refinement starts while the caller
-    still shows the level before.  Each dataset equals :func:`operating_map`'s for that level."""
-    settings = resolve_settings(settings)
-    plan = [(_grid("loads", loads), _frequencies(w)) for loads, w in plan]
-    # one case per load (each ~10 ms of parameter objects): the levels share their loads
-    loads = np.unique(np.concatenate([tps for tps, _ in plan]))
-    path, cases = map_cases(case, loads, fixed_mesh=fixed_mesh, table=table, extrapolate=extrapolate)
-    levels = [([cases[i] for i in np.searchsorted(loads, tps)], w) for tps, w in plan]
-    stream = progressive_rows(levels, settings, backend=backend, rows=rows, progress=progress,
-                              cancelled=cancelled, workers=workers)
-    with closing(stream):
-        for k, cells in stream:
-            yield k, _operating_dataset(cells, levels[k][1], settings, case, path)
 
 
 def zeta_series(case: LoadCase, w_min: float = 0.1, w_max: float = 2.5) -> dict | None:
@@ -405,6 +319,5 @@ def boundary_of(ds: xr.Dataset) -> dict | None:
 
 
 __all__ = ["COARSE_STRIDE", "REFINEMENT_LOADS", "attach_boundary", "boundary_of", "compute_rows", "map_cases",
-           "progressive_map", "progressive_rows",
            "map_dataset", "operating_map", "refinement_levels", "refinement_plan", "regime_map", "row_key",
            "thinned_grid", "zeta_series"]
