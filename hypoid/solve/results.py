@@ -158,13 +158,18 @@ class SweepResult:
     def to_dataset(self) -> xr.Dataset:
         return self.dataset
 
+    # read from the variables, not ``dataset[name]``: a DataArray built per call costs ~0.5 ms,
+    # and the dashboard's slider step asks for these ~150 times
     @property
     def frequency(self) -> np.ndarray:
-        return self.dataset["frequency"].values
+        return self.dataset.variables["frequency"].values
 
     @property
     def directions(self) -> list[str]:
-        return [str(d) for d in self.dataset["direction"].values]
+        memo = self._memo()
+        if "directions" not in memo:
+            memo["directions"] = [str(d) for d in self.dataset.variables["direction"].values]
+        return memo["directions"]
 
     @property
     def case(self) -> LoadCase:
@@ -178,22 +183,28 @@ class SweepResult:
     def fs(self) -> float:
         return float(self.dataset.attrs["fs"])
 
+    def _memo(self) -> dict:
+        """What is kept for this ``dataset`` object (branch selections, the directions): a new
+        dataset starts afresh; never pickled."""
+        held = self.__dict__.get("_memo_of")
+        if held is None or held[0] is not self.dataset:
+            held = self.__dict__["_memo_of"] = (self.dataset, {})
+        return held[1]
+
     def branch(self, direction: str) -> xr.Dataset:
         """One direction's points.  The selection is kept for this ``dataset`` object (a slider
         step of the dashboard asks for each branch a dozen times, at ~1.5 ms a selection), so
         treat it as read-only."""
-        held = self.__dict__.get("_branches")
-        if held is None or held[0] is not self.dataset:
-            held = self.__dict__["_branches"] = (self.dataset, {})
-        views = held[1]
-        if direction not in views:
+        views = self._memo()
+        key = ("branch", direction)
+        if key not in views:
             if direction not in self.directions:
                 raise ValidationError("direction", f"this sweep has no {direction!r} branch (has {self.directions})")
-            views[direction] = self.dataset.sel(direction=direction)
-        return views[direction]
+            views[key] = self.dataset.sel(direction=direction)
+        return views[key]
 
     def __getstate__(self) -> dict:  # the kept selections are not sent along (dask, pickle)
-        return {k: v for k, v in self.__dict__.items() if k != "_branches"}
+        return {k: v for k, v in self.__dict__.items() if k != "_memo_of"}
 
     def values(self, name: str, direction: str) -> np.ndarray:
         """``branch(direction)[name].values`` as a numpy view of the variable, without a
