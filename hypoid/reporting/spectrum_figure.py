@@ -30,6 +30,13 @@ FLAG_COLOR = "#616161"
 MOTION_LABELS = {"chaotic": ("chaotic (λ > 0)", "#c2185b"), "quasi_periodic": ("quasi-periodic (λ ≈ 0)", "#6a1b9a")}
 
 
+_IMPACT_NAMES = np.array([t.name for t in ImpactType], dtype=object)
+_IMPACT_LABELS = np.array([plots.impact_label(t) if t != ImpactType.UNKNOWN else "unknown" for t in ImpactType],
+                          dtype=object)
+_STATUS_LABELS = np.array([STATUS_NAMES[c] for c in range(3)], dtype=object)
+_MOTION_NAMES = np.array(list(MOTION_NAMES), dtype=object)
+
+
 def _scaled(cols: dict, units: DisplayUnits, x: tuple = (), y: tuple = ()) -> dict:
     """``cols`` with the frequency columns ``x`` and force columns ``y`` in ``units`` (a column
     may be an array or a list of arrays, as a multi-line's ``xs``)."""
@@ -51,29 +58,35 @@ def marker_columns(result, var: str, units: DisplayUnits = DIMENSIONLESS) -> dic
                             "status", "fill", "edge", "motion", "lyapunov")}
     if result is None:
         return cols
-    df = plots.points_frame(result)
-    names = [ImpactType(int(c)).name for c in df["impact"]]
-    # a flagged point (not converged / diverged) is a hollow grey marker labelled by its flag
-    status = np.concatenate([result.values("status", d) for d in result.directions]).astype(int)
-    flags = [STATUS_NAMES.get(int(c), "not converged") for c in status]
-    labels = [plots.impact_label(ImpactType[n]) if n != "UNKNOWN" else "unknown" for n in names]
+    # the branches' arrays end to end and names through lookup tables indexed by the codes (an
+    # enum per point and a DataFrame cost ~15 ms a call, on the dashboard's event loop)
+    dirs = result.directions
+    cat = lambda name: np.concatenate([result.values(name, d) for d in dirs])  # noqa: E731
+    codes = cat("impact").astype(int)
+    names = _IMPACT_NAMES[codes]
+    # a flagged point (not converged / diverged) is a hollow grey marker labelled by its flag, or
+    # by its motion where its Lyapunov exponent settled (chaos stands out in a colour of its own)
+    status = cat("status").astype(int)
+    flags = np.full(codes.size, "not converged", dtype=object)
+    for c, name in STATUS_NAMES.items():
+        flags[status == c] = name
+    edge = np.full(codes.size, FLAG_COLOR, dtype=object)
     ds = result.dataset
     if "motion" in ds:
-        motion = [MOTION_NAMES[int(c)] for d in result.directions for c in result.values("motion", d)]
-        lam = np.concatenate([result.values("lyapunov", d) for d in result.directions])
+        motion, lam = _MOTION_NAMES[cat("motion").astype(int)], cat("lyapunov")
+        for m, (label, color) in MOTION_LABELS.items():
+            flags[motion == m], edge[motion == m] = label, color
     else:  # a sweep file written before the exponents existed
-        motion, lam = ["–"] * len(names), np.full(len(names), np.nan)
-    flags = [MOTION_LABELS[m][0] if m in MOTION_LABELS else f for m, f in zip(motion, flags)]
-    w = df["frequency"].to_numpy()
-    cols = {"frequency": w, "value": df[var].to_numpy(),
-            "fd_std": df["fd_std"].to_numpy(), "fd_mean": df["fd_mean"].to_numpy(), "w": w,
+        motion, lam = np.full(codes.size, "–", dtype=object), np.full(codes.size, np.nan)
+    labels = np.where(status == 0, _IMPACT_LABELS[codes], flags)
+    edge = np.where(status == 0, "white", edge)
+    w = np.tile(result.frequency, len(dirs))
+    cols = {"frequency": w, "value": cat(var), "fd_std": cat("fd_std"), "fd_mean": cat("fd_mean"), "w": w,
             "rpm": units.speed.to_display(w) if units.speed else np.full(w.size, np.nan),
-            "branch": df["branch"].tolist(), "type": names,
-            "label": [lab if c == 0 else f for lab, c, f in zip(labels, status, flags)], "status": flags,
-            "fill": np.where(status == 0, 1.0, 0.0),
-            "edge": [("white" if c == 0 else MOTION_LABELS[m][1] if m in MOTION_LABELS else FLAG_COLOR)
-                     for c, m in zip(status, motion)],
-            "motion": [m.replace("_", "-") for m in motion], "lyapunov": lam}
+            "branch": [d for d in dirs for _ in range(result.frequency.size)], "type": names.tolist(),
+            "label": labels.tolist(),
+            "status": flags.tolist(), "fill": np.where(status == 0, 1.0, 0.0), "edge": edge.tolist(),
+            "motion": [m.replace("_", "-") for m in motion.tolist()], "lyapunov": lam}
     return _scaled(cols, units, x=("frequency",), y=("value", "fd_std", "fd_mean"))
 
 
