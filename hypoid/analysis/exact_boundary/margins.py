@@ -1,6 +1,7 @@
 """A case's margins to the exact curves (the verdict sentence), and the STD > Fs rule against them."""
 from __future__ import annotations
 
+import functools
 import json
 import math
 
@@ -18,10 +19,12 @@ from hypoid.model.tables import default_table
 SHIPPED_SERIES = "data/exact_boundary_table2.json"
 
 
+@functools.lru_cache(maxsize=1)  # read once: the dashboard's verdict asks at every slider step
 def shipped_series() -> dict | None:
     """The shipped Table 2 series as arrays ``zeta``, ``tp_star``, ``w_cusp``, ``tp_grazing``,
     ``w_grazing``, ``tp_back_grazing``, ``w_back_grazing`` (None if the file is missing; NaN where
-    a value is outside the table's load range or was not computed)."""
+    a value is outside the table's load range or was not computed).  The arrays are read-only
+    (one copy serves every caller)."""
     from importlib import resources
 
     try:
@@ -29,8 +32,11 @@ def shipped_series() -> dict | None:
     except (FileNotFoundError, OSError):
         return None
     rows = doc["critical_loads"]
-    return {k: np.array([np.nan if r.get(k) is None else r[k] for r in rows], float)
-            for k in ("zeta", "tp_star", "w_cusp", "tp_grazing", "w_grazing", "tp_back_grazing", "w_back_grazing")}
+    out = {k: np.array([np.nan if r.get(k) is None else r[k] for r in rows], float)
+           for k in ("zeta", "tp_star", "w_cusp", "tp_grazing", "w_grazing", "tp_back_grazing", "w_back_grazing")}
+    for a in out.values():
+        a.setflags(write=False)
+    return out
 
 
 def interp_series(series: dict, zeta: float, key: str) -> float:
@@ -44,9 +50,14 @@ def interp_series(series: dict, zeta: float, key: str) -> float:
     lo, hi = max(i - 1, 0), min(i, z.size - 1)
     if not (ok[lo] and ok[hi]):
         return math.nan
+    return float(_pchip(z[ok].tobytes(), y[ok].tobytes())(zeta))
+
+
+@functools.lru_cache(maxsize=64)  # keyed by the values: a series interpolated again reuses its spline
+def _pchip(z: bytes, y: bytes):
     from scipy.interpolate import PchipInterpolator
 
-    return float(PchipInterpolator(z[ok], y[ok])(zeta))
+    return PchipInterpolator(np.frombuffer(z), np.frombuffer(y))
 
 
 def exact_margins(case: LoadCase, *, compute: bool = False, w_min: float = 0.1, w_max: float = 2.5,
