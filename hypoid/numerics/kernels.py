@@ -171,27 +171,31 @@ CSTEP = 1e-30
 
 
 @njit(cache=True, nogil=True)
-def rk_step_complex(t0, s, p, v, r, w, prm, A, B, C):
+def rk_step_complex(t0, s, p, v, r, w, prm, A, B, C, cf, kp, kv):
     """One explicit RK step of length ``s`` from time ``t0`` on the state ``(p, v)`` in regime ``r``.
 
     Generic in the number type: called with complex arguments it yields complex-step
-    derivatives.  Same tableau and stage order as the engine's ``direct_step``.
+    derivatives.  Same tableau and stage order as the engine's ``direct_step``, and like it
+    evaluates the coefficients once per distinct stage time.  ``cf`` (``(s, 2)``), ``kp``,
+    ``kv`` (``(s,)``) are complex scratch arrays (:func:`step_derivatives` allocates them once).
     """
     ns = C.shape[0]
-    cf = np.empty((ns, 2), dtype=np.complex128)
     for i in range(ns):
-        c, F, k, dk, L, dL = coefficients(t0 + C[i] * s + 0j, w, prm)
-        cf[i, 0] = c
-        cf[i, 1] = F
-    return rk_step_on(cf, s, p, v, r, prm, A, B)
+        if i > 0 and C[i] == C[i - 1]:
+            cf[i, 0] = cf[i - 1, 0]
+            cf[i, 1] = cf[i - 1, 1]
+        else:
+            c, F, k, dk, L, dL = coefficients(t0 + C[i] * s + 0j, w, prm)
+            cf[i, 0] = c
+            cf[i, 1] = F
+    return rk_step_on(cf, s, p, v, r, prm, A, B, kp, kv)
 
 
 @njit(cache=True, nogil=True)
-def rk_step_on(cf, s, p, v, r, prm, A, B):
-    """:func:`rk_step_complex` with the stage coefficients ``cf[i] = (c, F)`` given."""
+def rk_step_on(cf, s, p, v, r, prm, A, B, kp, kv):
+    """:func:`rk_step_complex` with the stage coefficients ``cf[i] = (c, F)`` given; ``kp``,
+    ``kv`` receive the stages (stage i reads only the earlier ones)."""
     ns = B.shape[0]
-    kp = np.zeros(ns, dtype=np.complex128)
-    kv = np.zeros(ns, dtype=np.complex128)
     for i in range(ns):
         yp = p + 0j
         yv = v + 0j
@@ -216,21 +220,30 @@ def step_derivatives(t0, s, p, v, r, w, prm, A, B, C, out):
     ``out[:, 3]`` d/ds (rows: p, v), by complex steps of size :data:`CSTEP`.
 
     The state derivatives leave the stage times real, so their two steps share one set of
-    real stage coefficients; only the time derivatives evaluate coefficients at complex times.
+    real stage coefficients; only the time derivatives evaluate coefficients at complex times
+    (once per distinct stage time, as everywhere).
     """
     e = CSTEP * 1j
     ns = C.shape[0]
     cf = np.empty((ns, 2), dtype=np.complex128)
     for i in range(ns):
-        c, F, k, dk, L, dL = coefficients(t0 + C[i] * s, w, prm)
-        cf[i, 0] = c
-        cf[i, 1] = F
+        if i > 0 and C[i] == C[i - 1]:
+            cf[i, 0] = cf[i - 1, 0]
+            cf[i, 1] = cf[i - 1, 1]
+        else:
+            c, F, k, dk, L, dL = coefficients(t0 + C[i] * s, w, prm)
+            cf[i, 0] = c
+            cf[i, 1] = F
+    cfc = np.empty((ns, 2), dtype=np.complex128)
+    kp = np.empty(ns, dtype=np.complex128)
+    kv = np.empty(ns, dtype=np.complex128)
     for q in range(4):
         if q < 2:
-            p1, v1 = rk_step_on(cf, s + 0j, p + (e if q == 0 else 0j), v + (e if q == 1 else 0j), r, prm, A, B)
+            p1, v1 = rk_step_on(cf, s + 0j, p + (e if q == 0 else 0j), v + (e if q == 1 else 0j), r, prm, A, B,
+                                kp, kv)
         else:
             p1, v1 = rk_step_complex(t0 + (e if q == 2 else 0j), s + (e if q == 3 else 0j), p + 0j, v + 0j,
-                                     r, w, prm, A, B, C)
+                                     r, w, prm, A, B, C, cfc, kp, kv)
         out[0, q] = p1.imag / CSTEP
         out[1, q] = v1.imag / CSTEP
 
