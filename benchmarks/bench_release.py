@@ -119,10 +119,10 @@ def compare(prev, cur, tag: str) -> tuple[bool, float]:
     for name in ("tp201", "tp099"):
         ok = prev[f"{name}_default_status"] == 0
         for col in ("fd_std", "fd_mean"):
-            a, b = prev[f"{name}_default_{col}"][ok], cur[f"{name}_{tag}_{col}"][ok]
+            a, b = prev[f"{name}_{tag}_{col}"][ok], cur[f"{name}_{tag}_{col}"][ok]
             worst = max(worst, float(np.max(np.abs(a - b) / np.abs(a))))
         for col in ("impact", "period", "status"):
-            flags_equal &= bool(np.array_equal(prev[f"{name}_default_{col}"], cur[f"{name}_{tag}_{col}"]))
+            flags_equal &= bool(np.array_equal(prev[f"{name}_{tag}_{col}"], cur[f"{name}_{tag}_{col}"]))
     return flags_equal, worst
 
 
@@ -155,7 +155,7 @@ def main(argv=None) -> None:
                     else:
                         best[name][key] = val
         prev, cur = (np.load(npz[k]) for k in ("previous", "current"))
-        bitwise = all(np.array_equal(prev[k.replace("plain", "default")], cur[k], equal_nan=True)
+        bitwise = all(np.array_equal(prev[k], cur[k], equal_nan=True)
                       for k in cur.files if "_plain_" in k)
         agreement = {tag: compare(prev, cur, tag) for tag in ("plain", "default")}
 
