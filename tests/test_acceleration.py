@@ -203,6 +203,54 @@ def test_fold_jump_declines_a_steep_flank():
     assert verdict["ok"] and not verdict["is_jump_shape"]
 
 
+def test_orbit_std_is_the_newton_orbits_statistics_and_the_sweeps():
+    """The follower solves its points without statistics and measures only the orbit it reports
+    (:func:`follow.orbit_std`): that number is bit for bit the Fd STD of Newton's own last
+    evaluation, and equals the sweep's stroboscopic window at converged points -- in contact
+    (Tp 2.01, w 1.12) and through impacts (w 1.07, 0.92)."""
+    case = hypoid.LoadCase.from_table(2.01)
+    result = paper_sweep(2.01)
+    prm, sa = case.to_array(), result.settings.to_array()
+    b = result.branch("up")
+    for w in (1.12, 1.07, 0.92):
+        i = int(np.argmin(np.abs(result.frequency - w)))
+        assert int(b.status[i]) == sk.STATUS_OK and int(b.period[i]) == 1
+        x0 = np.array([float(b.end_p[i]), float(b.end_v[i])])
+        with_stats, without = x0.copy(), x0.copy()
+        J1, J2, pts = np.empty((2, 2)), np.empty((2, 2)), np.empty((1, 2))
+        ok1, rho1, det1, s1, _ = follow.orbit_at(prm, w, with_stats, 1, sa, np.zeros((0, 2)), J1, pts)
+        ok2, rho2, det2, s2, _ = follow.orbit_at(prm, w, without, 1, sa, np.zeros((0, 2)), J2, pts, False)
+        assert ok1 and ok2 and np.isnan(s2)
+        assert np.array_equal(with_stats, without) and np.array_equal(J1, J2) and det1 == det2
+        assert follow.orbit_std(prm, w, without, 1, sa, np.zeros((0, 2))) == s1
+        assert s1 == pytest.approx(float(b.fd_std[i]), rel=1e-7)
+
+
+def test_a_carried_orbit_reaches_the_same_fold_with_fewer_periods():
+    """Following the Tp 2.01 up branch's orbit 0.92 -> 0.93 (a flank) and carrying its end into
+    0.93 -> 0.94 locates the fold where an uncarried follow from the sweep's state at 0.93 does
+    (to 1e-8), and within the 1e-4 of a tol = 1e-4 bisection, with fewer periods integrated."""
+    from hypoid.analysis.jumps import NO_CARRY, find_jumps
+
+    result = paper_sweep(2.01)
+    prm, sa = result.case.to_array(), result.settings.to_array()
+    b = result.branch("up")
+    k = {w: int(np.argmin(np.abs(result.frequency - w))) for w in (0.92, 0.93, 0.94)}
+    x = {w: np.array([float(b.end_p[i]), float(b.end_v[i])]) for w, i in k.items()}
+    first = np.zeros(follow.NFI)
+    follow.follow_orbit(prm, sa, 0.92, x[0.92], 1, 0.93, x[0.93], 2, 3, 1e-4, first, NO_CARRY)
+    assert first[follow.FI_CODE] == follow.FOLLOW_REACHED and np.isfinite(first[follow.FI_W_PREV])
+    s93 = float(b.fd_std[k[0.93]])
+    carried, fresh = np.zeros(follow.NFI), np.zeros(follow.NFI)
+    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, carried, first, s93)
+    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, fresh, NO_CARRY, s93)
+    assert carried[follow.FI_CODE] == fresh[follow.FI_CODE] == follow.FOLLOW_FOLD
+    assert abs(carried[follow.FI_W] - fresh[follow.FI_W]) <= 1e-8
+    assert carried[follow.FI_PERIODS] < fresh[follow.FI_PERIODS]
+    bisect = [j for j in find_jumps(result, refine=True, tol=1e-4, locate="bisect").jumps if j.branch == "up"]
+    assert len(bisect) == 1 and abs(bisect[0].w - carried[follow.FI_W]) <= 1e-4
+
+
 # -- Dormand-Prince housekeeping ---------------------------------------------------------------
 def test_dormand_prince_controller_comes_from_the_tableau():
 

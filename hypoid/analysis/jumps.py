@@ -156,11 +156,10 @@ class JumpAnalysis:
 # -- helpers ------------------------------------------------------------------------------------
 def _branch_arrays(result: SweepResult, branch: str):
     """Frequencies, STD, status, impact and end states of a branch, in sweep order."""
-    b = result.branch(branch)
+    v = result.values  # numpy views, no DataArray per column
     w = result.frequency.astype(float)
-    cols = [b["fd_std"].values.astype(float), b["status"].values.astype(int),
-            b["impact"].values.astype(int),
-            np.stack([b["end_p"].values, b["end_v"].values], axis=1).astype(float)]
+    cols = [v("fd_std", branch).astype(float), v("status", branch).astype(int), v("impact", branch).astype(int),
+            np.stack([v("end_p", branch), v("end_v", branch)], axis=1).astype(float)]
     if branch == "down":
         w = w[::-1]
         cols = [c[::-1] for c in cols]
@@ -247,6 +246,8 @@ def refine_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np
 #: interval to be a flank the sweep crossed on one branch.
 FOLLOW_SUBSTEPS = 2
 FLANK_MATCH = 1e-4
+#: ``carry`` of :func:`hypoid.numerics.follow.follow_orbit` when nothing is carried.
+NO_CARRY = np.zeros(0)
 
 
 def _flank(w_a, s_a, w_b, s_b) -> dict:
@@ -263,13 +264,13 @@ def _followed_std(prm, settings_array, w_from, x_from, period, w_to, h0) -> floa
     info = np.zeros(follow.NFI)
     n_sub = max(1, int(math.ceil(abs(w_to - w_from) / h0 * FOLLOW_SUBSTEPS - 1e-9)))
     follow.follow_orbit(prm, settings_array, float(w_from), np.asarray(x_from, np.float64), int(period),
-                        float(w_to), np.zeros(2), n_sub, 0, math.inf, info)
+                        float(w_to), np.zeros(2), n_sub, 0, math.inf, info, NO_CARRY)
     return float(info[follow.FI_FD_STD]) if int(info[follow.FI_CODE]) == follow.FOLLOW_REACHED else None
 
 
 def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.ndarray, s_a: float,
               period: int, w_b: float, s_b: float, x_b: np.ndarray, tol: float = 1e-3,
-              period_b: int = 0, det_a: float = math.nan):
+              period_b: int = 0, carry: np.ndarray | None = None):
     """Locate a jump from the fold where the pre-jump branch ends (issue #15).
 
     The sweep's state ``x_a`` at ``w_a`` (the last point before the jump, a period-``period``
@@ -285,8 +286,10 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
     where it cannot be followed (``period_b`` not 1 or 2, Newton fails, it turns unstable), one
     transient from the orbit nearest the fold measures it instead.
 
-    ``det_a``: ``det(J - I)`` of the orbit at ``w_a`` when the previous interval's call followed
-    it there (a flank's dict carries it as ``det_b``): its Newton solution is then not repeated.
+    ``carry``: when the previous interval's call followed this orbit to ``w_a`` (a flank's dict
+    carries it as ``carry``), its end there: the Newton solution at ``w_a`` is not repeated and
+    the followed orbit continues from it with a secant predictor (and, should the branch end in
+    the first step, an estimate of the fold at once).
 
     Returns the :func:`refine_jump` dict (with ``w_fold`` for a fold), or None when the orbit
     is lost otherwise (Newton fails away from a fold, a multiplier leaves the unit circle
@@ -298,10 +301,10 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
     info = np.zeros(follow.NFI)
     follow.follow_orbit(prm, settings_array, float(w_a), np.asarray(x_a, np.float64), int(period),
                         float(w_b), np.asarray(x_b, np.float64), FOLLOW_SUBSTEPS, MAX_EXTENSION_STEPS,
-                        FLANK_MATCH, info, float(det_a), float(s_a))
+                        FLANK_MATCH, info, NO_CARRY if carry is None else carry, float(s_a), False)
     code = int(info[follow.FI_CODE])
     if code == follow.FOLLOW_REACHED:
-        return {**_flank(w_a, s_a, w_b, s_b), "det_b": float(info[follow.FI_DET])}
+        return {**_flank(w_a, s_a, w_b, s_b), "carry": info}
     if code != follow.FOLLOW_FOLD:
         return None
     w_fold = float(info[follow.FI_W])
@@ -326,17 +329,24 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
 
 
 def _candidates(s: np.ndarray, status: np.ndarray, floor: float, forced: set[int]) -> list[int]:
-    """Intervals i (between points i and i+1) worth testing: big and locally dominant changes."""
+    """Intervals i (between points i and i+1) worth testing: big and locally dominant changes.
+
+    Vectorized (a loop over the grid's intervals cost ~2 ms a branch); the neighbouring change
+    is the larger of the two neighbours' (0 beyond the ends, 0 where it is not finite)."""
     d = np.abs(np.diff(s))
-    out = []
-    for i in range(d.size):
-        if status[i] == sk.STATUS_DIVERGED or status[i + 1] == sk.STATUS_DIVERGED or not np.isfinite(d[i]):
-            continue
-        nb = max(d[i - 1] if i > 0 else 0.0, d[i + 1] if i + 1 < d.size else 0.0)
-        nb = 0.0 if not np.isfinite(nb) else nb
-        if d[i] >= floor and (d[i] >= NEIGHBOUR_FRACTION * nb or i in forced):
-            out.append(i)
-    return out
+    if d.size == 0:
+        return []
+    left = np.concatenate([[0.0], d[:-1]])
+    right = np.concatenate([d[1:], [0.0]])
+    nb = np.where(right > left, right, left)
+    nb[~np.isfinite(nb)] = 0.0
+    diverged = status == sk.STATUS_DIVERGED
+    usable = ~diverged[:-1] & ~diverged[1:] & np.isfinite(d)
+    is_forced = np.zeros(d.size, dtype=bool)
+    is_forced[[i for i in forced if 0 <= i < d.size]] = True
+    with np.errstate(invalid="ignore"):
+        keep = usable & (d >= floor) & ((d >= NEIGHBOUR_FRACTION * nb) | is_forced)
+    return [int(i) for i in np.flatnonzero(keep)]
 
 
 def hysteresis_mask(up: np.ndarray, down: np.ndarray, fs: float, rel: float = HYSTERESIS_REL) -> np.ndarray:
@@ -351,9 +361,7 @@ def hysteresis_intervals(result: SweepResult, rel: float = HYSTERESIS_REL) -> li
     """Maximal runs of grid frequencies where the up and down branches differ in STD."""
     if set(result.directions) != {"up", "down"}:
         return []
-    ds = result.dataset
-    diff = hysteresis_mask(ds["fd_std"].sel(direction="up").values, ds["fd_std"].sel(direction="down").values,
-                           result.fs, rel)
+    diff = hysteresis_mask(result.values("fd_std", "up"), result.values("fd_std", "down"), result.fs, rel)
     w = result.frequency
     out = []
     i = 0
@@ -418,7 +426,7 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
         settings_array = result.settings.to_array()
     arrays = {}
     for branch in result.directions:  # the xarray reads here; the kernels below on threads
-        period = result.branch(branch)["period"].values.astype(int)
+        period = result.values("period", branch).astype(int)
         arrays[branch] = (*_branch_arrays(result, branch), period[::-1] if branch == "down" else period)
 
     def job(branch):
@@ -457,7 +465,8 @@ def _branch_jumps(branch, w, s, status, impact, ends, period, hyst, floor, refin
             k = int(np.argmin(np.abs(w - edge)))
             forced.update({k - 1, k})
     found: list[Jump] = []
-    carried = (-1, math.nan)  # (grid point, det(J - I)) of an orbit a flank's follow reached
+    d = np.abs(np.diff(s))
+    carried = (-1, None)  # (grid point, follow info) of an orbit a flank's follow reached
     for i in _candidates(s, status, floor, forced):
         jump = Jump(branch=branch, w_before=float(w[i]), w_after=float(w[i + 1]), w_located=None,
                     std_before=float(s[i]), std_after=float(s[i + 1]),
@@ -470,8 +479,8 @@ def _branch_jumps(branch, w, s, status, impact, ends, period, hyst, floor, refin
                 r = fold_jump(prm, settings_array, w[i], ends[i], s[i], int(period[i]),
                               w[i + 1], s[i + 1], ends[i + 1], tol,
                               int(period[i + 1]) if status[i + 1] == sk.STATUS_OK else 0,
-                              carried[1] if carried[0] == i and period[i] == period[i - 1] else math.nan)
-                carried = (i + 1, r["det_b"]) if r is not None and "det_b" in r else (-1, math.nan)
+                              carried[1] if carried[0] == i and period[i] == period[i - 1] else None)
+                carried = (i + 1, r["carry"]) if r is not None and "carry" in r else (-1, None)
             if r is None:
                 r = refine_jump(prm, settings_array, w[i], ends[i], s[i],
                                 w[i + 1], s[i + 1], tol)
@@ -484,7 +493,6 @@ def _branch_jumps(branch, w, s, status, impact, ends, period, hyst, floor, refin
                     jump.size_located = r["s_hi"] - r["s_lo"]
                     jump.kind = _kind(r["w_lo"], r["s_lo"], r["w_hi"], r["s_hi"])
         if verdict is None:  # not refined (or refinement diverged): judge from the grid
-            d = np.abs(np.diff(s))
             nbs = [d[k] for k in (i - 1, i + 1) if 0 <= k < d.size and np.isfinite(d[k])]
             verdict = bool(d[i] > UNREFINED_FACTOR * (np.mean(nbs) if nbs else 0.0))
         if verdict:
