@@ -24,7 +24,7 @@ from hypoid.reporting.basins_figure import BasinsFigure
 from .branches import MAX_PERIOD, BranchRunner, branch_key
 from .latest import Abandoned, LatestWins, page_outcome
 from .parameters import PointSelection
-from .spectra import on_document
+from .document import on_document
 from .text import markdown_literal
 from .views import SweepView
 

@@ -6,7 +6,7 @@ import param
 
 from hypoid.reporting.bifurcation_figure import BifurcationFigure
 
-from .spectra import on_document
+from .document import on_document
 from .views import SweepView
 
 EXPLAIN = ("Each sweep point's state p at t = kT over the last periods of its steady window (up: ● blue, "

@@ -20,7 +20,7 @@ from hypoid.reporting.map_figure import MapFigure, ZetaLoadFigure
 
 from .map_runner import MapRunner
 from .parameters import PointSelection, SweepParameters, case_from_key
-from .spectra import combined, on_document
+from .document import combined, on_document
 from .text import literal
 from .units_controls import DisplaySettings
 
