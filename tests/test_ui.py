@@ -43,6 +43,17 @@ def test_page_loads_without_errors_and_shows_both_spectra(app):
         assert set(shown["type"]) >= {"N1", "S1", "D"}  # Tp 2.01 has impacts near resonance
     assert page.locator("canvas").count() >= 4  # two canvases per Bokeh plot
     assert "Jumps expected" in page.locator(".verdict-text h3").first.inner_text()
+    # every figure draws on a 2-D canvas: HoloViews' default, WebGL, copied its buffer into the
+    # page on each repaint at ~1.5 s of CPU per slider step for the inspector's four figures here
+    backends = page.evaluate("""() => {
+      const out = [];
+      for (const doc of Bokeh.documents)
+        for (const m of doc.all_models)
+          if (m.properties && 'output_backend' in m.properties) out.push(m.output_backend);
+      return out;
+    }""")
+    assert len(backends) >= 6, backends  # the two spectra and the inspector's four plots
+    assert set(backends) == {"canvas"}, backends
 
 
 def test_moving_the_tp_slider_changes_the_plotted_data(app):

@@ -9,7 +9,7 @@ mapper, so what the page shows can be read back exactly.  Plain Bokeh, data swap
 from __future__ import annotations
 
 import numpy as np
-from bokeh.models import ColumnDataSource, HoverTool, Legend, LegendItem, LinearColorMapper, Range1d
+from bokeh.models import ColumnDataSource, HoverTool, LinearColorMapper, Range1d
 from bokeh.plotting import figure
 
 from hypoid.model.display import DIMENSIONLESS, DisplayUnits

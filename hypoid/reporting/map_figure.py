@@ -19,9 +19,9 @@ from bokeh.models import ColumnDataSource, DataRange1d, HoverTool, Legend, Legen
 from bokeh.plotting import figure
 from bokeh.transform import factor_cmap
 
-from hypoid.model.display import DIMENSIONLESS, Axis, DisplayUnits
+from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 from hypoid.reporting import map_columns as mc
-from hypoid.reporting.plots import rescale_range
+from hypoid.reporting.plots import CANVAS, rescale_range
 
 STYLE = {"grazing": ("#00897b", "solid", "grazing curve (impacts below / left of it)"),
          "fold": ("#6a1b9a", "solid", "fold curves (jump edges)"),
@@ -243,7 +243,8 @@ def map_overlay(ds, view: str = "worst", units: DisplayUnits = DIMENSIONLESS, tp
         color, dash, label = STYLE[k]
         out = out * hv.Curve((bc[k]["x"], bc[k]["y"]), label=label).opts(color=color, line_dash=dash, line_width=2)
     line = mc.load_line(ds, ds.attrs.get("case_tp") if tp is None else tp, units)
-    return out * hv.Curve((line["x"], line["y"]), label="current load").opts(color=LOAD_COLOR, line_width=2.5)
+    out = out * hv.Curve((line["x"], line["y"]), label="current load").opts(color=LOAD_COLOR, line_width=2.5)
+    return out.opts(**CANVAS)
 
 
 @xr.register_dataset_accessor("hypoid")

@@ -55,6 +55,14 @@ BRANCH_MARKER = {"up": "circle", "down": "triangle"}
 VARS = {"fd_std": STD_LABEL, "fd_mean": MEAN_LABEL}
 
 
+#: Options of every HoloViews figure here: draw on a 2-D canvas, not with WebGL (HoloViews'
+#: default).  These figures hold hundreds to thousands of glyphs, which a canvas draws in a few
+#: ms; WebGL copies its whole buffer into the page on every repaint, which in a browser without
+#: GPU compositing (headless Chromium here, remote desktops, many VMs) took ~1.5 s of the page's
+#: CPU per slider step for the inspector's four figures (profiled: ``drawImage``).
+CANVAS = {"backend_opts": {"plot.output_backend": "canvas"}}
+
+
 def impact_label(t: ImpactType) -> str:
     return f"{t.name}: {SHORT.get(t, t.description)}"
 
@@ -101,7 +109,7 @@ def _guided_curve(sim, units: DisplayUnits, x: str, y: str, guide, color: str, t
     dims = [d[x], d[y]]
     curve = hv.Curve((data[x], data[y]), *dims).opts(color=color, line_width=1.2)
     return (guide(dims) * curve).opts(title=title, responsive=True, height=240, show_grid=True,
-                                      xlabel=dims[0].label, ylabel=dims[1].label)
+                                      xlabel=dims[0].label, ylabel=dims[1].label, **CANVAS)
 
 
 def p_history(sim, title: str = "", units: DisplayUnits = DIMENSIONLESS) -> hv.Overlay:
@@ -136,7 +144,7 @@ def fd_spectrum(sim, max_order: float = 6.0, title: str = "", units: DisplayUnit
     return hv.Spikes((order, amp), hv.Dimension("order", label=ORDER_LABEL),
                      hv.Dimension("amplitude", label=units.amplitude.title)).opts(
         color="#00695c", line_width=2, responsive=True, height=240, show_grid=True, title=title,
-        xlim=(0, max_order))
+        xlim=(0, max_order), **CANVAS)
 
 
 def poincare_plot(points, title: str = "", units: DisplayUnits = DIMENSIONLESS) -> hv.Overlay:
@@ -150,7 +158,7 @@ def poincare_plot(points, title: str = "", units: DisplayUnits = DIMENSIONLESS) 
         hv.VLine(b, kdims=[d["p"], d["dp"]]).opts(color="#555555", line_dash="dashed", line_width=1)
     dots = hv.Scatter((p, v), d["p"], d["dp"]).opts(color="#4a148c", size=4)
     return (lines * dots).opts(title=title, responsive=True, height=240, show_grid=True,
-                               xlabel=d["p"].label, ylabel=d["dp"].label)
+                               xlabel=d["p"].label, ylabel=d["dp"].label, **CANVAS)
 
 
 def rescale_range(rng, old: Axis, new: Axis) -> None:
