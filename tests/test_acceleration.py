@@ -230,7 +230,7 @@ def test_a_carried_orbit_reaches_the_same_fold_with_fewer_periods():
     """Following the Tp 2.01 up branch's orbit 0.92 -> 0.93 (a flank) and carrying its end into
     0.93 -> 0.94 locates the fold where an uncarried follow from the sweep's state at 0.93 does
     (to 1e-8), and within the 1e-4 of a tol = 1e-4 bisection, with fewer periods integrated."""
-    from hypoid.analysis.jumps import NO_CARRY, find_jumps
+    from hypoid.analysis.jumps import NO_CARRY, NO_PHASES, find_jumps
 
     result = paper_sweep(2.01)
     prm, sa = result.case.to_array(), result.settings.to_array()
@@ -238,12 +238,12 @@ def test_a_carried_orbit_reaches_the_same_fold_with_fewer_periods():
     k = {w: int(np.argmin(np.abs(result.frequency - w))) for w in (0.92, 0.93, 0.94)}
     x = {w: np.array([float(b.end_p[i]), float(b.end_v[i])]) for w, i in k.items()}
     first = np.zeros(follow.NFI)
-    follow.follow_orbit(prm, sa, 0.92, x[0.92], 1, 0.93, x[0.93], 2, 3, 1e-4, first, NO_CARRY)
+    follow.follow_orbit(prm, sa, 0.92, x[0.92], 1, 0.93, x[0.93], 2, 3, 1e-4, first, NO_CARRY, NO_PHASES)
     assert first[follow.FI_CODE] == follow.FOLLOW_REACHED and np.isfinite(first[follow.FI_W_PREV])
     s93 = float(b.fd_std[k[0.93]])
     carried, fresh = np.zeros(follow.NFI), np.zeros(follow.NFI)
-    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, carried, first, s93)
-    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, fresh, NO_CARRY, s93)
+    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, carried, first, NO_PHASES, s93)
+    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, fresh, NO_CARRY, NO_PHASES, s93)
     assert carried[follow.FI_CODE] == fresh[follow.FI_CODE] == follow.FOLLOW_FOLD
     assert abs(carried[follow.FI_W] - fresh[follow.FI_W]) <= 1e-8
     assert carried[follow.FI_PERIODS] < fresh[follow.FI_PERIODS]

@@ -155,8 +155,8 @@ def _report(prm, settings, phases, m, info, code, w, x0, x1, s, det, measure, wp
 
 
 @njit(cache=True, nogil=True)
-def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, info, carry, s_a=np.nan,
-                 reached_std=True):
+def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, info, carry, phases,
+                 s_a=np.nan, reached_std=True):
     """Follow the stable period-``m`` orbit through ``x_a`` at ``w_a`` towards ``w_b``.
 
     ``carry``: the ``info`` of a previous call that followed this orbit to ``w_a`` already
@@ -166,7 +166,9 @@ def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, 
     in the first step an estimate at once; ``s_a`` is then the Fd STD to report for the orbit at
     ``w_a`` if it is the one reported (a fold before the first stable step).  Without a carry
     the orbit at ``w_a`` is solved here and its Fd STD measured if reported.
-    ``reached_std`` False: a ``FOLLOW_REACHED`` outcome's Fd STD is not wanted (NaN; the
+    ``phases``: :func:`~hypoid.numerics.equation.grid_phases` of ``w_a``'s step count if the
+    caller keeps them (one table per step count serves every call; any other length: computed
+    here).  ``reached_std`` False: a ``FOLLOW_REACHED`` outcome's Fd STD is not wanted (NaN; the
     flank test needs only the state), which saves a pass over the orbit.
 
     Steps of ``(w_b - w_a) / n_sub`` run to ``w_b`` and on for ``n_ext`` more grid intervals
@@ -183,7 +185,9 @@ def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, 
     J = np.empty((2, 2))
     pts = np.empty((m, 2))
     x = x_a.copy()
-    phases = grid_phases(steps_per_period(w_a, settings[S_STEPS]))  # shared while N holds
+    n_a = steps_per_period(w_a, settings[S_STEPS])
+    if phases.shape[0] != 2 * n_a:
+        phases = grid_phases(n_a)  # shared by the points while N holds
     # the last two stable points (w, x, det): p = older, q = newer
     wp, xp0, xp1, dp = np.nan, 0.0, 0.0, np.nan
     s0 = np.nan  # the Fd STD of the orbit at w_a: measured only if it is the one reported
