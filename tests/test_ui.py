@@ -91,12 +91,13 @@ def test_clicking_a_spectrum_point_updates_the_inspector(app):
     # same orbit their markers overlap and the nearest point is the up one (the rule of
     # spectra.nearest_point), as the notebook test chooses too
     down = [(w, v, t) for w, v, t, b in zip(shown["frequency"], shown["value"], shown["type"], shown["branch"])
-            if b == "down" and t != current.name and abs(v - up[w]) > 0.05 * span]
-    assert down, "the sweep shows a hysteresis with more than one impact type"
+            if b == "down" and abs(v - up[w]) > 0.05 * span]
+    assert down, f"the sweep at Tp {d.params.tp} shows a hysteresis"
     impacting = [c for c in down if c[2] in ("D", "S1", "S2")]
     # a click can be lost inside a full run (seen on a clear hysteresis point; cause not found):
-    # then the next candidate
-    candidates = sorted(impacting or down, key=lambda c: -c[1])[:3]
+    # then the next candidate.  A type other than the inspector's current one first, so the text
+    # visibly changes (at some loads every such down point has the current one's type)
+    candidates = sorted(impacting or down, key=lambda c: (c[2] == current.name, -c[1]))[:3]
     for attempt, (w, v, t) in enumerate(candidates):
         page.mouse.click(*point_xy(page, "fd_std", w, v))
         try:
@@ -106,6 +107,7 @@ def test_clicking_a_spectrum_point_updates_the_inspector(app):
         except AssertionError:
             if attempt == len(candidates) - 1:
                 raise
+    _wait(lambda: d.inspector.sim is not None and d.inspector.sim.w == pytest.approx(w), what="the new point's time history")
     text = _wait(lambda: (s := page.locator(".inspector-text h3").first.inner_text()) and s.startswith(t) and s,
                  what="inspector text")
     assert text.startswith(f"{t} — ")
