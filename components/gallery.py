@@ -7,7 +7,7 @@ import hypoid
 from hypoid import ImpactType
 from hypoid.model.display import DIMENSIONLESS
 
-from hypoid.reporting import plots
+from hypoid.reporting.time_figures import history_figures
 from hypoid.reporting.gallery import representatives
 
 from .inspector import point_simulation
@@ -44,10 +44,8 @@ class GalleryView(SweepView):
             title = f"{t.name} — {units.frequency_text(sim.w)}, {branch} sweep"
             rows.append(pn.pane.Markdown(f"**{title}**: {t.description}", margin=(10, 5, 0, 5)))
             # linked_axes off: each example keeps its own ranges (they differ by an order of magnitude)
-            rows.append(pn.Row(pn.pane.HoloViews(plots.p_history(sim, title=f"{title}: p(t)", units=units),
-                                                 sizing_mode="stretch_width", linked_axes=False),
-                               pn.pane.HoloViews(plots.phase_plane(sim, title=f"{title}: phase plane", units=units),
-                                                 sizing_mode="stretch_width", linked_axes=False),
+            rows.append(pn.Row(*[pn.pane.Bokeh(f, sizing_mode="stretch_width")
+                                 for f in history_figures(sim, f"{title}: ", units=units, kinds=("p", "phase"))],
                                sizing_mode="stretch_width"))
         return pn.Column(*rows, sizing_mode="stretch_width")
 

@@ -1,17 +1,17 @@
 """The inspector: the steady time history of one sweep point, its orbit and its spectrum."""
 from __future__ import annotations
 
-import holoviews as hv
 import panel as pn
 import param
 
 import hypoid
 from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 
-from hypoid.reporting import plots
+from hypoid.reporting.time_figures import TimeFigure
 from .basins_view import BasinsView
 from .branches import BranchRunner
 from .compute import CACHE_ITEMS
+from .document import combined, on_document
 from .parameters import PointSelection
 from .text import markdown_literal
 from .views import SweepView
@@ -84,28 +84,20 @@ class InspectorView(SweepView):
         self.w_input = pn.widgets.FloatInput.from_param(self.selection.param.w, step=0.01, width=130)
         self.branch_input = pn.widgets.RadioButtonGroup.from_param(self.selection.param.branch, width=140)
         self.text = pn.pane.Markdown("", sizing_mode="stretch_width", css_classes=["inspector-text"])
-        sim, units = self.param.sim, self.display.param.current
-        figs = [hv.DynamicMap(pn.bind(f, sim, units=units)) for f in
-                (plots.p_history, plots.fd_history, plots.phase_plane, plots.fd_spectrum)]
-        self.dmaps = dict(zip(("p", "fd", "phase", "spectrum"), figs))
-        # framewise on the elements, not only on the overlay: HoloViews computes an overlay's
-        # ranges from its elements' norm options, so with the Overlay option alone the curves
-        # kept the first frame's axis ranges and a units switch (data scaled by 1e3-1e4) put
-        # them outside the view.
-        opts = (hv.opts.Curve(framewise=True), hv.opts.Overlay(framewise=True))
-        grid = pn.GridBox(*[pn.pane.HoloViews(d.opts(*opts) if i < 3 else d.opts(framewise=True),
-                                              sizing_mode="stretch_width", linked_axes=False)
-                            for i, d in enumerate(figs)], ncols=2, sizing_mode="stretch_width")
+        units = self.display.current
+        # plain Bokeh figures redrawn through their data sources (hypoid.reporting.time_figures:
+        # a HoloViews refresh re-scanned the whole served document, four times per redraw)
+        self.figures = {k: TimeFigure(k, units) for k in ("p", "fd", "phase", "spectrum")}
+        self.panes = [pn.pane.Bokeh(f.figure, sizing_mode="stretch_width") for f in self.figures.values()]
+        grid = pn.GridBox(*self.panes, ncols=2, sizing_mode="stretch_width")
         # the Poincaré section: computed on request (a few hundred periods), beside the phase plane
         self.section_button = pn.widgets.Button(label=f"Poincaré section ({SECTION_POINTS} periods)",
                                                 width=240, css_classes=["poincare-button"])
         self.section_button.on_click(lambda e: self.compute_section())
-        self.section_dmap = hv.DynamicMap(pn.bind(plots.poincare_plot, self.param.section, units=units,
-                                                  title="Poincaré section (t = kT)"))
-        self.section_pane = pn.pane.HoloViews(self.section_dmap.opts(hv.opts.Scatter(framewise=True),
-                                                                     hv.opts.Overlay(framewise=True)),
-                                              sizing_mode="stretch_width", linked_axes=False,
-                                              css_classes=["poincare-section"])
+        self.section_figure = TimeFigure("section", units, title="Poincaré section (t = kT)")
+        self.section_figure.figure.css_classes = ["poincare-section"]  # a Bokeh pane does not pass its own on
+        self.section_pane = pn.pane.Bokeh(self.section_figure.figure, sizing_mode="stretch_width")
+        self.panes.append(self.section_pane)
         # the basins of attraction, where the orbit overlay has more than one stable orbit
         self.basins = (BasinsView(runner=self.runner, selection=self.selection, display=self.display,
                                   orbits=self.orbits) if self.orbits is not None else None)
@@ -117,17 +109,43 @@ class InspectorView(SweepView):
             sizing_mode="stretch_width")
         self.selection.param.watch(self._update, ["branch", "w"])
         self.runner.param.watch(self._on_run, ["run"])
-        self.display.param.watch(self._update, ["current"])  # the plots follow through their bind
+        self.display.param.watch(self._update, ["current"])
+        self.param.watch(lambda e: self._apply(self._draw), ["sim"])
+        self.param.watch(lambda e: self._apply(self._draw_section), ["section"])
+        self.display.param.watch(lambda e: self._apply(self._draw_all), ["current"])
         self._update()
+        self._draw_all()
+
+    # -- drawing (data only: the figures' models stay) -------------------------------------------
+    def _apply(self, fn) -> None:
+        """``fn`` where editing the figures is safe, as one patch message; in a notebook the
+        edits are pushed over the comm (see :class:`SpectrumView`)."""
+        def edit():
+            with combined(self.figures["p"].figure):
+                fn()
+        on_document(self.figures["p"].figure, edit)
+        pn.io.push_notebook(*self.panes)
+
+    def _draw(self) -> None:
+        """The selected point's orbit (as it is when the edit runs: the latest wins)."""
+        units = self.display.current
+        for f in self.figures.values():
+            f.show(self.sim, units)
+
+    def _draw_section(self) -> None:
+        self.section_figure.show(self.section, self.display.current)
+
+    def _draw_all(self) -> None:
+        self._draw()
+        self._draw_section()
 
     def _on_run(self, *events) -> None:
         """A new sweep: redraw the selected point after the spectra.
 
         On a server the run lands on a worker thread.  The update is queued on the document's
         event loop with a short delay: behind the spectra's redraw, and late enough that the
-        loop has written the spectra's patch to the websocket first (the four plot refreshes
-        hold the loop for 0.2-0.8 s here; run right after the redraw they delayed its
-        delivery by that much)."""
+        loop has written the spectra's patch to the websocket first (the time history is
+        simulated on the loop)."""
         doc = pn.state.curdoc
         if doc is not None and doc.session_context is not None:
             doc.add_timeout_callback(self._update, FLUSH_DELAY_MS)

@@ -115,5 +115,13 @@ def test_dashboard_tab_draws_the_engines_samples_offline():
         expected = hypoid.poincare_section(res.case, pt["frequency"], x0=(pt["end_p"], pt["end_v"]), points=300,
                                            settings=res.settings)
         np.testing.assert_array_equal(section, expected)
-        wait_until(lambda: page.locator(".poincare-section canvas").count() >= 2, what="section drawn")
+        # drawn in the page: the section figure's source holds the engine's points (dimensionless)
+        js_section = """() => { for (const doc of Bokeh.documents) { const f = doc.get_model_by_name('time-section');
+          if (!f) continue; const s = f.renderers[0].data_source;
+          const d = s.data instanceof Map ? Object.fromEntries(s.data) : s.data;
+          return [Array.from(d.x), Array.from(d.y)]; } return null; }"""
+        drawn = wait_until(lambda: (v := page.evaluate(js_section)) and len(v[0]) == len(expected) and v,
+                           what="section drawn", timeout=60)
+        np.testing.assert_array_equal(np.c_[drawn[0], drawn[1]], expected)
+        assert page.locator(".poincare-section canvas").count() >= 1
         assert page.errors == [] and external == []

@@ -210,21 +210,41 @@ def test_tap_selects_nearest_point_and_inspector_names_its_type(dash):
     assert pt["impact_type"].description in dash.inspector.text.object
     assert sim.stats["fd_std"] == pytest.approx(pt["fd_std"], rel=1e-6)
     # plotted: p with the backlash band, Fd with zero line, the phase plane, the spectrum
-    p_plot = dash.inspector.dmaps["p"][()]
-    band, curve = p_plot.get(0), p_plot.get(1)
-    assert (band.data[0], band.data[1]) == (-1, 1)
-    np.testing.assert_array_equal(curve.dimension_values(1), sim.p)
-    fd_plot = dash.inspector.dmaps["fd"][()]
-    assert fd_plot.get(0).data == 0
-    np.testing.assert_array_equal(fd_plot.get(1).dimension_values(1), sim.fd)
-    phase = dash.inspector.dmaps["phase"][()].get(1)
-    np.testing.assert_array_equal(phase.dimension_values(0), sim.p)
-    np.testing.assert_array_equal(phase.dimension_values(1), sim.dp)
-    spikes = dash.inspector.dmaps["spectrum"][()]
-    order = spikes.dimension_values(0)
-    assert order[np.argmax(spikes.dimension_values(1))] == pytest.approx(1.0)  # mesh harmonic dominates
+    figs = dash.inspector.figures
+    p_fig = figs["p"]
+    assert (p_fig.guides[0].bottom, p_fig.guides[0].top) == (-1, 1)
+    np.testing.assert_array_equal(p_fig.source.data["x"], sim.t)
+    np.testing.assert_array_equal(p_fig.source.data["y"], sim.p)
+    assert figs["fd"].guides[0].location == 0 and figs["fd"].guides[0].dimension == "width"
+    np.testing.assert_array_equal(figs["fd"].source.data["y"], sim.fd)
+    np.testing.assert_array_equal(figs["phase"].source.data["x"], sim.p)
+    np.testing.assert_array_equal(figs["phase"].source.data["y"], sim.dp)
+    # every range shows the whole orbit (fitted at each redraw)
+    for f in (p_fig, figs["fd"], figs["phase"]):
+        for ax in ("x", "y"):
+            rng, v = getattr(f.figure, f"{ax}_range"), np.asarray(f.source.data[ax])
+            assert rng.start <= v.min() < v.max() <= rng.end
+    spikes = figs["spectrum"].source.data
+    assert spikes["x"][np.argmax(spikes["y"])] == pytest.approx(1.0)  # mesh harmonic dominates
     # the selected point is ringed on both spectra
     assert _plotted(dash)["selected"]["frequency"] == [0.95]
+
+
+def test_inspector_redraw_rescans_no_models(dash, monkeypatch):
+    """A new point redraws the four figures through their data: no model reference changes, so
+    Bokeh never re-scans the document (four ~0.2 s scans per redraw with HoloViews panes)."""
+    from bokeh.document import Document
+
+    doc = Document()
+    doc.add_root(dash.inspector.__panel__().get_root(doc))
+    dash.selection.param.update(branch="up", w=1.0)  # the text pane's first update re-sends its stylesheets (Panel)
+    scans = []
+    monkeypatch.setattr(doc.models, "recompute", lambda: scans.append(1))
+    dash.selection.param.update(branch="down", w=0.95)
+    sim = dash.inspector.sim
+    assert sim.w == pytest.approx(0.95) and sim.impact == ImpactType.D
+    np.testing.assert_array_equal(dash.inspector.figures["p"].source.data["y"], sim.p)
+    assert scans == []
 
 
 def test_up_branch_point_from_the_paper(dash):

@@ -140,18 +140,17 @@ def test_inspector_and_gallery_follow_the_units(dash):
     assert ("p (µm, dynamic transmission error)", "p′ (m/s)") in labels
     assert ("t (ms)", "Fd (N, dynamic mesh force)") in labels
     assert dash.inspector.sim is sim  # the same time history, redrawn
-    p_plot = dash.inspector.dmaps["p"][()]
-    band, curve = p_plot.get(0), p_plot.get(1)
-    assert (band.data[0], band.data[1]) == (-50.0, 50.0)  # the backlash zone |p| < b = 50 µm
-    np.testing.assert_allclose(curve.dimension_values(1), sim.p * 50.0, rtol=1e-12)
-    np.testing.assert_allclose(curve.dimension_values(0), sim.t * 1e3 / OMEGA_N, rtol=1e-12)
-    spikes = dash.inspector.dmaps["spectrum"][()]
-    assert spikes.vdims[0].label == "|Fd| amplitude (N)"
+    p_fig = dash.inspector.figures["p"]
+    assert (p_fig.guides[0].bottom, p_fig.guides[0].top) == (-50.0, 50.0)  # the backlash zone |p| < b = 50 µm
+    np.testing.assert_allclose(p_fig.source.data["y"], sim.p * 50.0, rtol=1e-12)
+    np.testing.assert_allclose(p_fig.source.data["x"], sim.t * 1e3 / OMEGA_N, rtol=1e-12)
+    assert p_fig.figure.y_range.end >= float(np.max(sim.p)) * 50.0  # the range moved with the data
+    assert dash.inspector.figures["spectrum"].figure.yaxis[0].axis_label == "|Fd| amplitude (N)"
     layout = dash.gallery.build(dash.runner.run, dash.display.current)
     titles = [o.object for o in layout.objects if isinstance(o, pn.pane.Markdown)][1:]
     assert titles and all(" Hz (" in t and " rpm, ω/ωn " in t for t in titles)
-    hv_pane = layout.objects[2].objects[0]
-    assert hv_pane.object.get(1).kdims[0].label == "t (ms)"
+    p_pane = layout.objects[2].objects[0]
+    assert p_pane.object.xaxis[0].axis_label == "t (ms)"
     assert dash.sweeps == []
 
 

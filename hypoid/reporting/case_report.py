@@ -33,11 +33,11 @@ from hypoid.model.errors import ValidationError
 from hypoid.model.units import TABLE1_ASSUMPTIONS, PhysicalSystem
 from hypoid.numerics.impact import ImpactType
 from hypoid.numerics.tangent import MOTION_NAMES
-from hypoid.reporting import plots
 from hypoid.reporting.gallery import representatives
-from hypoid.reporting.offline import OfflineDocument, ensure_holoviews
+from hypoid.reporting.offline import OfflineDocument
 from hypoid.reporting.bifurcation_figure import BifurcationFigure
 from hypoid.reporting.spectrum_figure import SpectrumFigure
+from hypoid.reporting.time_figures import HEIGHT, history_figures
 from hypoid.solve.settings import SolverSettings
 from hypoid.solve.sweep import SweepResult, simulate, sweep
 
@@ -238,16 +238,11 @@ def add_impact_gallery(doc: OfflineDocument, result: SweepResult, periods: int =
     return sims
 
 
-def history_plots(sim, prefix: str = "", phase: bool = True, units: DisplayUnits = DIMENSIONLESS) -> list:
-    """p(t), Fd(t) (and the phase plane) of a simulation in ``units``, from the dashboard's plot
-    functions (their overlays carry the axis labels)."""
-
-    ensure_holoviews()
-    out = [plots.p_history(sim, title=f"{prefix}p(t)", units=units),
-           plots.fd_history(sim, title=f"{prefix}Fd(t)", units=units)]
-    if phase:
-        out.append(plots.phase_plane(sim, title=f"{prefix}phase plane", units=units))
-    return out
+def history_plots(sim, prefix: str = "", phase: bool = True, units: DisplayUnits = DIMENSIONLESS,
+                  height: int = HEIGHT) -> list:
+    """p(t), Fd(t) (and the phase plane) of a simulation in ``units``: the dashboard's figures."""
+    return history_figures(sim, prefix, units=units, kinds=("p", "fd", "phase") if phase else ("p", "fd"),
+                           height=height)
 
 
 def provenance_rows(settings: SolverSettings, frequencies: np.ndarray, directions, seconds: float,

@@ -82,7 +82,7 @@ def _time_domain(doc, rep: Reproduction, fig: str, branch: str, expected: dict, 
         ok = sim.impact.name == paper
         prefix = (f"Fig. {fig}({LETTERS[i]}, {LETTERS[n + i]}) ω {w:.2f}: {sim.impact.name} "
                   f"(paper {paper}{'' if ok else ', DIFFERS'}), ")
-        objs += [o.opts(height=220) for o in history_plots(sim, prefix, phase=False)]
+        objs += history_plots(sim, prefix, phase=False, height=220)
     doc.plots(objs, ncols=2)
 
 
