@@ -11,14 +11,16 @@ its fixed point is the periodic orbit.  It is taken only when provably equivalen
 the orbit through the fixed point stays in contact with a margin larger than a bound on the
 transient's excursion from it (``max_j |Phi^j e| * max_n |row 0 of the partial maps|``).
 
-Newton acceleration (``S_ACCELERATE``, RK4 only): after ``NEWTON_TRIES`` transient periods the
-shooting equation ``P^m(x) = x`` (m = 1, 2) is solved by Newton with the exact Jacobian of the
-period map (:func:`~hypoid.numerics.kernels.rk4_period`'s Jacobian option) from the current state.  The
-orbit replaces iterating only when it is stable, the current state lies where the map is linear
-about it to within the contraction margin, the transient is approaching it, the linearized
-transient would pass the stroboscopic test well within ``max_periods``, and the real transient,
-shadowed through its widest predicted swing, keeps the orbit's contact structure.  Otherwise
-the stroboscopic loop simply carries on; with ``S_ACCELERATE`` off it is the only path.
+Newton acceleration (``S_ACCELERATE``, RK4 only): the shooting equation ``P^m(x) = x``
+(m = 1, 2) is solved by Newton with the exact Jacobian of the period map
+(:func:`~hypoid.numerics.kernels.rk4_period`'s Jacobian option) from the start state (in a
+sweep, the previous frequency's orbit) and again after ``NEWTON_TRIES`` transient periods.  A
+stable orbit found is kept and every further period of the transient is checked against it.
+The orbit replaces iterating only when it is stable, the current state lies where the map is
+linear about it to within the contraction margin, the transient is approaching it, the
+linearized transient would pass the stroboscopic test well within ``max_periods``, and the real
+transient, shadowed through its widest predicted swing, keeps the orbit's contact structure.
+Otherwise the stroboscopic loop simply carries on; with ``S_ACCELERATE`` off it is the only path.
 """
 from __future__ import annotations
 
@@ -267,6 +269,93 @@ def widest_deviation(J, e0, e1):
 
 
 @njit(cache=True, nogil=True)
+def newton_candidate(x, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs, c_end, c_J, c_ps, c_pts,
+                     c_res, c_rho, x_first):
+    """Newton on ``P^m(x) = x`` from ``x``; a stable orbit of order ``m`` goes into slot ``m - 1``
+    of the candidate arrays (``cand[m - 1] = 1``; see :func:`newton_orbit` for what each holds).
+
+    Returns ``(found, periods)``: ``found`` is 1 for a stored stable orbit, 0 when Newton fails
+    or the orbit is unstable (never the attractor the sweep reaches), -1 for a stable orbit of
+    lower order (its m points not distinct: the lower order has it).
+    """
+    i = m - 1
+    xs = c_xs[i]
+    xs[0] = x[0]
+    xs[1] = x[1]
+    ok, res, used = newton_orbit(xs, prm, w, h, table, maps, built, shift, m, tol, c_ps[i], c_pts[i],
+                                 c_end[i], c_J[i], x_first)
+    cand[i] = 0
+    if not ok:
+        return 0, used
+    rho = spectral_radius(c_J[i])
+    if not rho < 1.0:
+        return 0, used
+    scale = 1.0 + max(abs(xs[0]), abs(xs[1]))
+    for j in range(1, m):
+        if max(abs(c_pts[i, j, 0] - xs[0]), abs(c_pts[i, j, 1] - xs[1])) <= DISTINCT_POINTS * scale:
+            return -1, used
+    c_res[i] = res
+    c_rho[i] = rho
+    cand[i] = 1
+    return 1, used
+
+
+@njit(cache=True, nogil=True)
+def in_linear_region(x, x_next, xs, J, rho):
+    """``|P^m(x) - xs - J (x - xs)| <= (1 - rho) |x - xs| / 2``: the first condition of
+    :func:`accept_newton`, alone (``x_next = P^m(x)``)."""
+    e0 = x[0] - xs[0]
+    e1 = x[1] - xs[1]
+    l0 = x_next[0] - xs[0] - (J[0, 0] * e0 + J[0, 1] * e1)
+    l1 = x_next[1] - xs[1] - (J[1, 0] * e0 + J[1, 1] * e1)
+    return np.sqrt(l0 * l0 + l1 * l1) <= 0.5 * (1.0 - rho) * np.sqrt(e0 * e0 + e1 * e1)
+
+
+@njit(cache=True, nogil=True)
+def shadow_transient(x, xs, J, rho, ps_orbit, m, k, tol_abs, max_periods, prm, w, h, table, maps, built,
+                     shift, pstats, strobe):
+    """Shadow the real transient from ``x`` (period ``k``) through its widest predicted swing.
+
+    Every block of ``m`` periods must keep the orbit's contact structure (regimes visited and
+    switch count per period, ``ps_orbit``) and follow the linear model about ``xs``.  This is
+    where a transient that loses contact later (or finds another attractor) is caught; the
+    periods integrated here are the plain path's own transient (``x``, ``pstats``, ``strobe``
+    advance), so declining costs nothing.  Returns ``(good, k)``.
+    """
+    empty = np.zeros((0, 3))
+    nojac = np.zeros((0, 2))
+    e0 = x[0] - xs[0]
+    e1 = x[1] - xs[1]
+    y0, y1, jw = widest_deviation(J, e0, e1)
+    widest = np.sqrt(y0 * y0 + y1 * y1)
+    i = 0
+    good = True
+    while good:
+        e0 = x[0] - xs[0]
+        e1 = x[1] - xs[1]
+        dev = np.sqrt(e0 * e0 + e1 * e1)
+        if dev <= tol_abs or (i > jw and dev <= 0.25 * widest):
+            break
+        if k + 2 * m > max_periods:
+            return False, k
+        for j in range(m):
+            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0, nojac)
+            k += 1
+            strobe[k, 0] = x[0]
+            strobe[k, 1] = x[1]
+            if (pstats[k - 1, PS_MASK] != ps_orbit[j, PS_MASK]
+                    or pstats[k - 1, PS_EVENTS] != ps_orbit[j, PS_EVENTS]
+                    or not abs(x[0]) < DIVERGENCE_BOUND):
+                good = False
+        l0 = x[0] - xs[0] - (J[0, 0] * e0 + J[0, 1] * e1)
+        l1 = x[1] - xs[1] - (J[1, 0] * e0 + J[1, 1] * e1)
+        if not np.sqrt(l0 * l0 + l1 * l1) <= 0.5 * (1.0 - rho) * dev:
+            good = False
+        i += 1
+    return good, k
+
+
+@njit(cache=True, nogil=True)
 def contact_fixed_point(x, r, prm, w, h, table, maps, built, shift, tol, ps, xs, phi):
     """The periodic orbit of contact regime ``r`` (+-1), if iterating from ``x`` provably reaches it.
 
@@ -398,12 +487,19 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
     accelerate = settings[S_ACCELERATE] > 0.0 and method == METHOD_RK4
     n_try = 0
     newton_periods = 0
-    xs = np.empty(2)
-    x_end = np.empty(2)
     x_first = np.empty(2)
-    Jn = np.empty((2, 2))
-    ps_win = np.empty((NEWTON_MAX_ORDER, NPS))
-    pts = np.empty((NEWTON_MAX_ORDER, 2))
+    # Stable Newton orbits not (yet) accepted, one slot per order m (newton_candidate): every
+    # further period of the transient is checked against them, so a transient that was not
+    # yet approaching at the Newton try is taken as soon as it is, without solving again.
+    cand = np.zeros(NEWTON_MAX_ORDER, dtype=np.int64)
+    c_xs = np.empty((NEWTON_MAX_ORDER, 2))
+    c_end = np.empty((NEWTON_MAX_ORDER, 2))
+    c_J = np.empty((NEWTON_MAX_ORDER, 2, 2))
+    c_ps = np.empty((NEWTON_MAX_ORDER, NEWTON_MAX_ORDER, NPS))
+    c_pts = np.empty((NEWTON_MAX_ORDER, NEWTON_MAX_ORDER, 2))
+    c_res = np.empty(NEWTON_MAX_ORDER)
+    c_rho = np.empty(NEWTON_MAX_ORDER)
+    n_order = min(NEWTON_MAX_ORDER, max_order)
     # the steady orbit's stroboscopic points, orbit[i] = the state i periods before the end
     orbit = np.empty((max(max_order, NEWTON_MAX_ORDER), 2))
     # Tangent dynamics (numerics/tangent.py) over the last n_lyap periods (+ BURN) that the loop
@@ -428,6 +524,18 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
             residual, order, status = dev, 1, STATUS_OK
             win_lo, win_hi = k, k + 1
             stats[ST_TRANSIENT] = k
+    if accelerate and status != STATUS_OK:
+        # In a sweep the start state is the previous frequency's orbit, close to this one's
+        # when the branch goes on: solving from it at once lets the per-period check take the
+        # orbit as soon as the transient is seen approaching it (period 2 and on).
+        for m in range(1, n_order + 1):
+            if m > max_periods:
+                break
+            found, used = newton_candidate(x, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs, c_end,
+                                           c_J, c_ps, c_pts, c_res, c_rho, x_first)
+            newton_periods += used
+            if found != 0:
+                break
     while k < max_periods and status != STATUS_OK:
         if method == METHOD_RK4:
             tangent = k >= tan_start
@@ -457,95 +565,81 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
                 win_lo, win_hi = k, k + 1
                 stats[ST_TRANSIENT] = k
                 break
-        if accelerate and n_try < len(NEWTON_TRIES) and k >= NEWTON_TRIES[n_try]:
-            k_before = k
-            while n_try < len(NEWTON_TRIES) and NEWTON_TRIES[n_try] <= k:
-                n_try += 1
-            accepted = False
-            for m in range(1, min(NEWTON_MAX_ORDER, max_order) + 1):
-                if k - m < 0 or k + m > max_periods:
-                    break
-                xs[0] = x[0]
-                xs[1] = x[1]
-                ok, res, used = newton_orbit(xs, prm, w, h, table, maps, built, shift, m, tol,
-                                             ps_win, pts, x_end, Jn, x_first)
-                newton_periods += used
-                if not ok:
-                    continue
-                rho = spectral_radius(Jn)
-                if not rho < 1.0:
-                    continue  # an unstable orbit: not the attractor the sweep reaches
-                scale = 1.0 + max(abs(xs[0]), abs(xs[1]))
-                if m > 1:
-                    distinct = True
-                    for j in range(1, m):
-                        if max(abs(pts[j, 0] - xs[0]), abs(pts[j, 1] - xs[1])) <= DISTINCT_POINTS * scale:
-                            distinct = False
-                    if not distinct:
-                        break  # a stable orbit of lower order: already tried and declined
-                good = accept_newton(x, strobe[k - m], x_first, xs, Jn, rho, m, k, tol * scale, max_periods)
-                if good:
-                    # Shadow the real transient through its widest predicted swing: every block
-                    # of m periods must keep the orbit's contact structure (regimes visited and
-                    # switch count per period) and follow the linear model.  This is where a
-                    # transient that loses contact later (or finds another attractor) is caught;
-                    # the periods integrated here are the plain path's own transient, so
-                    # declining costs only the Newton evaluations.
-                    e0 = x[0] - xs[0]
-                    e1 = x[1] - xs[1]
-                    y0, y1, jw = widest_deviation(Jn, e0, e1)
-                    widest = np.sqrt(y0 * y0 + y1 * y1)
-                    i = 0
-                    while good:
-                        e0 = x[0] - xs[0]
-                        e1 = x[1] - xs[1]
-                        dev = np.sqrt(e0 * e0 + e1 * e1)
-                        if dev <= tol * scale or (i > jw and dev <= 0.25 * widest):
+        if accelerate:
+            take = 0  # the order m of a candidate accepted at this period
+            if n_try < len(NEWTON_TRIES) and k >= NEWTON_TRIES[n_try]:
+                while n_try < len(NEWTON_TRIES) and NEWTON_TRIES[n_try] <= k:
+                    n_try += 1
+                for m in range(1, n_order + 1):
+                    if k - m < 0 or k + m > max_periods:
+                        break
+                    i = m - 1
+                    if cand[i] == 1 and k >= 2 * m and in_linear_region(strobe[k - 2 * m], strobe[k - m],
+                                                                       c_xs[i], c_J[i], c_rho[i]):
+                        # the transient is in a stored orbit's linear region: Newton from x
+                        # would find that orbit again (the per-period check below covers it)
+                        if m == 1:
                             break
-                        if k + 2 * m > max_periods:
-                            good = False
+                        continue
+                    found, used = newton_candidate(x, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs,
+                                                   c_end, c_J, c_ps, c_pts, c_res, c_rho, x_first)
+                    newton_periods += used
+                    if found == -1:
+                        break  # a stable orbit of lower order: already tried
+                    if found == 0:
+                        continue
+                    scale = 1.0 + max(abs(c_xs[i, 0]), abs(c_xs[i, 1]))
+                    if accept_newton(x, strobe[k - m], x_first, c_xs[i], c_J[i], c_rho[i], m, k, tol * scale,
+                                     max_periods):
+                        take = m
+                        break
+                    if m == 1 and in_linear_region(x, x_first, c_xs[i], c_J[i], c_rho[i]):
+                        # x is where the map is linear about a stable period-1 orbit, which
+                        # iterating then reaches: no period-2 attractor to look for from here
+                        break
+            if take == 0:
+                for m in range(1, n_order + 1):
+                    i = m - 1
+                    if cand[i] == 1 and k >= 2 * m and k + m <= max_periods:
+                        scale = 1.0 + max(abs(c_xs[i, 0]), abs(c_xs[i, 1]))
+                        if accept_newton(strobe[k - m], strobe[k - 2 * m], strobe[k], c_xs[i], c_J[i], c_rho[i], m,
+                                         k - m, tol * scale, max_periods):
+                            take = m
                             break
-                        for j in range(m):
-                            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C,
-                                       pstats[k], empty, 0, nojac)
-                            k += 1
-                            strobe[k, 0] = x[0]
-                            strobe[k, 1] = x[1]
-                            if (pstats[k - 1, PS_MASK] != ps_win[j, PS_MASK]
-                                    or pstats[k - 1, PS_EVENTS] != ps_win[j, PS_EVENTS]
-                                    or not abs(x[0]) < DIVERGENCE_BOUND):
-                                good = False
-                        l0 = x[0] - xs[0] - (Jn[0, 0] * e0 + Jn[0, 1] * e1)
-                        l1 = x[1] - xs[1] - (Jn[1, 0] * e0 + Jn[1, 1] * e1)
-                        if not np.sqrt(l0 * l0 + l1 * l1) <= 0.5 * (1.0 - rho) * dev:
-                            good = False
-                        i += 1
+            if take > 0:
+                m = take
+                i = m - 1
+                scale = 1.0 + max(abs(c_xs[i, 0]), abs(c_xs[i, 1]))
+                k_before = k
+                good, k = shadow_transient(x, c_xs[i], c_J[i], c_rho[i], c_ps[i], m, k, tol * scale, max_periods,
+                                           prm, w, h, table, maps, built, shift, pstats, strobe)
                 if good:
                     for j in range(m):
                         for q in range(NPS):
-                            pstats[k + j, q] = ps_win[j, q]
-                    x[0] = x_end[0]
-                    x[1] = x_end[1]
-                    orbit[0, 0] = x_end[0]
-                    orbit[0, 1] = x_end[1]
+                            pstats[k + j, q] = c_ps[i, j, q]
+                    x[0] = c_end[i, 0]
+                    x[1] = c_end[i, 1]
+                    orbit[0, 0] = c_end[i, 0]
+                    orbit[0, 1] = c_end[i, 1]
                     for j in range(1, m):
-                        orbit[j, 0] = pts[m - j, 0]
-                        orbit[j, 1] = pts[m - j, 1]
-                    residual = res if m == 1 else max(abs(pts[1, 0] - xs[0]), abs(pts[1, 1] - xs[1])) / scale
-                    rho_orbit = rho
+                        orbit[j, 0] = c_pts[i, m - j, 0]
+                        orbit[j, 1] = c_pts[i, m - j, 1]
+                    if m == 1:
+                        residual = c_res[i]
+                    else:
+                        residual = max(abs(c_pts[i, 1, 0] - c_xs[i, 0]), abs(c_pts[i, 1, 1] - c_xs[i, 1])) / scale
+                    rho_orbit = c_rho[i]
                     order = m
                     win_lo = k
                     win_hi = k + m
                     status = STATUS_OK
                     stats[ST_TRANSIENT] = k + newton_periods - m
-                    accepted = True
                     break
-                # declined (another attractor, or not reached yet): a period-m orbit the
-                # transient does approach may still exist, so the next order is tried too
-            if accepted:
-                break
-            if k != k_before:
-                tan_first = -1  # the shadowing periods ran without the tangent: restart it
+                # declined (the transient leaves the orbit's contact structure or its linear
+                # model): the candidate is dropped; a later Newton try may find it again
+                cand[i] = 0
+                if k != k_before:
+                    tan_first = -1  # the shadowing periods ran without the tangent: restart it
         if k >= min_periods:
             scale = 1.0 + max(abs(x[0]), abs(x[1]))
             for m in range(1, max_order + 1):
