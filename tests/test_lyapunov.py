@@ -108,9 +108,13 @@ def test_chaotic_point_exponent_agrees_with_two_trajectory_dop853():
     # extrapolated; zeta 0.005; w 0.62 up; bounded, p within 0.27..3.75; still chaotic with
     # 3,000 periods).  Independent estimate: Benettin's two trajectories with the DOP853
     # reference from the sweep's end state, the neighbour renormalised to 1e-8 every period.
+    # The settledness test at the default lyapunov_tol (halves of the 256-period window within
+    # 1e-3) is a coin toss on a chaotic trajectory: with the start state of w = 0.61 moved by
+    # 1e-15 relative, 5 of 6 runs of 91db06b read 'not_converged' at 0.62.  At 1e-2 (still far
+    # below the exponent, ~0.048) 12 of 12 such runs read 'chaotic'.
     case = hypoid.LoadCase.from_table(0.5, zeta=0.005, extrapolate=True)
     w = 0.62
-    pt = hypoid.sweep(case, hypoid.frequency_grid(0.1, w, 0.01), direction="up").point("up", w)
+    pt = hypoid.sweep(case, hypoid.frequency_grid(0.1, w, 0.01), direction="up", lyapunov_tol=1e-2).point("up", w)
     assert pt["motion"] == MOTION_NAMES.index("chaotic") and pt["p_max"] < 10
     T, d0 = 2 * np.pi / w, 1e-8
 
