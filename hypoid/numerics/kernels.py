@@ -356,20 +356,29 @@ def point_values(p, v, r, table, j, prm):
 
 
 @njit(cache=True, nogil=True)
-def quad_add(ps, s, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift):
-    """Add the integrals over a sub-interval of length ``s`` inside one regime.
+def quad_terms(s, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift):
+    """The integrals of Fd, (Fd - shift)^2 and L Fd over a sub-interval of length ``s`` inside
+    one regime.
 
     Corrected trapezoid rule (Euler-Maclaurin with exact end derivatives): exact for cubics,
     4th order like RK4, and never straddles a contact switch, where Fd jumps.
     """
     c = s * s / 12.0
-    ps[PS_IFD] += 0.5 * s * (fd0 + fd1) + c * (dfd0 - dfd1)
+    ifd = 0.5 * s * (fd0 + fd1) + c * (dfd0 - dfd1)
     g0 = fd0 - shift
     g1 = fd1 - shift
-    ps[PS_IFD2] += 0.5 * s * (g0 * g0 + g1 * g1) + c * (2.0 * g0 * dfd0 - 2.0 * g1 * dfd1)
-    ps[PS_ILFD] += 0.5 * s * (l0 * fd0 + l1 * fd1) + c * (
-        dl0 * fd0 + l0 * dfd0 - dl1 * fd1 - l1 * dfd1
-    )
+    ifd2 = 0.5 * s * (g0 * g0 + g1 * g1) + c * (2.0 * g0 * dfd0 - 2.0 * g1 * dfd1)
+    ilfd = 0.5 * s * (l0 * fd0 + l1 * fd1) + c * (dl0 * fd0 + l0 * dfd0 - dl1 * fd1 - l1 * dfd1)
+    return ifd, ifd2, ilfd
+
+
+@njit(cache=True, nogil=True)
+def quad_add(ps, s, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift):
+    """Add :func:`quad_terms` to a period record."""
+    ifd, ifd2, ilfd = quad_terms(s, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
+    ps[PS_IFD] += ifd
+    ps[PS_IFD2] += ifd2
+    ps[PS_ILFD] += ilfd
 
 
 @njit(cache=True, nogil=True)
@@ -386,16 +395,24 @@ def reset_period_stats(ps):
 
 
 @njit(cache=True, nogil=True)
+def observe_values(fdmin, fdmax, pmin, pmax, mask, p, fd, r):
+    """The running extrema and regime mask after one observed state."""
+    if fd < fdmin:
+        fdmin = fd
+    if fd > fdmax:
+        fdmax = fd
+    if p < pmin:
+        pmin = p
+    if p > pmax:
+        pmax = p
+    return fdmin, fdmax, pmin, pmax, mask | regime_bit(r)
+
+
+@njit(cache=True, nogil=True)
 def observe(ps, p, fd, r):
-    if fd < ps[PS_FDMIN]:
-        ps[PS_FDMIN] = fd
-    if fd > ps[PS_FDMAX]:
-        ps[PS_FDMAX] = fd
-    if p < ps[PS_PMIN]:
-        ps[PS_PMIN] = p
-    if p > ps[PS_PMAX]:
-        ps[PS_PMAX] = p
-    ps[PS_MASK] = float(int(ps[PS_MASK]) | regime_bit(r))
+    (ps[PS_FDMIN], ps[PS_FDMAX], ps[PS_PMIN], ps[PS_PMAX], mask) = observe_values(
+        ps[PS_FDMIN], ps[PS_FDMAX], ps[PS_PMIN], ps[PS_PMAX], int(ps[PS_MASK]), p, fd, r)
+    ps[PS_MASK] = float(mask)
 
 
 @njit(cache=True, nogil=True)
@@ -448,7 +465,7 @@ HERMITE_SLOPE_WEIGHT = 4.0 / 27.0
 
 
 @njit(cache=True, nogil=True)
-def observe_step(ps, p0, v0, p1, v1, s, r):
+def observe_step_values(pmin, pmax, m, p0, v0, p1, v1, s, r):
     """Fold the in-step extrema of p over a (sub-)step of length ``s`` in regime ``r`` into the
     period record: p_min / p_max from the Hermite interpolant, and the regime bit of a grazing
     excursion that leaves the regime and comes back inside the step (the step's ends, all the
@@ -459,14 +476,15 @@ def observe_step(ps, p0, v0, p1, v1, s, r):
     by a rounding margin far above the cubic's evaluation error, stays inside the running p range
     and on the step's side of every contact boundary not yet flagged, the extrema are not solved
     for (the record is then exactly what solving would have left).
+
+    Returns the updated ``(p_min, p_max, mask)``.
     """
     d0 = v0 * s
     d1 = v1 * s
     spread = HERMITE_SLOPE_WEIGHT * (abs(d0) + abs(d1)) + 1e-13 * (abs(p0) + abs(p1) + abs(d0) + abs(d1))
     lb = min(p0, p1) - spread
     ub = max(p0, p1) + spread
-    if lb >= ps[PS_PMIN] and ub <= ps[PS_PMAX]:
-        m = int(ps[PS_MASK])
+    if lb >= pmin and ub <= pmax:
         if r > 0:
             quiet = lb >= 1.0 or (m & BIT_GAP) != 0
         elif r < 0:
@@ -474,13 +492,12 @@ def observe_step(ps, p0, v0, p1, v1, s, r):
         else:
             quiet = (ub < 1.0 or (m & BIT_DRIVE) != 0) and (lb > -1.0 or (m & BIT_BACK) != 0)
         if quiet:
-            return
+            return pmin, pmax, m
     lo, _, hi, _ = hermite_extrema(p0, d0, p1, d1)
-    if lo < ps[PS_PMIN]:
-        ps[PS_PMIN] = lo
-    if hi > ps[PS_PMAX]:
-        ps[PS_PMAX] = hi
-    m = int(ps[PS_MASK])
+    if lo < pmin:
+        pmin = lo
+    if hi > pmax:
+        pmax = hi
     if r > 0 and lo < 1.0:
         m |= BIT_GAP
     elif r < 0 and hi > -1.0:
@@ -490,6 +507,14 @@ def observe_step(ps, p0, v0, p1, v1, s, r):
             m |= BIT_DRIVE
         if lo <= -1.0:
             m |= BIT_BACK
+    return pmin, pmax, m
+
+
+@njit(cache=True, nogil=True)
+def observe_step(ps, p0, v0, p1, v1, s, r):
+    """:func:`observe_step_values` on a period record."""
+    ps[PS_PMIN], ps[PS_PMAX], m = observe_step_values(ps[PS_PMIN], ps[PS_PMAX], int(ps[PS_MASK]), p0, v0, p1, v1,
+                                                      s, r)
     ps[PS_MASK] = float(m)
 
 
@@ -618,8 +643,13 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     jac = J.shape[0] > 0
     stats = ps.shape[0] > 0
     values = stats or record  # Fd at the grid points is wanted
-    if stats:
-        reset_period_stats(ps)
+    # the period record is accumulated in locals and stored once at the end: array elements
+    # updated in the step loop are reloaded and stored at every step (they may alias the others)
+    ifd = ifd2 = ilfd = 0.0
+    fdmin = pmin = np.inf
+    fdmax = pmax = -np.inf
+    mask = 0
+    events = 0
     s = C.shape[0]
     stage_cf, K, ytmp, y = stage_workspace(s)
     yout = np.zeros(NSTATE)
@@ -638,7 +668,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     if values:
         fd0, dfd0, l0, dl0 = point_values(p, v, r, table, 0, prm)
     if stats:
-        observe(ps, p, fd0, r)
+        fdmin, fdmax, pmin, pmax, mask = observe_values(fdmin, fdmax, pmin, pmax, mask, p, fd0, r)
     for n in range(n_steps):
         if record:
             rec[rec_off + n, 0] = p
@@ -657,7 +687,10 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
             if values:
                 fd1, dfd1, l1, dl1 = point_values(p1, v1, r, table, j1, prm)
             if stats:
-                quad_add(ps, h, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
+                a0, a1, a2 = quad_terms(h, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
+                ifd += a0
+                ifd2 += a1
+                ilfd += a2
             if jac:
                 j00 = m0 * J[0, 0] + m1 * J[1, 0]
                 j01 = m0 * J[0, 1] + m1 * J[1, 1]
@@ -665,7 +698,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                 j11 = m2 * J[0, 1] + m3 * J[1, 1]
                 J[0, 0], J[0, 1], J[1, 0], J[1, 1] = j00, j01, j10, j11
             if stats:
-                observe_step(ps, p, v, p1, v1, h, r)
+                pmin, pmax, mask = observe_step_values(pmin, pmax, mask, p, v, p1, v1, h, r)
         else:
             t_n = n * h
             tau = 0.0
@@ -687,7 +720,10 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                     if values:
                         fd1, dfd1, l1, dl1 = point_values(pb, vb, ra, table, j1, prm)
                     if stats:
-                        quad_add(ps, rem, fda, dfda, la, dla, fd1, dfd1, l1, dl1, shift)
+                        a0, a1, a2 = quad_terms(rem, fda, dfda, la, dla, fd1, dfd1, l1, dl1, shift)
+                        ifd += a0
+                        ifd2 += a1
+                        ilfd += a2
                     if jac:
                         if n_switch == 0:
                             # the full affine step was accepted as is
@@ -707,7 +743,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                                 for j in range(2):
                                     J[i, j] = Ja[i, j]
                     if stats and rem > 1e-13 * h:
-                        observe_step(ps, pa, va, pb, vb, rem, ra)
+                        pmin, pmax, mask = observe_step_values(pmin, pmax, mask, pa, va, pb, vb, rem, ra)
                     p1 = pb
                     v1 = vb
                     r = ra
@@ -736,13 +772,16 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                     t_e = t_n + tau + theta * rem
                     coefficient_row(t_e, w, prm, cfe[0])
                     fde, dfde, le, dle = point_values(b, ve, ra, cfe, 0, prm)
-                    quad_add(ps, theta * rem, fda, dfda, la, dla, fde, dfde, le, dle, shift)
-                    observe(ps, b, fde, ra)
+                    a0, a1, a2 = quad_terms(theta * rem, fda, dfda, la, dla, fde, dfde, le, dle, shift)
+                    ifd += a0
+                    ifd2 += a1
+                    ilfd += a2
+                    fdmin, fdmax, pmin, pmax, mask = observe_values(fdmin, fdmax, pmin, pmax, mask, b, fde, ra)
                 ra = regime_after(ra, b)
                 if stats:
-                    ps[PS_EVENTS] += 1.0
+                    events += 1
                     fda, dfda, la, dla = point_values(b, ve, ra, cfe, 0, prm)
-                    observe(ps, b, fda, ra)
+                    fdmin, fdmax, pmin, pmax, mask = observe_values(fdmin, fdmax, pmin, pmax, mask, b, fda, ra)
                 tau += theta * rem
                 pa = b
                 va = ve
@@ -766,7 +805,17 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
             # the step's end values (point_values at (p, v, r), computed above) start the next
             fd0, dfd0, l0, dl0 = fd1, dfd1, l1, dl1
         if stats:
-            observe(ps, p, fd0, r)
+            fdmin, fdmax, pmin, pmax, mask = observe_values(fdmin, fdmax, pmin, pmax, mask, p, fd0, r)
+    if stats:
+        ps[PS_IFD] = ifd
+        ps[PS_IFD2] = ifd2
+        ps[PS_ILFD] = ilfd
+        ps[PS_FDMIN] = fdmin
+        ps[PS_FDMAX] = fdmax
+        ps[PS_PMIN] = pmin
+        ps[PS_PMAX] = pmax
+        ps[PS_MASK] = float(mask)
+        ps[PS_EVENTS] = float(events)
     x[0] = p
     x[1] = v
     return r

@@ -597,7 +597,9 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
                         # x is where the map is linear about a stable period-1 orbit, which
                         # iterating then reaches: no period-2 attractor to look for from here
                         break
-            if take == 0:
+            if take == 0 and k < tan_start:
+                # (not inside the tangent window: a declined shadowing there would cut the run
+                # of tangent periods a point that never settles takes its exponent from)
                 for m in range(1, n_order + 1):
                     i = m - 1
                     if cand[i] == 1 and k >= 2 * m and k + m <= max_periods:
