@@ -95,6 +95,10 @@ NEWTON_TOL_FRACTION = 1e-3
 #: the linearized transient) within this fraction of ``max_periods``: the stroboscopic verdict
 #: on slow points (multipliers near the unit circle) is left to the stroboscopic detector.
 NEWTON_HORIZON = 0.8
+#: The shadowing (:func:`shadow_transient`) ends past the widest predicted swing once the real
+#: deviation has shrunk below this fraction of it (0.25 before: ~4 periods more per impacting
+#: point at a multiplier ~0.83, with the same verdicts on all five loads and the damping study).
+SHADOW_FRACTION = 0.5
 
 
 @njit(cache=True, nogil=True)
@@ -317,7 +321,8 @@ def shadow_transient(x, xs, J, rho, ps_orbit, m, k, tol_abs, max_periods, prm, w
     """Shadow the real transient from ``x`` (period ``k``) through its widest predicted swing.
 
     Every block of ``m`` periods must keep the orbit's contact structure (regimes visited and
-    switch count per period, ``ps_orbit``) and follow the linear model about ``xs``.  This is
+    switch count per period, ``ps_orbit``) and follow the linear model about ``xs``, until past
+    the widest swing the deviation is below ``SHADOW_FRACTION`` of it.  This is
     where a transient that loses contact later (or finds another attractor) is caught; the
     periods integrated here are the plain path's own transient (``x``, ``pstats``, ``strobe``
     advance), so declining costs nothing.  Returns ``(good, k)``.
@@ -334,7 +339,7 @@ def shadow_transient(x, xs, J, rho, ps_orbit, m, k, tol_abs, max_periods, prm, w
         e0 = x[0] - xs[0]
         e1 = x[1] - xs[1]
         dev = np.sqrt(e0 * e0 + e1 * e1)
-        if dev <= tol_abs or (i > jw and dev <= 0.25 * widest):
+        if dev <= tol_abs or (i > jw and dev <= SHADOW_FRACTION * widest):
             break
         if k + 2 * m > max_periods:
             return False, k
