@@ -110,36 +110,43 @@ class SweepResult:
     @classmethod
     def from_arrays(cls, case: LoadCase, settings: SolverSettings, frequencies: np.ndarray,
                     branches: dict[str, tuple[np.ndarray, ...]]) -> "SweepResult":
-        """From per-direction ``(stats, end states[, samples[n, K, 2]])`` kernel arrays."""
+        """From per-direction ``(stats, end states[, samples[n, K, 2]])`` kernel arrays.
+
+        Built from :class:`xarray.Variable` objects that carry their attributes (~1 ms; setting
+        them afterwards through ``ds[name].attrs`` built a DataArray per variable, ~3 ms of a
+        sweep that is ~30 ms in all)."""
         dirs = [d for d in DIRECTIONS if d in branches]
+        dims = ("direction", "frequency")
+
+        def var(name, dims_, arr, extra=None):
+            long_name, units = {**_VAR_ATTRS, **SAMPLE_VARS}[name]
+            return xr.Variable(dims_, arr, {"long_name": long_name, "units": units, **(extra or {})})
+
+        flags = {"impact": {"flag_values": np.arange(7, dtype="int8"),
+                            "flag_meanings": " ".join(t.name for t in ImpactType)},
+                 "motion": {"flag_values": np.arange(len(MOTION_NAMES), dtype="int8"),
+                            "flag_meanings": " ".join(MOTION_NAMES)}}
         data = {}
         for j, name in enumerate(sk.STAT_NAMES):
             arr = np.stack([branches[d][0][:, j] for d in dirs])
             if name in _INT_VARS:
                 arr = np.where(np.isfinite(arr), arr, 0).astype(_INT_VARS[name])
-            data[name] = (("direction", "frequency"), arr)
-        data["end_p"] = (("direction", "frequency"), np.stack([branches[d][1][:, 0] for d in dirs]))
-        data["end_v"] = (("direction", "frequency"), np.stack([branches[d][1][:, 1] for d in dirs]))
+            data[name] = var(name, dims, arr, flags.get(name))
+        data["end_p"] = var("end_p", dims, np.stack([branches[d][1][:, 0] for d in dirs]))
+        data["end_v"] = var("end_v", dims, np.stack([branches[d][1][:, 1] for d in dirs]))
         n_samples = min(branches[d][2].shape[1] if len(branches[d]) > 2 else 0 for d in dirs)
+        coords = {"direction": ("direction", list(dirs)),
+                  "frequency": ("frequency", frequencies,
+                                {"long_name": "Dimensionless mesh frequency ω/ωn", "units": "–"})}
         if n_samples:
             for j, name in enumerate(SAMPLE_VARS):
-                data[name] = (("direction", "frequency", "sample"),
-                              np.stack([branches[d][2][:, -n_samples:, j] for d in dirs]))
-        ds = xr.Dataset(data, coords={"direction": list(dirs), "frequency": frequencies})
-        for name, (long_name, units) in {**_VAR_ATTRS, **SAMPLE_VARS}.items():
-            if name in ds:
-                ds[name].attrs.update(long_name=long_name, units=units)
-        if n_samples:
-            ds = ds.assign_coords(sample=np.arange(n_samples - 1, -1, -1, dtype="int32") * -1)
-            ds["sample"].attrs.update(
-                long_name="Mesh period of the sample relative to the end of the steady window "
-                          "(0: the end state; a period-m orbit repeats every m samples)",
-                units="mesh cycles")
-        ds["impact"].attrs.update(flag_values=np.arange(7, dtype="int8"),
-                                  flag_meanings=" ".join(t.name for t in ImpactType))
-        ds["motion"].attrs.update(flag_values=np.arange(len(MOTION_NAMES), dtype="int8"),
-                                  flag_meanings=" ".join(MOTION_NAMES))
-        ds["frequency"].attrs.update(long_name="Dimensionless mesh frequency ω/ωn", units="–")
+                data[name] = var(name, dims + ("sample",),
+                                 np.stack([branches[d][2][:, -n_samples:, j] for d in dirs]))
+            coords["sample"] = ("sample", np.arange(n_samples - 1, -1, -1, dtype="int32") * -1, {
+                "long_name": "Mesh period of the sample relative to the end of the steady window "
+                             "(0: the end state; a period-m orbit repeats every m samples)",
+                "units": "mesh cycles"})
+        ds = xr.Dataset(data, coords=coords)
         ds.attrs.update(
             title="hypoid frequency sweep",
             hypoid_version=_version(),
