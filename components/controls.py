@@ -24,6 +24,26 @@ from .lifecycle import release_links
 from .parameters import (MAX_UI_HARMONICS, QUANTITIES, SYMBOLS, SweepParameters, amp_name, phase_name)
 from .text import literal, markdown_literal
 
+
+class ReleasedFloatSlider(pn.widgets.FloatSlider):
+    """A float slider whose release reaches the server's handlers at once.
+
+    A served Panel widget waits 50 ms before handling a change from the page (``Syncable._debounce``),
+    to gather changes that arrive together; a slider's release is one change (``value``, then
+    ``value_throttled`` 1-2 ms later, handled together either way), and those 50 ms stood before
+    every sweep of a load or damping step (measured in the served page's timeline).  Panel's own
+    ``_priority_changes`` hook handles the listed properties without the wait (as its ``Tabulator``
+    does for edits).  While dragging, ``value`` changes move the slider only: the parameters
+    follow ``value_throttled``."""
+
+    _priority_changes = ["value", "value_throttled"]
+
+
+class ReleasedRangeSlider(pn.widgets.RangeSlider):
+    """A range slider whose release reaches the server at once (see :class:`ReleasedFloatSlider`)."""
+
+    _priority_changes = ["value", "value_throttled"]
+
 #: Slider ranges per quantity (soft: what the slider spans; the typed value may go to the
 #: engine's hard bounds from ``hypoid.model.mesh.QUANTITY_INFO``).
 AMP_SLIDER = {"lambda_p": (0.0, 0.05, 0.0005), "lambda_g": (0.0, 0.05, 0.0005),
@@ -189,16 +209,16 @@ class Controls(Viewer):
                                                   variant="outline", sizing_mode="stretch_width",
                                                   visible=bool(self._loads))
         self.preset.param.watch(self._on_preset, "value")
-        self.tp = pn.widgets.FloatSlider.from_param(p.param.tp, step=load_step(p.table), throttled=True,
-                                                    sizing_mode="stretch_width", css_classes=["tp-slider"])
-        self.zeta = pn.widgets.FloatSlider.from_param(p.param.zeta, step=0.005, throttled=True,
-                                                      sizing_mode="stretch_width")
+        self.tp = ReleasedFloatSlider.from_param(p.param.tp, step=load_step(p.table), throttled=True,
+                                                 sizing_mode="stretch_width", css_classes=["tp-slider"])
+        self.zeta = ReleasedFloatSlider.from_param(p.param.zeta, step=0.005, throttled=True,
+                                                   sizing_mode="stretch_width")
         self.reset = pn.widgets.Button(label="Reset mesh to the table at this load", color="default",
                                        sizing_mode="stretch_width")
         self.reset.on_click(lambda _: p.reset_mesh())
         self.harmonics = {q: HarmonicControls(quantity=q, params=p) for q in QUANTITIES}
-        self.w_range = pn.widgets.RangeSlider(label="Frequency range ω/ωn (–)", start=0.05, end=4.0, step=0.05,
-                                              value=(p.w_min, p.w_max), sizing_mode="stretch_width")
+        self.w_range = ReleasedRangeSlider(label="Frequency range ω/ωn (–)", start=0.05, end=4.0, step=0.05,
+                                           value=(p.w_min, p.w_max), sizing_mode="stretch_width")
         self.w_range.param.watch(lambda e: p.param.update(w_min=e.new[0], w_max=e.new[1]), "value_throttled")
         self.w_step = pn.widgets.Select(label="Resolution Δω/ωn (–)", options=self._resolutions(),
                                         value=p.w_step, sizing_mode="stretch_width")

@@ -126,6 +126,33 @@ def test_throttled_slider_release_drives_the_run(dash):
     assert dash.params.tp == 1.5 and dash.runner.run.key[0] == 1.5
 
 
+def test_served_slider_releases_are_handled_without_panels_wait(dash, monkeypatch):
+    """Served, Panel handles a change from the page 50 ms later (a timeout callback); the load,
+    damping and frequency-range sliders' are scheduled at once (Panel's ``_priority_changes``)."""
+    from bokeh.document import Document
+
+    class Session:  # what Panel asks of a served document's session here
+        pass
+
+    session = Session()
+    scheduled = []
+    monkeypatch.setattr(pn.state, "execute", lambda cb, schedule=False: scheduled.append(cb))
+
+    def handle(widget, new):
+        doc = Document()
+        doc._session_context = lambda: session
+        timeouts = []
+        doc.add_timeout_callback = lambda cb, ms: timeouts.append(ms)
+        root = widget.get_root(doc)
+        scheduled.clear()
+        widget._server_change(doc, root.ref["id"], None, "value", widget.value, new)
+        return timeouts, len(scheduled)
+
+    assert handle(pn.widgets.FloatSlider(start=0, end=1, value=0.5), 0.6) == ([50], 0)  # Panel's wait
+    for w, new in ((dash.controls.tp, 2.1), (dash.controls.zeta, 0.05), (dash.controls.w_range, (0.2, 2.0))):
+        assert handle(w, new) == ([], 1), w
+
+
 def test_harmonic_and_grid_controls(dash):
     amp, phase = dash.controls.harmonics["k"]._sliders[0]
     with param.edit_constant(amp):
