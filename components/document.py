@@ -3,6 +3,9 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 
+import panel as pn
+from panel.io.state import set_curdoc
+
 
 def on_document(model, fn) -> None:
     """Run ``fn`` (which edits Bokeh models) where it is safe: on a server, as a callback of
@@ -19,14 +22,21 @@ def combined(model):
     """The edits made inside go to the page as one patch message (one repaint, and never a new
     label beside old data).
 
-    Served, ``model``'s document is held and released around the edits (the release also flushes
-    a hold Panel may have placed).  In a notebook Panel keeps the document held for good and sends
-    the held changes over the comm when pushing (``pn.io.push_notebook``): an ``unhold`` there
-    would dispatch them locally instead and end Panel's hold, so no update of an embedded
-    dashboard reached the page; there the document is held only if nothing holds it."""
+    Served (on the document's event loop, see :func:`on_document`), the edits are sent by
+    Panel's ``pn.io.unlocked``: every event held in one ``PATCH-DOC`` message.  Bokeh's own
+    ``unhold`` sends one message per changed model, and the page repaints between messages: a
+    spectra update was ~14 messages, and the page painted each spectrum two or three times before
+    the last one arrived (measured in Chromium, 25-80 ms a paint).  In a notebook Panel keeps the
+    document held for good and sends the held changes over the comm when pushing
+    (``pn.io.push_notebook``): an ``unhold`` there would dispatch them locally instead and end
+    Panel's hold, so no update of an embedded dashboard reached the page; there the document is
+    held only if nothing holds it."""
     doc = model.document
-    served = doc is not None and doc.session_context is not None
-    ours = doc is not None and (served or doc.callbacks.hold_value is None)
+    if doc is not None and doc.session_context is not None:
+        with set_curdoc(doc), pn.io.unlocked():
+            yield
+        return
+    ours = doc is not None and doc.callbacks.hold_value is None
     if ours:
         doc.hold("combine")
     try:
@@ -34,4 +44,3 @@ def combined(model):
     finally:
         if ours:
             doc.unhold()
-

@@ -56,10 +56,27 @@ def test_page_loads_without_errors_and_shows_both_spectra(app):
     assert set(backends) == {"canvas"}, backends
 
 
+#: JS: record the models each patch message from the server changes (ids per message).
+JS_RECORD_PATCHES = """() => {
+  const doc = Bokeh.documents.find((d) => d.get_model_by_name('markers-fd_std'));
+  window.__patches = [];
+  if (!doc.__recording) {
+    doc.__recording = true;
+    const apply = doc.apply_json_patch.bind(doc);
+    doc.apply_json_patch = (patch, buffers) => {
+      window.__patches.push(patch.events.map((e) => e.model ? e.model.id : null));
+      return apply(patch, buffers);
+    };
+  }
+  return ['fd_std', 'fd_mean'].map((v) => doc.get_model_by_name('markers-' + v).id);
+}"""
+
+
 def test_moving_the_tp_slider_changes_the_plotted_data(app):
     url, sessions, page = app
     d = _session(sessions)
     before = spectrum_data(page, "fd_std")["value"]
+    markers = page.evaluate(JS_RECORD_PATCHES)
     handle = slider_handle(page, "tp-slider")
     box = handle.bounding_box()
     x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
@@ -74,6 +91,10 @@ def test_moving_the_tp_slider_changes_the_plotted_data(app):
                   np.allclose(np.array(v)[np.array(spectrum_data(page, "fd_std")["branch"]) == "up"],
                               d.runner.run.result.branch("up")["fd_std"].values) and v, what="plotted = new sweep")
     assert not np.allclose(before, after)
+    # both spectra's new data came in one message (one repaint; Bokeh's own release of a hold
+    # sends one message per model, and the page painted in between)
+    carrying = [ids for ids in page.evaluate("() => window.__patches") if set(markers) & set(ids)]
+    assert carrying and all(set(markers) <= set(ids) for ids in carrying), carrying
     assert f"tp={d.params.tp:g}"[:6] in page.url  # the URL follows the parameters
     assert page.errors == []
 
