@@ -14,8 +14,10 @@ transient's excursion from it (``max_j |Phi^j e| * max_n |row 0 of the partial m
 Newton acceleration (``S_ACCELERATE``, RK4 only): the shooting equation ``P^m(x) = x``
 (m = 1, 2) is solved by Newton with the exact Jacobian of the period map
 (:func:`~hypoid.numerics.kernels.rk4_period`'s Jacobian option) from the start state (in a
-sweep, the previous frequency's orbit) and again after ``NEWTON_TRIES`` transient periods.  A
-stable orbit found is kept and every further period of the transient is checked against it.
+sweep, the previous frequency's orbit; told its period and, on a period-1 branch, started from
+the orbit extrapolated from the two points before) and again after ``NEWTON_TRIES`` transient
+periods.  A stable orbit found is kept and every further period of the transient is checked
+against it.
 The orbit replaces iterating only when it is stable, the current state lies where the map is
 linear about it to within the contraction margin, the transient is approaching it, the
 linearized transient would pass the stroboscopic test well within ``max_periods``, and the real
@@ -419,7 +421,8 @@ def solve_frequency(prm, w, x0, settings, n_record):
     Returns ``(stats, x_end, record)``; ``record`` holds ``(p, v, Fd)`` on the uniform grid of
     ``n_record`` further steady periods (``n_record * N + 1`` rows).
     """
-    return solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)), np.empty((0, 2)))
+    return solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)), np.empty((0, 2)), 1,
+                                   np.empty(0))
 
 
 @njit(cache=True, nogil=True)
@@ -434,12 +437,17 @@ def fill_samples(samples, orbit, m):
 
 
 @njit(cache=True, nogil=True)
-def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
+def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, seed_order, guess):
     """:func:`solve_frequency` that also fills ``samples`` (``(K, 2)``, K >= 0): the state
     ``(p, p')`` at the ends of the last K mesh periods of the steady window, oldest first, the
     last row the end state.  ``phases`` is :func:`~hypoid.numerics.equation.grid_phases` of this
     frequency's step count when the caller has it (a sweep keeps it while N stays the same), or
-    any array of another length to have it computed here.
+    any array of another length to have it computed here.  ``seed_order`` is the order m the
+    first Newton solve (from ``x0``) tries first: a sweep passes the previous point's period, so
+    a period-2 branch is not first solved for the period-1 orbit (a coexisting stable one at
+    Tp 0.99, which the transient is not approaching); ``guess`` (2,), where that solve of the
+    period-1 orbit starts (a sweep extrapolates the two points before), or empty for ``x0``.
+    Both only move Newton's work, never what is accepted.
 
     At a converged point of period m the window is the orbit itself, so the samples are its m
     stroboscopic points continued periodically (no extra integration: the test that declared
@@ -533,14 +541,17 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases):
         # In a sweep the start state is the previous frequency's orbit, close to this one's
         # when the branch goes on: solving from it at once lets the per-period check take the
         # orbit as soon as the transient is seen approaching it (period 2 and on).
-        for m in range(1, n_order + 1):
+        first = 2 if seed_order == 2 and n_order >= 2 else 1
+        for q in range(n_order):
+            m = first if q == 0 else (2 if first == 1 else 1)
             if m > max_periods:
                 break
-            found, used = newton_candidate(x, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs, c_end,
+            start = guess if m == 1 and guess.shape[0] == 2 else x
+            found, used = newton_candidate(start, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs, c_end,
                                            c_J, c_ps, c_pts, c_res, c_rho, x_first)
             newton_periods += used
-            if found != 0:
-                break
+            if found == 1 or m == 1:
+                break  # (from a period-1 start no order-2 solve: the tries after a few periods have it)
     while k < max_periods and status != STATUS_OK:
         if method == METHOD_RK4:
             tangent = k >= tan_start
@@ -770,11 +781,26 @@ def sweep_branch(prm, frequencies, x0, settings):
     samples = np.empty((n, int(settings[S_SAMPLES]), 2))
     x = x0.copy()
     phases = np.empty((0, 2))  # grid_phases of the current step count, shared while it holds
+    guess = np.empty(2)
+    none = np.empty(0)
     for i in range(n):
         n_steps = steps_per_period(frequencies[i], settings[S_STEPS])
         if settings[S_METHOD] == METHOD_RK4 and phases.shape[0] != 2 * n_steps:
             phases = grid_phases(n_steps)
-        st, xe, _ = solve_frequency_sampled(prm, frequencies[i], x, settings, 0, samples[i], phases)
+        # the first Newton solve is told the previous point's period, and starts from the orbit
+        # extrapolated from the two points before when both are period-1 orbits of one impact type
+        # (an end state is the orbit's point at t = 0 mod T, so the two are comparable)
+        order = int(out[i - 1, ST_PERIOD]) if i > 0 and out[i - 1, ST_STATUS] == STATUS_OK else 1
+        extrapolate = (i >= 2 and order == 1 and out[i - 2, ST_STATUS] == STATUS_OK and out[i - 2, ST_PERIOD] == 1
+                       and out[i - 1, ST_IMPACT] == out[i - 2, ST_IMPACT])
+        if extrapolate:
+            dw = frequencies[i - 1] - frequencies[i - 2]
+            f = (frequencies[i] - frequencies[i - 1]) / dw if dw != 0.0 else 0.0
+            extrapolate = 0.0 < f <= 2.0  # (a grid with steps of one sign and size, near enough)
+            guess[0] = ends[i - 1, 0] + f * (ends[i - 1, 0] - ends[i - 2, 0])
+            guess[1] = ends[i - 1, 1] + f * (ends[i - 1, 1] - ends[i - 2, 1])
+        st, xe, _ = solve_frequency_sampled(prm, frequencies[i], x, settings, 0, samples[i], phases, order,
+                                            guess if extrapolate else none)
         out[i] = st
         ends[i, 0] = xe[0]
         ends[i, 1] = xe[1]

@@ -194,5 +194,5 @@ def poincare_section(case: LoadCase, w: float, x0: Sequence[float] | None = None
     if x.shape != (2,) or not np.all(np.isfinite(x)):
         raise ValidationError("x0", "expected a finite (p, p') pair")
     out = np.empty((points, 2))
-    sk.solve_frequency_sampled(prm, w, x, st.to_array(), 0, out, np.empty((0, 2)))  # phases: computed inside
+    sk.solve_frequency_sampled(prm, w, x, st.to_array(), 0, out, np.empty((0, 2)), 1, np.empty(0))  # phases: inside
     return out
