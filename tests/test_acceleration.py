@@ -230,7 +230,8 @@ def test_a_carried_orbit_reaches_the_same_fold_with_fewer_periods():
     """Following the Tp 2.01 up branch's orbit 0.92 -> 0.93 (a flank) and carrying its end into
     0.93 -> 0.94 locates the fold where an uncarried follow from the sweep's state at 0.93 does
     (to 1e-8), and within the 1e-4 of a tol = 1e-4 bisection, with fewer periods integrated."""
-    from hypoid.analysis.jumps import NO_CARRY, NO_PHASES, find_jumps
+    from hypoid.analysis.jump_location import NO_CARRY, NO_PHASES
+    from hypoid.analysis.jumps import find_jumps
 
     result = paper_sweep(2.01)
     prm, sa = result.case.to_array(), result.settings.to_array()

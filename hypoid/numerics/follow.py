@@ -1,6 +1,6 @@
 """Following a stable period-m orbit of the RK4 map in frequency, up to the fold where it ends.
 
-:func:`follow_orbit` is the jitted core of jump location (:func:`hypoid.analysis.jumps.fold_jump`):
+:func:`follow_orbit` is the jitted core of jump location (:func:`hypoid.analysis.jump_location.fold_jump`):
 natural-parameter continuation of a sweep point's orbit towards the next grid frequency, each
 point solved by Newton on the shooting equation ``P^m(x) = x`` with the exact Jacobian of the
 period map (:func:`hypoid.numerics.steady.newton_orbit`, the sweeps' own Newton on the sweeps'
