@@ -262,3 +262,26 @@ def test_dormand_prince_controller_comes_from_the_tableau():
     with pytest.raises(ValueError):
         kk.controller(RK4.error_order)  # no embedded estimate: nothing to control
     assert DOPRI5.fsal and not RK4.fsal
+
+
+@pytest.mark.parametrize("tp", [0.99, 2.01])
+def test_a_sweep_in_progress_chunks_equals_one_call(tp):
+    """With progress the kernel sweeps each branch in chunks (``PROGRESS_CHUNK`` points); each
+    point's first Newton solve is seeded from the two points before, across chunks too, so the
+    result is the same bit for bit (the CLI and the dashboard report progress, the API not)."""
+    import xarray as xr
+
+    from hypoid.solve.sweep import PROGRESS_CHUNK
+
+    case = hypoid.LoadCase.from_table(tp)
+    w = hypoid.frequency_grid()
+    assert w.size > 3 * PROGRESS_CHUNK
+    reports = []
+    chunked = hypoid.sweep(case, w, progress=reports.append)
+    assert sum(reports) == 2 * w.size and len(reports) >= 6
+    one_call = hypoid.sweep(case, w).dataset
+    # (``created`` is the second the dataset was made)
+    xr.testing.assert_identical(chunked.dataset.drop_attrs(deep=False),
+                                one_call.drop_attrs(deep=False))
+    assert {k: v for k, v in chunked.dataset.attrs.items() if k != "created"} == \
+        {k: v for k, v in one_call.attrs.items() if k != "created"}

@@ -78,7 +78,9 @@ def run_branch(prm: np.ndarray, frequencies: np.ndarray, x0: np.ndarray, setting
     x = np.asarray(x0, float).copy()
     for lo in range(0, frequencies.size, PROGRESS_CHUNK):
         hi = min(lo + PROGRESS_CHUNK, frequencies.size)
-        s, e, smp = sk.sweep_branch(prm, frequencies[lo:hi], x, settings_array)
+        # the points before the chunk seed its first Newton solves as in one call (same result)
+        s, e, smp = sk.sweep_branch_after(prm, frequencies[lo:hi], x, settings_array, frequencies[max(0, lo - 2):lo],
+                                          stats[max(0, lo - 2):lo], ends[max(0, lo - 2):lo])
         stats[lo:hi], ends[lo:hi], samples[lo:hi] = s, e, smp
         last = s[-1]
         x = static_state(prm) if last[sk.ST_STATUS] == sk.STATUS_DIVERGED else e[-1].copy()
