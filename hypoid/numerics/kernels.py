@@ -373,15 +373,6 @@ def quad_terms(s, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift):
 
 
 @njit(cache=True, nogil=True)
-def quad_add(ps, s, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift):
-    """Add :func:`quad_terms` to a period record."""
-    ifd, ifd2, ilfd = quad_terms(s, fd0, dfd0, l0, dl0, fd1, dfd1, l1, dl1, shift)
-    ps[PS_IFD] += ifd
-    ps[PS_IFD2] += ifd2
-    ps[PS_ILFD] += ilfd
-
-
-@njit(cache=True, nogil=True)
 def reset_period_stats(ps):
     ps[PS_IFD] = 0.0
     ps[PS_IFD2] = 0.0

@@ -228,9 +228,7 @@ def accept_newton(x, x_prev, x_next, xs, J, rho, m, k, tol_abs, max_periods):
     e_k = np.sqrt(e0 * e0 + e1 * e1)
     if e_k <= tol_abs:
         return True
-    l0 = x_next[0] - xs[0] - (J[0, 0] * e0 + J[0, 1] * e1)
-    l1 = x_next[1] - xs[1] - (J[1, 0] * e0 + J[1, 1] * e1)
-    if not np.sqrt(l0 * l0 + l1 * l1) <= 0.5 * (1.0 - rho) * e_k:
+    if not in_linear_region(x, x_next, xs, J, rho):
         return False
     e_prev = np.sqrt((x_prev[0] - xs[0]) ** 2 + (x_prev[1] - xs[1]) ** 2)
     if not e_k < e_prev:
@@ -308,8 +306,9 @@ def newton_candidate(x, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs
 
 @njit(cache=True, nogil=True)
 def in_linear_region(x, x_next, xs, J, rho):
-    """``|P^m(x) - xs - J (x - xs)| <= (1 - rho) |x - xs| / 2``: the first condition of
-    :func:`accept_newton`, alone (``x_next = P^m(x)``)."""
+    """``|P^m(x) - xs - J (x - xs)| <= (1 - rho) |x - xs| / 2``: the map is linear about the
+    orbit ``xs`` at ``x`` to well within the contraction margin (``x_next = P^m(x)``; the first
+    condition of :func:`accept_newton`, also checked at every block of the shadowing)."""
     e0 = x[0] - xs[0]
     e1 = x[1] - xs[1]
     l0 = x_next[0] - xs[0] - (J[0, 0] * e0 + J[0, 1] * e1)
@@ -337,6 +336,7 @@ def shadow_transient(x, xs, J, rho, ps_orbit, m, k, tol_abs, max_periods, prm, w
     widest = np.sqrt(y0 * y0 + y1 * y1)
     i = 0
     good = True
+    x_block = np.empty(2)  # the state at the start of a block of m periods
     while good:
         e0 = x[0] - xs[0]
         e1 = x[1] - xs[1]
@@ -345,6 +345,8 @@ def shadow_transient(x, xs, J, rho, ps_orbit, m, k, tol_abs, max_periods, prm, w
             break
         if k + 2 * m > max_periods:
             return False, k
+        x_block[0] = x[0]
+        x_block[1] = x[1]
         for j in range(m):
             rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0, nojac)
             k += 1
@@ -354,9 +356,7 @@ def shadow_transient(x, xs, J, rho, ps_orbit, m, k, tol_abs, max_periods, prm, w
                     or pstats[k - 1, PS_EVENTS] != ps_orbit[j, PS_EVENTS]
                     or not abs(x[0]) < DIVERGENCE_BOUND):
                 good = False
-        l0 = x[0] - xs[0] - (J[0, 0] * e0 + J[0, 1] * e1)
-        l1 = x[1] - xs[1] - (J[1, 0] * e0 + J[1, 1] * e1)
-        if not np.sqrt(l0 * l0 + l1 * l1) <= 0.5 * (1.0 - rho) * dev:
+        if not in_linear_region(x_block, x, xs, J, rho):
             good = False
         i += 1
     return good, k
