@@ -43,7 +43,7 @@ class GalleryView(SweepView):
         for t, branch, sim in items:
             title = f"{t.name} — {units.frequency_text(sim.w)}, {branch} sweep"
             rows.append(pn.pane.Markdown(f"**{title}**: {t.description}", margin=(10, 5, 0, 5)))
-            # linked_axes off: each example keeps its own ranges (they differ by an order of magnitude)
+            # each figure has its own ranges (the examples differ by an order of magnitude)
             rows.append(pn.Row(*[pn.pane.Bokeh(f, sizing_mode="stretch_width")
                                  for f in history_figures(sim, f"{title}: ", units=units, kinds=("p", "phase"))],
                                sizing_mode="stretch_width"))

@@ -172,7 +172,8 @@ class InspectorView(SweepView):
             self.sim = None
             return
         self.text.object = flag + describe(sim, branch, self.display.current)
-        self.sim = sim
+        if sim is not self.sim:  # (the same orbit in new units is redrawn by the units watcher)
+            self.sim = sim
         self.section = None  # a new point: its section is computed on request
 
     def compute_section(self) -> None:

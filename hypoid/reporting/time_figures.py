@@ -73,7 +73,11 @@ class _Kind:
 
 
 def _history(x: str, y: str):
-    return lambda sim, units: (lambda c: (c[x], c[y]))(history_columns(sim, units))
+    """The columns function of a time-history kind: ``x`` and ``y`` of :func:`history_columns`."""
+    def columns(sim, units):
+        c = history_columns(sim, units)
+        return c[x], c[y]
+    return columns
 
 
 KINDS = {
