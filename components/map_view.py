@@ -118,7 +118,9 @@ class OperatingMapView(Viewer):
         self._apply(lambda: self.map.set_status(self._title()))
 
     def _title(self) -> str:
-        ds = self.runner.dataset
+        # The dataset drawn, not the runner's latest: a status edit queued before a new map's draw
+        # runs after the runner holds it, and would name its damping above the old cells.
+        ds = self.map.shown
         shown = "Operating map" if ds is None else (
             f"Operating map, ζ {float(ds['zeta']):g} — {VIEW_LABELS[self.state.view]}")
         return f"{shown} · {self.runner.status}" if self.runner.status else shown

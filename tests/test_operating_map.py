@@ -4,6 +4,7 @@ and the attached exact boundary agrees with the map's own hysteresis cells."""
 from __future__ import annotations
 
 import numpy as np
+import param
 import pytest
 import xarray as xr
 
@@ -325,3 +326,22 @@ def test_the_dashboard_map_runs_its_rows_on_the_scheduler_hypoid_scheduler_names
     local = operating_map(case_from_key(key), loads=ds["tp"].values, frequencies=W, table=table_of(key))
     for name in ("impact", "fd_std", "worst_impact", "hysteresis"):
         np.testing.assert_array_equal(ds[name].values, local[name].values, err_msg=name)
+
+
+def test_the_dashboard_maps_title_names_the_map_drawn_not_the_next_one(om):
+    """Served, a status redraw queued before a new map's draw runs after the runner holds the new
+    map: the title must still describe the cells shown (it once named the new damping over the
+    old cells, and a page read in between saw a map that was never drawn)."""
+    from hypoid.components.dashboard import Dashboard
+
+    view = Dashboard(sync_url=False).map_view
+    view.runner.param.update(dataset=om, status="done")  # not served: drawn at once
+    assert "ζ 0.04 " in view.map.figure.title.text
+    newer = om.assign(zeta=0.045)
+    with param.parameterized.discard_events(view.runner):
+        view.runner.dataset = newer  # held by the runner, its draw still queued
+    view.runner.status = "computing 12 loads: rows 3/12"
+    assert "ζ 0.04 " in view.map.figure.title.text and "rows 3/12" in view.map.figure.title.text
+    view._on_map()  # the queued draw
+    assert "ζ 0.045 " in view.map.figure.title.text
+    assert set(view.map.cells.data["tp"]) == set(LOADS)

@@ -94,6 +94,11 @@ class MapFigure:
         self.figure.yaxis.axis_label = u.load.title
         self.hover.tooltips = mc.map_tooltips(u)
 
+    @property
+    def shown(self):
+        """The map dataset the cells show (None before the first)."""
+        return self._shown["ds"]
+
     # -- updates (data only) --------------------------------------------------------------------
     def update(self, ds) -> None:
         """Show the map ``ds`` (cells, hysteresis, contours; the load line follows its grid)."""
