@@ -22,7 +22,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import hypoid
-from hypoid.numerics import kernels, steady
+from hypoid.numerics import steady
+from hypoid.numerics.period_stats import NPS
+from hypoid.numerics.period_table import tabulate
+from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
 from hypoid.numerics.equation import coefficients, mesh_force, regime_of
 
 TP = 2.01
@@ -57,19 +60,19 @@ def kernel_steps_per_second(case, w: float, periods: int = 2000) -> float:
     prm = case.to_array()
     n = steady.steps_per_period(w, 256)
     h = 2 * np.pi / w / n
-    table = kernels.tabulate(w, prm, n)
+    table = tabulate(w, prm, n)
     maps = np.zeros((3, n, 6))
     built = np.zeros(3, dtype=np.int64)
-    ps = np.zeros(kernels.NPS)
+    ps = np.zeros(NPS)
     x = np.array([1 + case.fs, 0.0])
     empty = np.zeros((0, 3))
     args = (prm, w, h, table, maps, built, case.fs, steady.RK4_A, steady.RK4_B, steady.RK4_C, ps, empty, 0,
-            kernels.NO_JACOBIAN)
+            NO_JACOBIAN)
     for _ in range(50):
-        kernels.rk4_period(x, *args)
+        rk4_period(x, *args)
     t0 = time.perf_counter()
     for _ in range(periods):
-        kernels.rk4_period(x, *args)
+        rk4_period(x, *args)
     return periods * n / (time.perf_counter() - t0)
 
 

@@ -2,7 +2,7 @@
 
 Numba stamps a cached function with a hash of *its own* source file only, and links the jitted
 functions it calls into the cached code.  So after an edit of ``equation.py`` alone, the cached
-steppers in ``kernels.py`` would keep running the old equation.  The locators below stamp every
+steppers in ``rk4.py`` would keep running the old equation.  The locators below stamp every
 hypoid function with a hash of all the package's jitted sources instead: any change there
 recompiles them all.
 """

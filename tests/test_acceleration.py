@@ -9,7 +9,10 @@ import hypoid
 from helpers import paper_branches, paper_sweep
 from hypoid.model.errors import ValidationError
 from hypoid.numerics import follow
-from hypoid.numerics import kernels as kk
+from hypoid.numerics.period_stats import NPS, PS_EVENTS
+from hypoid.numerics.period_table import tabulate
+from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
+from hypoid.numerics.runge_kutta import CTRL_ALPHA, CTRL_BETA, CTRL_REJECT, controller
 from hypoid.numerics import steady as sk
 from hypoid.numerics.tableau import DOPRI5, RK4, RK4_A, RK4_B, RK4_C
 from hypoid.solve.settings import SolverSettings
@@ -70,15 +73,15 @@ def test_the_jacobian_option_leaves_the_period_map_and_its_statistics_unchanged(
     prm, w = case.to_array(), 0.95
     n = sk.steps_per_period(w, 256)
     h = 2 * np.pi / w / n
-    table = kk.tabulate(w, prm, n)
+    table = tabulate(w, prm, n)
     start = np.array([0.3, 2.0])  # inside the gap, moving: the period has contact switches
     out = []
-    for J in (kk.NO_JACOBIAN, np.eye(2)):
-        x, ps = start.copy(), np.empty(kk.NPS)
-        kk.rk4_period(x, prm, w, h, table, np.zeros((3, n, 6)), np.zeros(3, np.int64), case.fs,
+    for J in (NO_JACOBIAN, np.eye(2)):
+        x, ps = start.copy(), np.empty(NPS)
+        rk4_period(x, prm, w, h, table, np.zeros((3, n, 6)), np.zeros(3, np.int64), case.fs,
                       RK4_A, RK4_B, RK4_C, ps, np.zeros((0, 3)), 0, J)
         out.append((x, ps))
-    assert out[0][1][kk.PS_EVENTS] >= 1
+    assert out[0][1][PS_EVENTS] >= 1
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
 
 
@@ -255,12 +258,12 @@ def test_a_carried_orbit_reaches_the_same_fold_with_fewer_periods():
 # -- Dormand-Prince housekeeping ---------------------------------------------------------------
 def test_dormand_prince_controller_comes_from_the_tableau():
 
-    c = kk.controller(DOPRI5.error_order)  # error estimate of order 4: exponents over 5
-    assert c[kk.CTRL_ALPHA] == 0.7 / 5 and c[kk.CTRL_BETA] == 0.4 / 5 and c[kk.CTRL_REJECT] == -1 / 5
+    c = controller(DOPRI5.error_order)  # error estimate of order 4: exponents over 5
+    assert c[CTRL_ALPHA] == 0.7 / 5 and c[CTRL_BETA] == 0.4 / 5 and c[CTRL_REJECT] == -1 / 5
     assert np.array_equal(c, sk.DP_CTRL)
-    assert kk.controller(2)[kk.CTRL_ALPHA] == 0.7 / 3
+    assert controller(2)[CTRL_ALPHA] == 0.7 / 3
     with pytest.raises(ValueError):
-        kk.controller(RK4.error_order)  # no embedded estimate: nothing to control
+        controller(RK4.error_order)  # no embedded estimate: nothing to control
     assert DOPRI5.fsal and not RK4.fsal
 
 

@@ -13,7 +13,9 @@ import pytest
 
 import hypoid
 from hypoid.model.layout import DAMPING_MODEL, HEADER, NHARM, VISCOUS
-from hypoid.numerics import kernels as kk
+from hypoid.numerics.period_stats import NPS, PS_MASK, PS_PMAX, PS_PMIN, hermite_extrema, observe_step, reset_period_stats
+from hypoid.numerics.period_table import build_affine_maps, tabulate
+from hypoid.numerics.runge_kutta import direct_step, stage_workspace
 from hypoid.numerics import steady as sk
 from hypoid.numerics.equation import coefficient_row
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP
@@ -47,7 +49,7 @@ def test_coefficient_table_equals_direct_evaluation_at_the_grid_times(name, w):
     prm = CASES[name]
     n = sk.steps_per_period(w, 256)
     h = 2 * np.pi / w / n
-    table = kk.tabulate(w, prm, n)
+    table = tabulate(w, prm, n)
     direct = np.empty_like(table)
     for j in range(table.shape[0]):
         coefficient_row(0.5 * h * j, w, prm, direct[j])
@@ -63,8 +65,8 @@ def test_affine_maps_equal_the_generic_rk4_step_of_the_origin_and_unit_vectors(n
     n = sk.steps_per_period(w, 256)
     h = 2 * np.pi / w / n
     maps = np.zeros((n, 6))
-    kk.build_affine_maps(kk.tabulate(w, prm, n), h, regime, prm, RK4_A, RK4_B, RK4_C, maps)
-    stage_cf, K, ytmp, _ = kk.stage_workspace(4)
+    build_affine_maps(tabulate(w, prm, n), h, regime, prm, RK4_A, RK4_B, RK4_C, maps)
+    stage_cf, K, ytmp, _ = stage_workspace(4)
     out = np.empty(5)
     worst = 0.0
     for step in range(0, n, 37):
@@ -72,7 +74,7 @@ def test_affine_maps_equal_the_generic_rk4_step_of_the_origin_and_unit_vectors(n
         for start in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)):
             y = np.zeros(5)
             y[:2] = start
-            kk.direct_step(step * h, y, h, regime, w, prm, 0.0, RK4_A, RK4_B, RK4_C, stage_cf, K, ytmp, out)
+            direct_step(step * h, y, h, regime, w, prm, 0.0, RK4_A, RK4_B, RK4_C, stage_cf, K, ytmp, out)
             ends.append(out[:2].copy())
         o, e1, e2 = ends
         expected = np.array([e1[0] - o[0], e2[0] - o[0], e1[1] - o[1], e2[1] - o[1], o[0], o[1]])
@@ -83,17 +85,17 @@ def test_affine_maps_equal_the_generic_rk4_step_of_the_origin_and_unit_vectors(n
 def record_solving_every_step(ps, p0, v0, p1, v1, s, r):
     """The period record after one step with the Hermite extrema always solved for."""
     ps = ps.copy()
-    lo, _, hi, _ = kk.hermite_extrema(p0, v0 * s, p1, v1 * s)
-    ps[kk.PS_PMIN] = min(ps[kk.PS_PMIN], lo)
-    ps[kk.PS_PMAX] = max(ps[kk.PS_PMAX], hi)
-    m = int(ps[kk.PS_MASK])
+    lo, _, hi, _ = hermite_extrema(p0, v0 * s, p1, v1 * s)
+    ps[PS_PMIN] = min(ps[PS_PMIN], lo)
+    ps[PS_PMAX] = max(ps[PS_PMAX], hi)
+    m = int(ps[PS_MASK])
     if r > 0 and lo < 1.0 or r < 0 and hi > -1.0:
         m |= BIT_GAP
     if r == 0 and hi >= 1.0:
         m |= BIT_DRIVE
     if r == 0 and lo <= -1.0:
         m |= BIT_BACK
-    ps[kk.PS_MASK] = m
+    ps[PS_MASK] = m
     return ps
 
 
@@ -107,15 +109,15 @@ def test_in_step_extrema_skipped_only_where_solving_would_not_change_the_record(
         p1 = p0 + rng.normal(0, 0.02)
         v0, v1 = rng.normal(0, 1.0, 2)
         s = 10 ** rng.uniform(-3, -1)
-        ps = np.zeros(kk.NPS)
-        kk.reset_period_stats(ps)
-        ps[kk.PS_PMIN] = min(p0, p1) - abs(rng.normal(0, 0.01))
-        ps[kk.PS_PMAX] = max(p0, p1) + abs(rng.normal(0, 0.01))
-        ps[kk.PS_MASK] = float(rng.integers(0, 8))
+        ps = np.zeros(NPS)
+        reset_period_stats(ps)
+        ps[PS_PMIN] = min(p0, p1) - abs(rng.normal(0, 0.01))
+        ps[PS_PMAX] = max(p0, p1) + abs(rng.normal(0, 0.01))
+        ps[PS_MASK] = float(rng.integers(0, 8))
         expected = record_solving_every_step(ps, p0, v0, p1, v1, s, r)
         got = ps.copy()
-        kk.observe_step(got, p0, v0, p1, v1, s, r)
+        observe_step(got, p0, v0, p1, v1, s, r)
         assert np.array_equal(got, expected), (trial, r, p0, v0, p1, v1, s)
-        lo, _, hi, _ = kk.hermite_extrema(p0, v0 * s, p1, v1 * s)
-        skipped += lo >= ps[kk.PS_PMIN] and hi <= ps[kk.PS_PMAX]
+        lo, _, hi, _ = hermite_extrema(p0, v0 * s, p1, v1 * s)
+        skipped += lo >= ps[PS_PMIN] and hi <= ps[PS_PMAX]
     assert skipped > 1000  # the cases the guard is for occur in the sample

@@ -8,7 +8,11 @@ from scipy.linalg import expm
 
 import hypoid
 from helpers import paper_sweep
-from hypoid.numerics import kernels, steady
+from hypoid.numerics import steady
+from hypoid.numerics.dopri5 import dp5_period
+from hypoid.numerics.period_stats import NPS, PS_MASK
+from hypoid.numerics.period_table import tabulate
+from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
 from hypoid.model.mesh import HarmonicSeries, MeshParameters
 from hypoid.numerics.tableau import DOPRI5, RK4
 from reference import steady_reference
@@ -51,15 +55,15 @@ def exact_state(case, w, x0, t):
 def run_rk4(case, w, x0, n_steps, periods):
     prm = case.to_array()
     h = 2 * np.pi / w / n_steps
-    table = kernels.tabulate(w, prm, n_steps)
+    table = tabulate(w, prm, n_steps)
     maps = np.zeros((3, n_steps, 6))
     built = np.zeros(3, dtype=np.int64)
-    ps = np.zeros(kernels.NPS)
+    ps = np.zeros(NPS)
     x = np.array(x0, float)
     for _ in range(periods):
-        kernels.rk4_period(x, prm, w, h, table, maps, built, case.fs, steady.RK4_A, steady.RK4_B,
-                           steady.RK4_C, ps, np.zeros((0, 3)), 0, kernels.NO_JACOBIAN)
-    assert int(ps[kernels.PS_MASK]) == 1  # stayed in drive contact: the exact solution applies
+        rk4_period(x, prm, w, h, table, maps, built, case.fs, steady.RK4_A, steady.RK4_B,
+                           steady.RK4_C, ps, np.zeros((0, 3)), 0, NO_JACOBIAN)
+    assert int(ps[PS_MASK]) == 1  # stayed in drive contact: the exact solution applies
     return x
 
 
@@ -68,10 +72,10 @@ def run_dopri5_fixed(case, w, x0, n_steps, periods):
     prm = case.to_array()
     period = 2 * np.pi / w
     hs = np.array([period / n_steps, 1e-4])
-    ps = np.zeros(kernels.NPS)
+    ps = np.zeros(NPS)
     x = np.array(x0, float)
     for _ in range(periods):
-        kernels.dp5_period(x, prm, w, case.fs, hs, 1e6, 1e6, period / n_steps, steady.DP_A, steady.DP_B,
+        dp5_period(x, prm, w, case.fs, hs, 1e6, 1e6, period / n_steps, steady.DP_A, steady.DP_B,
                            steady.DP_C, steady.DP_E, steady.DP_P, steady.DP_CTRL, ps, np.zeros((0, 3)), 0, 0)
     return x
 
@@ -95,9 +99,9 @@ def test_dopri5_error_follows_the_tolerance():
     exact = exact_state(case, w, x0, 3 * T)
     errs = []
     for rtol in (1e-6, 1e-8, 1e-10):
-        x, hs, ps = x0.copy(), np.zeros(2), np.zeros(kernels.NPS)
+        x, hs, ps = x0.copy(), np.zeros(2), np.zeros(NPS)
         for _ in range(3):
-            kernels.dp5_period(x, prm, w, case.fs, hs, rtol, rtol * 1e-2, T / 4, steady.DP_A, steady.DP_B,
+            dp5_period(x, prm, w, case.fs, hs, rtol, rtol * 1e-2, T / 4, steady.DP_A, steady.DP_B,
                                steady.DP_C, steady.DP_E, steady.DP_P, steady.DP_CTRL, ps, np.zeros((0, 3)), 0, 0)
         errs.append(np.max(np.abs(x - exact)))
     assert errs[0] > errs[1] > errs[2]

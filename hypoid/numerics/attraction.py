@@ -1,7 +1,7 @@
 """Which attractor a batch of initial states settles on: the kernel behind basins of attraction.
 
 Every start state is iterated with the sweeps' own period map
-(:func:`hypoid.numerics.kernels.rk4_period`: same grid, same located contact switches), without
+(:func:`hypoid.numerics.rk4.rk4_period`: same grid, same located contact switches), without
 period statistics (they only observe the trajectory, which is bit for bit the same), until it is
 captured by one of the given stable periodic attractors, blows up, or runs out of periods
 ("other": a non-periodic attractor, one not in the list, or a transient slower than the budget).
@@ -27,7 +27,8 @@ from numba import njit
 from scipy.linalg import solve_discrete_lyapunov
 
 from hypoid.numerics.floquet import iterate_map
-from hypoid.numerics.kernels import build_affine_maps, rk4_period, tabulate
+from hypoid.numerics.period_table import build_affine_maps, tabulate
+from hypoid.numerics.rk4 import rk4_period
 from hypoid.numerics.steady import DIVERGENCE_BOUND, steps_per_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 

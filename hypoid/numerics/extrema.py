@@ -17,8 +17,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.kernels import (NPS, PS_PMAX, PS_PMIN, build_affine_maps,  # noqa: F401  (re-exported)
-                                     hermite_extrema, rk4_period, tabulate)
+from hypoid.numerics.period_stats import NPS, PS_PMAX, PS_PMIN, hermite_extrema  # noqa: F401  (re-exported)
+from hypoid.numerics.period_table import build_affine_maps, tabulate
+from hypoid.numerics.rk4 import rk4_period
 from hypoid.numerics.steady import affine_period_map, steps_per_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 
@@ -94,9 +95,9 @@ def map_points(X, prm, w, n_steps, out_x, out_J, out_p):
     """One period of the RK4 map with its exact Jacobian from each start state ``X[k]``, all at
     the same ``(prm, w)``: the coefficient table and the affine step maps are built once and
     shared, which is most of a period's cost.  ``out_p[k]`` = (p_min, p_max) over that period,
-    the in-step (Hermite) extrema of :func:`hypoid.numerics.kernels.rk4_period`'s own record.
+    the in-step (Hermite) extrema of :func:`hypoid.numerics.rk4.rk4_period`'s own record.
     Used for the finite differences in the state of the fold / period-doubling / back-grazing
-    systems.  The loop is :func:`~hypoid.numerics.kernels.rk4_period` itself with its Jacobian
+    systems.  The loop is :func:`~hypoid.numerics.rk4.rk4_period` itself with its Jacobian
     option on (as :func:`hypoid.numerics.floquet.period_jacobian`)."""
     h = 2.0 * np.pi / w / n_steps
     table = tabulate(w, prm, n_steps)

@@ -1,6 +1,6 @@
 """The stroboscopic (period) map of the engine's RK4 discretization with its exact Jacobian.
 
-The sweeps integrate a mesh period with :func:`hypoid.numerics.kernels.rk4_period`: affine step maps
+The sweeps integrate a mesh period with :func:`hypoid.numerics.rk4.rk4_period`: affine step maps
 ``x_{n+1} = M_n x_n + d_n`` inside one contact regime, and steps that cross p = +-1 split at the
 located switch.  The same function, given a 2x2 Jacobian argument, also carries the exact
 Jacobian of that *discrete* map (the affine steps contribute ``M_n``; a split step contributes
@@ -20,7 +20,9 @@ import numpy as np
 from numba import njit
 
 from hypoid.numerics.equation import ETA, TP
-from hypoid.numerics.kernels import NPS, PS_EVENTS, rk4_period, tabulate, window_statistics
+from hypoid.numerics.period_stats import NPS, PS_EVENTS, window_statistics
+from hypoid.numerics.period_table import tabulate
+from hypoid.numerics.rk4 import rk4_period
 from hypoid.numerics.steady import steps_per_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 
@@ -29,7 +31,7 @@ def period_jacobian(x, prm, w, h, table, maps, built, A, B, C, J, sw):
     """One mesh period of the RK4 map from ``x`` (updated in place) with its Jacobian:
     ``J <- (d x_end / d x_start) J``.  ``sw[0]`` counts the switches.  Returns the end regime.
 
-    This is :func:`hypoid.numerics.kernels.rk4_period` itself with its Jacobian option on, so the map
+    This is :func:`hypoid.numerics.rk4.rk4_period` itself with its Jacobian option on, so the map
     differentiated here is the sweeps' map by construction.
     """
     ps = np.empty(NPS)

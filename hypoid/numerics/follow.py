@@ -30,7 +30,8 @@ import numpy as np
 from numba import njit
 
 from hypoid.numerics.equation import ETA, NCOEF, TP, coefficient_table, grid_phases
-from hypoid.numerics.kernels import NPS, rk4_period, window_statistics
+from hypoid.numerics.period_stats import NPS, window_statistics
+from hypoid.numerics.rk4 import rk4_period
 from hypoid.numerics.steady import S_SS_TOL, S_STEPS, newton_orbit, steps_per_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 from hypoid.numerics.tangent import spectral_radius

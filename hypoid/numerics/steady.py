@@ -13,7 +13,7 @@ transient's excursion from it (``max_j |Phi^j e| * max_n |row 0 of the partial m
 
 Newton acceleration (``S_ACCELERATE``, RK4 only): the shooting equation ``P^m(x) = x``
 (m = 1, 2) is solved by Newton with the exact Jacobian of the period map
-(:func:`~hypoid.numerics.kernels.rk4_period`'s Jacobian option) from the start state (in a
+(:func:`~hypoid.numerics.rk4.rk4_period`'s Jacobian option) from the start state (in a
 sweep, the previous frequency's orbit; told its period and, on a period-1 branch, started from
 the orbit extrapolated from the two points before) and again after ``NEWTON_TRIES`` transient
 periods.  A stable orbit found is kept and every further period of the transient is checked
@@ -32,19 +32,12 @@ from numba import njit
 from hypoid.numerics.equation import (ETA, NCOEF, TP, coefficient_table, coefficients, grid_phases, mesh_force,
                                       regime_of)
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP, impact_from_mask
-from hypoid.numerics.kernels import (
-    controller,
-    NPS,
-    PS_EVENTS,
-    PS_MASK,
-    PS_PMAX,
-    PS_PMIN,
-    build_affine_maps,
-    dp5_period,
-    regime_bit,
-    rk4_period,
-    window_statistics,
-)
+from hypoid.numerics.dopri5 import dp5_period
+from hypoid.numerics.period_stats import NPS, PS_EVENTS, PS_MASK, PS_PMAX, PS_PMIN, window_statistics
+from hypoid.numerics.period_table import build_affine_maps
+from hypoid.numerics.regimes import regime_bit
+from hypoid.numerics.rk4 import rk4_period
+from hypoid.numerics.runge_kutta import controller
 from hypoid.numerics.tangent import (
     BURN,
     MOTION_DIVERGED,
@@ -150,7 +143,7 @@ def transient_excursion(a00, a01, a10, a11, e0, e1):
 def newton_orbit(xs, prm, w, h, table, maps, built, shift, m, tol, ps_win, pts, x_end, J, x_first):
     """Newton on the shooting equation ``P^m(x) = x`` of the RK4 period map from ``xs``.
 
-    Each evaluation is ``m`` periods of :func:`~hypoid.numerics.kernels.rk4_period` with its Jacobian
+    Each evaluation is ``m`` periods of :func:`~hypoid.numerics.rk4.rk4_period` with its Jacobian
     option, so the statistics of the last evaluation (``ps_win``, ``m`` rows) are those of the
     orbit through the returned state, exactly what the stroboscopic window would average.
     Gives up (returns ``ok = False``) at a non-finite value, a residual that grows (the start

@@ -1,7 +1,7 @@
 """The largest Lyapunov exponent of the engine's RK4 period map, from its tangent dynamics.
 
 The tangent dynamics are those of the *discretization the sweeps iterate*: the exact Jacobian of
-one mesh period of :func:`hypoid.numerics.kernels.rk4_period` (its Jacobian option: the affine
+one mesh period of :func:`hypoid.numerics.rk4.rk4_period` (its Jacobian option: the affine
 step maps, with the discrete saltation at every located contact switch), not of a second model.
 
 * At a periodic point of period m the exponent is ``ln rho(M) / (m T)``, ``M`` the monodromy of

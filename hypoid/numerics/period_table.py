@@ -1,0 +1,130 @@
+"""One mesh period on the fixed RK4 grid, as data: the coefficient table, the per-regime affine
+step maps built from it, and the mesh-force values at a table row.
+
+The periodic coefficients depend only on the phase within a mesh period, so with a fixed step
+h = T/N they are tabulated once per frequency, at the step and half-step times (:func:`tabulate`).
+Within one contact regime the equation is linear, so one RK4 step is an affine map of the state
+(:func:`build_affine_maps`); stepping inside a regime is then a 2x2 multiply-add with no
+coefficient evaluation (:func:`hypoid.numerics.rk4.rk4_period`).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hypoid.numerics.equation import (
+    COEF_C,
+    COEF_DK,
+    COEF_DL,
+    COEF_F,
+    COEF_K,
+    COEF_L,
+    NCOEF,
+    acceleration,
+    coefficient_table,
+    grid_phases,
+    mesh_force,
+    mesh_force_rate,
+)
+
+
+@njit(cache=True, nogil=True)
+def tabulate(w, prm, n_steps):
+    """Coefficient rows at the 2N+1 step and half-step times of one mesh period."""
+    table = np.empty((2 * n_steps + 1, NCOEF))
+    coefficient_table(w, prm, grid_phases(n_steps), table)
+    return table
+
+
+@njit(cache=True, nogil=True)
+def linear_fields(table, r, prm, out):
+    """``f(t_j, y) = A_j y + b_j`` for ``(p, v)`` at every table row in regime ``r``:
+    ``out[j] = (A00, A01, A10, A11, b0, b1)``.
+
+    Within one regime the equation is linear in ``(p, v)``: ``p' = v`` and ``v' =``
+    :func:`~hypoid.numerics.equation.acceleration`, whose matrix row and offset are read off at
+    the origin and the two unit vectors (exact: it is affine there), so the equation is still
+    written in one place.  The table is indexed, not sliced per row (a slice in a loop costs a
+    reference count pair, more than the arithmetic here).
+    """
+    for j in range(out.shape[0]):
+        c = table[j, COEF_C]
+        F = table[j, COEF_F]
+        a0 = acceleration(0.0, 0.0, r, c, F, prm)
+        out[j, 0] = 0.0
+        out[j, 1] = 1.0
+        out[j, 2] = acceleration(1.0, 0.0, r, c, F, prm) - a0
+        out[j, 3] = acceleration(0.0, 1.0, r, c, F, prm) - a0
+        out[j, 4] = 0.0
+        out[j, 5] = a0
+
+
+@njit(cache=True, nogil=True)
+def build_affine_maps(table, h, r, prm, A, B, C, maps):
+    """Affine maps ``x_{n+1} = M_n x_n + d_n`` of one RK4 step in regime ``r``.
+
+    Within one regime the equation is linear in ``(p, v)``, ``f = A(t) y + b(t)``
+    (:func:`linear_fields`), so the generic RK step is affine and its map follows from the
+    stages carried as affine functions of the start state: ``K_i = A(t_i) Y_i + b(t_i)`` with
+    ``Y_i = y + h sum_j A[i, j] K_j``, all 2x2 matrix algebra (``maps[n] = (M00, M01, M10, M11,
+    d0, d1)``); stepping is then a 2x2 multiply-add, with no coefficient evaluation.  All
+    arrays are indexed element-wise (no row slices in the loop: see :func:`linear_fields`).
+    """
+    s = C.shape[0]
+    lin = np.empty((table.shape[0], 6))
+    linear_fields(table, r, prm, lin)
+    row = np.empty(s, dtype=np.int64)  # stage i reads table row 2 n + row[i] (t_n + C[i] h)
+    for i in range(s):
+        row[i] = int(round(2.0 * C[i]))
+    # stage i as an affine function of y: K_i = [[K[i,0], K[i,1]], [K[i,2], K[i,3]]] y + K[i,4:6];
+    # Y_i = y + h sum_m A[i, m] K_m likewise (matrix part y00..y11, offset yd0, yd1)
+    K = np.empty((s, 6))
+    for n in range(maps.shape[0]):
+        for i in range(s):
+            y00, y01, y10, y11, yd0, yd1 = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
+            for m in range(i):
+                if A[i, m] != 0.0:
+                    c = h * A[i, m]
+                    y00 += c * K[m, 0]
+                    y01 += c * K[m, 1]
+                    y10 += c * K[m, 2]
+                    y11 += c * K[m, 3]
+                    yd0 += c * K[m, 4]
+                    yd1 += c * K[m, 5]
+            q = 2 * n + row[i]
+            f0 = lin[q, 0]
+            f1 = lin[q, 1]
+            f2 = lin[q, 2]
+            f3 = lin[q, 3]
+            K[i, 0] = f0 * y00 + f1 * y10
+            K[i, 1] = f0 * y01 + f1 * y11
+            K[i, 2] = f2 * y00 + f3 * y10
+            K[i, 3] = f2 * y01 + f3 * y11
+            K[i, 4] = f0 * yd0 + f1 * yd1 + lin[q, 4]
+            K[i, 5] = f2 * yd0 + f3 * yd1 + lin[q, 5]
+        m00, m01, m10, m11, d0, d1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        for i in range(s):
+            b = B[i]
+            m00 += b * K[i, 0]
+            m01 += b * K[i, 1]
+            m10 += b * K[i, 2]
+            m11 += b * K[i, 3]
+            d0 += b * K[i, 4]
+            d1 += b * K[i, 5]
+        maps[n, 0] = 1.0 + h * m00
+        maps[n, 1] = h * m01
+        maps[n, 2] = h * m10
+        maps[n, 3] = 1.0 + h * m11
+        maps[n, 4] = h * d0
+        maps[n, 5] = h * d1
+
+
+@njit(cache=True, nogil=True)
+def point_values(p, v, r, table, j, prm):
+    """Fd, dFd/dt, L and dL/dt at one state, coefficients from row ``j`` of ``table``: the
+    endpoint data of the quadrature."""
+    k = table[j, COEF_K]
+    a = acceleration(p, v, r, table[j, COEF_C], table[j, COEF_F], prm)
+    fd = mesh_force(p, v, r, k, prm)
+    dfd = mesh_force_rate(p, v, a, r, k, table[j, COEF_DK], prm)
+    return fd, dfd, table[j, COEF_L], table[j, COEF_DL]
