@@ -22,11 +22,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import hypoid
-from hypoid.numerics import steady
-from hypoid.numerics.period_stats import NPS
-from hypoid.numerics.period_table import tabulate
-from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
 from hypoid.numerics.equation import coefficients, mesh_force, regime_of
+from hypoid.numerics.period_stats import NPS
+from hypoid.numerics.period_table import steps_per_period, tabulate
+from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
+from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 
 TP = 2.01
 
@@ -58,7 +58,7 @@ def scipy_point(case, w: float, periods: int = 200) -> float:
 
 def kernel_steps_per_second(case, w: float, periods: int = 2000) -> float:
     prm = case.to_array()
-    n = steady.steps_per_period(w, 256)
+    n = steps_per_period(w, 256)
     h = 2 * np.pi / w / n
     table = tabulate(w, prm, n)
     maps = np.zeros((3, n, 6))
@@ -66,7 +66,7 @@ def kernel_steps_per_second(case, w: float, periods: int = 2000) -> float:
     ps = np.zeros(NPS)
     x = np.array([1 + case.fs, 0.0])
     empty = np.zeros((0, 3))
-    args = (prm, w, h, table, maps, built, case.fs, steady.RK4_A, steady.RK4_B, steady.RK4_C, ps, empty, 0,
+    args = (prm, w, h, table, maps, built, case.fs, RK4_A, RK4_B, RK4_C, ps, empty, 0,
             NO_JACOBIAN)
     for _ in range(50):
         rk4_period(x, *args)

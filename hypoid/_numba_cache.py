@@ -19,7 +19,7 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 
 
 #: Modules whose data numba freezes into compiled code without defining jitted functions.
-FROZEN_DATA_MODULES = ("tableau.py", "layout.py")
+FROZEN_DATA_MODULES = ("tableau.py", "layout.py", "solver_layout.py")
 
 
 @functools.lru_cache(maxsize=1)

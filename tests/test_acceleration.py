@@ -9,11 +9,14 @@ import hypoid
 from helpers import paper_branches, paper_sweep
 from hypoid.model.errors import ValidationError
 from hypoid.numerics import follow
+from hypoid.numerics.branch_sweep import sweep_branch
+from hypoid.numerics.dopri5 import DP_CTRL
 from hypoid.numerics.period_stats import NPS, PS_EVENTS
-from hypoid.numerics.period_table import tabulate
+from hypoid.numerics.period_table import steps_per_period, tabulate
 from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
 from hypoid.numerics.runge_kutta import CTRL_ALPHA, CTRL_BETA, CTRL_REJECT, controller
-from hypoid.numerics import steady as sk
+from hypoid.numerics.solver_layout import STATUS_NOT_CONVERGED, STATUS_OK, ST_FD_STD, ST_IMPACT, ST_STATUS, S_ACCELERATE
+from hypoid.numerics.steady import solve_frequency
 from hypoid.numerics.tableau import DOPRI5, RK4, RK4_A, RK4_B, RK4_C
 from hypoid.solve.settings import SolverSettings
 
@@ -33,7 +36,7 @@ def test_accelerated_sweep_equals_the_stroboscopic_sweep(tp, zeta):
         a, b = plain.branch(d), fast.branch(d)
         for col in ("impact", "period", "status", "converged"):
             assert np.array_equal(a[col].values, b[col].values), (d, col)
-        ok = a["status"].values == sk.STATUS_OK
+        ok = a["status"].values == STATUS_OK
         for col in ("fd_std", "fd_mean"):
             x, y = a[col].values[ok], b[col].values[ok]
             assert np.all(np.abs(x - y) <= 1e-7 * np.abs(x)), (d, col, np.max(np.abs(x - y) / np.abs(x)))
@@ -60,18 +63,18 @@ def test_newton_never_accepts_the_unstable_orbit_at_a_fold():
     x, J, _ = newton_fixed_point(prm, w, start, 1, 256)
     assert np.max(np.abs(x - saddle.x)) < 1e-8 and np.max(np.abs(np.linalg.eigvals(J))) > 1.0
     # ... which the accelerated steady state must decline, following the transient instead
-    fast, _, _ = sk.solve_frequency(prm, w, start, FAST.to_array(), 0)
-    plain, _, _ = sk.solve_frequency(prm, w, start, PLAIN.to_array(), 0)
-    assert fast[sk.ST_STATUS] == plain[sk.ST_STATUS] == sk.STATUS_OK
-    assert fast[sk.ST_IMPACT] == plain[sk.ST_IMPACT]
-    assert abs(fast[sk.ST_FD_STD] - plain[sk.ST_FD_STD]) <= 1e-7 * plain[sk.ST_FD_STD]
-    assert abs(fast[sk.ST_FD_STD] - saddle.fd_std) > 1e-3 * saddle.fd_std
+    fast, _, _ = solve_frequency(prm, w, start, FAST.to_array(), 0)
+    plain, _, _ = solve_frequency(prm, w, start, PLAIN.to_array(), 0)
+    assert fast[ST_STATUS] == plain[ST_STATUS] == STATUS_OK
+    assert fast[ST_IMPACT] == plain[ST_IMPACT]
+    assert abs(fast[ST_FD_STD] - plain[ST_FD_STD]) <= 1e-7 * plain[ST_FD_STD]
+    assert abs(fast[ST_FD_STD] - saddle.fd_std) > 1e-3 * saddle.fd_std
 
 
 def test_the_jacobian_option_leaves_the_period_map_and_its_statistics_unchanged():
     case = hypoid.LoadCase.from_table(2.01, zeta=0.04)
     prm, w = case.to_array(), 0.95
-    n = sk.steps_per_period(w, 256)
+    n = steps_per_period(w, 256)
     h = 2 * np.pi / w / n
     table = tabulate(w, prm, n)
     start = np.array([0.3, 2.0])  # inside the gap, moving: the period has contact switches
@@ -79,7 +82,7 @@ def test_the_jacobian_option_leaves_the_period_map_and_its_statistics_unchanged(
     for J in (NO_JACOBIAN, np.eye(2)):
         x, ps = start.copy(), np.empty(NPS)
         rk4_period(x, prm, w, h, table, np.zeros((3, n, 6)), np.zeros(3, np.int64), case.fs,
-                      RK4_A, RK4_B, RK4_C, ps, np.zeros((0, 3)), 0, J)
+                   RK4_A, RK4_B, RK4_C, ps, np.zeros((0, 3)), 0, J)
         out.append((x, ps))
     assert out[0][1][PS_EVENTS] >= 1
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
@@ -89,7 +92,7 @@ def test_accelerate_must_be_a_bool():
     with pytest.raises(ValidationError):
         SolverSettings(accelerate=1)
     assert SolverSettings().accelerate is True
-    assert SolverSettings(accelerate=False).to_array()[sk.S_ACCELERATE] == 0.0
+    assert SolverSettings(accelerate=False).to_array()[S_ACCELERATE] == 0.0
 
 
 # -- jumps located from folds ------------------------------------------------------------------
@@ -137,8 +140,8 @@ def test_jumps_located_at_folds_agree_with_fine_bisection(sweeps_for_jumps, tp):
         prm = result.case.to_array()
         x_fold = _orbit_near_fold(result, a)
         for w in np.linspace(a.w + sign * 2e-5, b.w, 4):
-            stats, _, _ = sk.sweep_branch(prm, np.array([w]), x_fold, sa)
-            assert stats[0, sk.ST_STATUS] == sk.STATUS_NOT_CONVERGED, (a, w)
+            stats, _, _ = sweep_branch(prm, np.array([w]), x_fold, sa)
+            assert stats[0, ST_STATUS] == STATUS_NOT_CONVERGED, (a, w)
 
 
 def _orbit_near_fold(result, jump):
@@ -217,7 +220,7 @@ def test_orbit_std_is_the_newton_orbits_statistics_and_the_sweeps():
     b = result.branch("up")
     for w in (1.12, 1.07, 0.92):
         i = int(np.argmin(np.abs(result.frequency - w)))
-        assert int(b.status[i]) == sk.STATUS_OK and int(b.period[i]) == 1
+        assert int(b.status[i]) == STATUS_OK and int(b.period[i]) == 1
         x0 = np.array([float(b.end_p[i]), float(b.end_v[i])])
         with_stats, without = x0.copy(), x0.copy()
         J1, J2, pts = np.empty((2, 2)), np.empty((2, 2)), np.empty((1, 2))
@@ -260,7 +263,7 @@ def test_dormand_prince_controller_comes_from_the_tableau():
 
     c = controller(DOPRI5.error_order)  # error estimate of order 4: exponents over 5
     assert c[CTRL_ALPHA] == 0.7 / 5 and c[CTRL_BETA] == 0.4 / 5 and c[CTRL_REJECT] == -1 / 5
-    assert np.array_equal(c, sk.DP_CTRL)
+    assert np.array_equal(c, DP_CTRL)
     assert controller(2)[CTRL_ALPHA] == 0.7 / 3
     with pytest.raises(ValueError):
         controller(RK4.error_order)  # no embedded estimate: nothing to control

@@ -73,14 +73,15 @@ def test_diverged_point_is_flagged_and_the_sweep_continues_from_a_safe_state():
     # A negative-stiffness-like excursion is impossible with valid inputs, so drive the kernel
     # itself with a non-finite start: the point diverges, the next starts from the static state.
     case = hypoid.LoadCase.from_table(2.01)
-    from hypoid.numerics import steady as sk
+    from hypoid.numerics.branch_sweep import sweep_branch
+    from hypoid.numerics.solver_layout import STATUS_DIVERGED, STATUS_OK, ST_FD_STD, ST_IMPACT, ST_STATUS
 
-    stats, ends, _ = sk.sweep_branch(case.to_array(), np.array([1.0, 1.1]), np.array([np.inf, 0.0]),
+    stats, ends, _ = sweep_branch(case.to_array(), np.array([1.0, 1.1]), np.array([np.inf, 0.0]),
                                   hypoid.SolverSettings().to_array())
-    assert stats[0, sk.ST_STATUS] == sk.STATUS_DIVERGED and stats[0, sk.ST_IMPACT] == 0
-    assert stats[1, sk.ST_STATUS] == sk.STATUS_OK
+    assert stats[0, ST_STATUS] == STATUS_DIVERGED and stats[0, ST_IMPACT] == 0
+    assert stats[1, ST_STATUS] == STATUS_OK
     ref = hypoid.sweep(case, [1.1], direction="up").dataset["fd_std"].item()
-    assert stats[1, sk.ST_FD_STD] == pytest.approx(ref, rel=1e-8)
+    assert stats[1, ST_FD_STD] == pytest.approx(ref, rel=1e-8)
 
 
 def test_oversized_sweep_is_refused():

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import hypoid
-from hypoid.numerics import steady as sk
+from hypoid.numerics.branch_sweep import sweep_branch
+from hypoid.numerics.solver_layout import ST_FD_STD
 from hypoid.cli import main
 from hypoid.analysis.jumps import find_jumps, refine_jump
 from helpers import PAPER_LOADS, paper_jumps, paper_sweep
@@ -164,8 +165,8 @@ def test_located_jump_agrees_with_a_brute_force_fine_continuation(sweeps):
     r = sweeps[2.01]
     x, _ = _branch_state(r, "up", 0.92)
     w = np.round(np.arange(0.9201, 0.95, 1e-4), 10)
-    stats, _, _ = sk.sweep_branch(r.case.to_array(), w, x, r.settings.to_array())
-    d = np.diff(stats[:, sk.ST_FD_STD])
+    stats, _, _ = sweep_branch(r.case.to_array(), w, x, r.settings.to_array())
+    d = np.diff(stats[:, ST_FD_STD])
     k = int(np.argmax(np.abs(d)))
     assert d[k] > 1.5  # a real jump at this resolution
     (up,) = find_jumps(r).on_branch("up")

@@ -13,12 +13,12 @@ import pytest
 
 import hypoid
 from hypoid.model.layout import DAMPING_MODEL, HEADER, NHARM, VISCOUS
-from hypoid.numerics.period_stats import NPS, PS_MASK, PS_PMAX, PS_PMIN, hermite_extrema, observe_step, reset_period_stats
-from hypoid.numerics.period_table import build_affine_maps, tabulate
-from hypoid.numerics.runge_kutta import direct_step, stage_workspace
-from hypoid.numerics import steady as sk
 from hypoid.numerics.equation import coefficient_row
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP
+from hypoid.numerics.period_stats import (NPS, PS_MASK, PS_PMAX, PS_PMIN, hermite_extrema, observe_step,
+                                          reset_period_stats)
+from hypoid.numerics.period_table import build_affine_maps, steps_per_period, tabulate
+from hypoid.numerics.runge_kutta import direct_step, stage_workspace
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 
 
@@ -47,7 +47,7 @@ CASES = {"table2": hypoid.LoadCase.from_table(0.99).to_array(), "three_harmonics
 @pytest.mark.parametrize("w", [0.13, 0.71, 1.0, 2.37])
 def test_coefficient_table_equals_direct_evaluation_at_the_grid_times(name, w):
     prm = CASES[name]
-    n = sk.steps_per_period(w, 256)
+    n = steps_per_period(w, 256)
     h = 2 * np.pi / w / n
     table = tabulate(w, prm, n)
     direct = np.empty_like(table)
@@ -62,7 +62,7 @@ def test_coefficient_table_equals_direct_evaluation_at_the_grid_times(name, w):
 def test_affine_maps_equal_the_generic_rk4_step_of_the_origin_and_unit_vectors(name, regime):
     prm = CASES[name]
     w = 0.83
-    n = sk.steps_per_period(w, 256)
+    n = steps_per_period(w, 256)
     h = 2 * np.pi / w / n
     maps = np.zeros((n, 6))
     build_affine_maps(tabulate(w, prm, n), h, regime, prm, RK4_A, RK4_B, RK4_C, maps)

@@ -8,13 +8,12 @@ from scipy.linalg import expm
 
 import hypoid
 from helpers import paper_sweep
-from hypoid.numerics import steady
-from hypoid.numerics.dopri5 import dp5_period
+from hypoid.numerics.dopri5 import DP_CTRL, dp5_period
 from hypoid.numerics.period_stats import NPS, PS_MASK
 from hypoid.numerics.period_table import tabulate
 from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
+from hypoid.numerics.tableau import DOPRI5, DP_A, DP_B, DP_C, DP_E, DP_P, RK4, RK4_A, RK4_B, RK4_C
 from hypoid.model.mesh import HarmonicSeries, MeshParameters
-from hypoid.numerics.tableau import DOPRI5, RK4
 from reference import steady_reference
 
 
@@ -61,8 +60,8 @@ def run_rk4(case, w, x0, n_steps, periods):
     ps = np.zeros(NPS)
     x = np.array(x0, float)
     for _ in range(periods):
-        rk4_period(x, prm, w, h, table, maps, built, case.fs, steady.RK4_A, steady.RK4_B,
-                           steady.RK4_C, ps, np.zeros((0, 3)), 0, NO_JACOBIAN)
+        rk4_period(x, prm, w, h, table, maps, built, case.fs, RK4_A, RK4_B,
+                   RK4_C, ps, np.zeros((0, 3)), 0, NO_JACOBIAN)
     assert int(ps[PS_MASK]) == 1  # stayed in drive contact: the exact solution applies
     return x
 
@@ -75,8 +74,8 @@ def run_dopri5_fixed(case, w, x0, n_steps, periods):
     ps = np.zeros(NPS)
     x = np.array(x0, float)
     for _ in range(periods):
-        dp5_period(x, prm, w, case.fs, hs, 1e6, 1e6, period / n_steps, steady.DP_A, steady.DP_B,
-                           steady.DP_C, steady.DP_E, steady.DP_P, steady.DP_CTRL, ps, np.zeros((0, 3)), 0, 0)
+        dp5_period(x, prm, w, case.fs, hs, 1e6, 1e6, period / n_steps, DP_A, DP_B,
+                   DP_C, DP_E, DP_P, DP_CTRL, ps, np.zeros((0, 3)), 0, 0)
     return x
 
 
@@ -101,8 +100,8 @@ def test_dopri5_error_follows_the_tolerance():
     for rtol in (1e-6, 1e-8, 1e-10):
         x, hs, ps = x0.copy(), np.zeros(2), np.zeros(NPS)
         for _ in range(3):
-            dp5_period(x, prm, w, case.fs, hs, rtol, rtol * 1e-2, T / 4, steady.DP_A, steady.DP_B,
-                               steady.DP_C, steady.DP_E, steady.DP_P, steady.DP_CTRL, ps, np.zeros((0, 3)), 0, 0)
+            dp5_period(x, prm, w, case.fs, hs, rtol, rtol * 1e-2, T / 4, DP_A, DP_B,
+                       DP_C, DP_E, DP_P, DP_CTRL, ps, np.zeros((0, 3)), 0, 0)
         errs.append(np.max(np.abs(x - exact)))
     assert errs[0] > errs[1] > errs[2]
     assert all(e < 100 * r * 10 for e, r in zip(errs, (1e-6, 1e-8, 1e-10)))

@@ -11,15 +11,15 @@ from scipy.integrate import quad, solve_ivp
 import hypoid
 from helpers import paper_branches
 from hypoid.cli import main
-from hypoid.numerics.period_stats import NPS
-from hypoid.numerics.period_table import build_affine_maps, tabulate
-from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
-from hypoid.numerics import steady as sk
-from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
-from hypoid.analysis.continuation import Continuation, compute_branches, crossing_functions
+from hypoid.numerics.contact_shortcut import affine_period_map
 from hypoid.numerics.equation import coefficients, static_state
 from hypoid.numerics.floquet import iterate_map
 from hypoid.numerics.impact import ImpactType
+from hypoid.numerics.period_stats import NPS
+from hypoid.numerics.period_table import build_affine_maps, steps_per_period, tabulate
+from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
+from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
+from hypoid.analysis.continuation import Continuation, compute_branches, crossing_functions
 from hypoid.analysis.jumps import find_jumps
 from hypoid.analysis.orbits import ShootingError, period_map, shoot
 
@@ -50,12 +50,12 @@ def test_period_map_is_the_engine_map_bit_for_bit_on_an_impacting_orbit():
     x0, pt = sweep_point(TP201, w, w_from=1.1)  # down branch: double-sided impacts
     assert ImpactType(int(pt.impact)) == ImpactType.D
     prm = TP201.to_array()
-    n = sk.steps_per_period(w, 256)
+    n = steps_per_period(w, 256)
     x, _, switches = iterate_map(x0, prm, w, n, 1, RK4_A, RK4_B, RK4_C)
     h = 2 * np.pi / w / n
     xr_ = x0.copy()
     rk4_period(xr_, prm, w, h, tabulate(w, prm, n), np.zeros((3, n, 6)), np.zeros(3, np.int64), 0.0,
-                  RK4_A, RK4_B, RK4_C, np.empty(NPS), np.zeros((0, 3)), 0, NO_JACOBIAN)
+               RK4_A, RK4_B, RK4_C, np.empty(NPS), np.zeros((0, 3)), 0, NO_JACOBIAN)
     assert switches == 4
     assert np.array_equal(x, xr_)
 
@@ -103,10 +103,10 @@ def test_linear_regime_orbit_equals_sweep_and_multipliers_equal_the_linear_syste
     assert np.prod(mu).real == pytest.approx(det, rel=1e-7)
 
     # independent 2: the engine's product of the drive-contact affine step maps
-    n = sk.steps_per_period(w, 256)
+    n = steps_per_period(w, 256)
     maps = np.zeros((n, 6))
     build_affine_maps(tabulate(w, prm, n), T / n, 1, prm, RK4_A, RK4_B, RK4_C, maps)
-    a00, a01, a10, a11, *_ = sk.affine_period_map(maps)
+    a00, a01, a10, a11, *_ = affine_period_map(maps)
     assert np.max(np.abs(orbit.monodromy - np.array([[a00, a01], [a10, a11]]))) < 1e-13
 
 

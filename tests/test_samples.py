@@ -10,7 +10,8 @@ import xarray as xr
 
 import hypoid
 from hypoid.cli import main
-from hypoid.numerics import steady as sk
+from hypoid.numerics.period_table import steps_per_period
+from hypoid.numerics.solver_layout import DISTINCT_POINTS, STATUS_DIVERGED
 from hypoid.numerics.floquet import iterate_map
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 
@@ -21,7 +22,7 @@ def tp099():
     return hypoid.sweep(hypoid.LoadCase.from_table(0.99))
 
 
-def distinct_points(samples: np.ndarray, tol: float = sk.DISTINCT_POINTS) -> int:
+def distinct_points(samples: np.ndarray, tol: float = DISTINCT_POINTS) -> int:
     """Stroboscopic points of a sample sequence that differ by more than ``tol (1 + |x|)``."""
     kept: list = []
     for s in samples:
@@ -56,7 +57,7 @@ def test_samples_are_consecutive_period_map_iterates_ending_at_the_end_state(tp0
     for d in tp099.directions:
         b = ds.sel(direction=d)
         for i in range(0, ds.sizes["frequency"], 3):
-            if int(b.status[i]) == sk.STATUS_DIVERGED:
+            if int(b.status[i]) == STATUS_DIVERGED:
                 continue
             w = float(ds.frequency[i])
             pts = np.stack([b.sample_p.values[i], b.sample_v.values[i]], axis=1)
@@ -65,7 +66,7 @@ def test_samples_are_consecutive_period_map_iterates_ending_at_the_end_state(tp0
             # a periodic point's samples repeat its orbit: checking one period and one more suffices
             span = int(b.period[i]) + 1 if converged else pts.shape[0] - 1
             for j in range(pts.shape[0] - 1 - span, pts.shape[0] - 1):
-                nxt, _, _ = iterate_map(pts[j].copy(), prm, w, sk.steps_per_period(w, n_min), 1,
+                nxt, _, _ = iterate_map(pts[j].copy(), prm, w, steps_per_period(w, n_min), 1,
                                         RK4_A, RK4_B, RK4_C)
                 err = np.max(np.abs(nxt - pts[j + 1])) / (1.0 + np.max(np.abs(pts[j + 1])))
                 # periodic: within the stroboscopic test's tolerance (times the map's gain);

@@ -34,7 +34,7 @@ from hypoid.model.errors import ValidationError
 from hypoid.model.params import check_range
 from hypoid.numerics.attraction import DIVERGED, OTHER, START_RADIUS, capture_region, settle_states
 from hypoid.numerics.floquet import iterate_map
-from hypoid.numerics.steady import steps_per_period
+from hypoid.numerics.period_table import steps_per_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 from hypoid.solve.settings import resolve_settings
 

@@ -36,7 +36,7 @@ from hypoid.analysis.orbits import (
 from hypoid.model.case import LoadCase
 from hypoid.model.errors import ValidationError
 from hypoid.numerics.floquet import iterate_map, shooting_system
-from hypoid.numerics.steady import steps_per_period
+from hypoid.numerics.period_table import steps_per_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 from hypoid.solve.settings import resolve_settings
 from hypoid.solve.sweep import frequency_grid, sweep

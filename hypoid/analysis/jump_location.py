@@ -15,7 +15,9 @@ import math
 import numpy as np
 
 from hypoid.numerics import follow
-from hypoid.numerics import steady as sk
+from hypoid.numerics.branch_sweep import sweep_branch
+from hypoid.numerics.period_table import steps_per_period
+from hypoid.numerics.solver_layout import METHOD_RK4, STATUS_DIVERGED, ST_FD_STD, ST_STATUS, S_METHOD, S_STEPS
 from hypoid.numerics.equation import grid_phases
 
 #: Bisection levels at least (so the step shrinks >= 8x before the persistence test).
@@ -28,7 +30,7 @@ EARLY_STOP = 0.7
 
 
 def _solve(prm, settings_array, freqs, x0):
-    stats, ends, _ = sk.sweep_branch(prm, np.asarray(freqs, dtype=np.float64), np.asarray(x0, np.float64),
+    stats, ends, _ = sweep_branch(prm, np.asarray(freqs, dtype=np.float64), np.asarray(x0, np.float64),
                                   settings_array)
     return stats, ends
 
@@ -60,9 +62,9 @@ def refine_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np
         target = s_b  # the amplitude at w_b the finer steps should reproduce
         w_m = 0.5 * (w_a + w_b)
         stats, ends = _solve(prm, settings_array, [w_m, w_b], x_a)
-        if np.any(stats[:, sk.ST_STATUS] == sk.STATUS_DIVERGED):
+        if np.any(stats[:, ST_STATUS] == STATUS_DIVERGED):
             return {"ok": False}
-        s_m, s_b2 = stats[:, sk.ST_FD_STD]
+        s_m, s_b2 = stats[:, ST_FD_STD]
         if abs(s_b2 - s_a) < 0.5 * abs(target - s_a) and abs(s_m - s_a) < 0.5 * abs(target - s_a):
             # Still on the old branch at w_b with the finer step: follow it forward.
             half = 0.5 * abs(w_b - w_a)
@@ -71,9 +73,9 @@ def refine_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np
                 break
             ext = w_b + sign * half * np.arange(1, n_ext + 1)
             st2, en2 = _solve(prm, settings_array, ext, ends[1])
-            if np.any(st2[:, sk.ST_STATUS] == sk.STATUS_DIVERGED):
+            if np.any(st2[:, ST_STATUS] == STATUS_DIVERGED):
                 return {"ok": False}
-            s_all = np.concatenate([[s_b2], st2[:, sk.ST_FD_STD]])
+            s_all = np.concatenate([[s_b2], st2[:, ST_FD_STD]])
             x_all = np.concatenate([ends[1:2], en2])
             w_all = np.concatenate([[w_b], ext])
             k = int(np.argmax(np.abs(np.diff(s_all))))
@@ -112,7 +114,7 @@ def grid_phases_of(settings_array: np.ndarray, w: float, kept: dict | None) -> n
     kept in ``kept`` per step count (one branch's follows share one or two); None: not kept."""
     if kept is None:
         return NO_PHASES
-    n = sk.steps_per_period(float(w), settings_array[sk.S_STEPS])
+    n = steps_per_period(float(w), settings_array[S_STEPS])
     if n not in kept:
         kept[n] = grid_phases(n)
     return kept[n]
@@ -166,7 +168,7 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
     through -1 or as a complex pair, the search limit): the jump is then not a clean fold and
     the caller bisects.
     """
-    if int(settings_array[sk.S_METHOD]) != sk.METHOD_RK4 or period not in (1, 2):
+    if int(settings_array[S_METHOD]) != METHOD_RK4 or period not in (1, 2):
         return None
     info = np.zeros(follow.NFI)
     follow.follow_orbit(prm, settings_array, float(w_a), np.asarray(x_a, np.float64), int(period),
@@ -186,9 +188,9 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
     s_hi = _followed_std(prm, settings_array, w_b, x_b, period_b, w_hi, h0, phases)
     if s_hi is None:  # the transient from the orbit at the fold, just beyond it
         stats, _ = _solve(prm, settings_array, [w_hi], info[follow.FI_P:follow.FI_V + 1])
-        if stats[0, sk.ST_STATUS] == sk.STATUS_DIVERGED:
+        if stats[0, ST_STATUS] == STATUS_DIVERGED:
             return {"ok": False}
-        s_hi = float(stats[0, sk.ST_FD_STD])
+        s_hi = float(stats[0, ST_FD_STD])
     d0 = abs(s_b - s_a)
     d_final = abs(s_hi - s_lo)
     persistence = d_final / d0 if d0 > 0 else 0.0

@@ -35,7 +35,7 @@ import numpy as np
 
 from hypoid.analysis.jump_location import fold_jump, refine_jump
 from hypoid.model.errors import ValidationError
-from hypoid.numerics import steady as sk
+from hypoid.numerics.solver_layout import STATUS_DIVERGED, STATUS_OK
 from hypoid.solve.sweep import SweepResult
 
 #: Candidate intervals: amplitude change at least this fraction of max(Fs, max STD / 10) ...
@@ -180,7 +180,7 @@ def _candidates(s: np.ndarray, status: np.ndarray, floor: float, forced: set[int
     right = np.concatenate([d[1:], [0.0]])
     nb = np.where(right > left, right, left)
     nb[~np.isfinite(nb)] = 0.0
-    diverged = status == sk.STATUS_DIVERGED
+    diverged = status == STATUS_DIVERGED
     usable = ~diverged[:-1] & ~diverged[1:] & np.isfinite(d)
     is_forced = np.zeros(d.size, dtype=bool)
     is_forced[[i for i in forced if 0 <= i < d.size]] = True
@@ -316,10 +316,10 @@ def _branch_jumps(branch, w, s, status, impact, ends, period, hyst, floor, refin
         verdict = None
         if refine:
             r = None
-            if locate == "fold" and status[i] == sk.STATUS_OK:
+            if locate == "fold" and status[i] == STATUS_OK:
                 r = fold_jump(prm, settings_array, w[i], ends[i], s[i], int(period[i]),
                               w[i + 1], s[i + 1], ends[i + 1], tol,
-                              int(period[i + 1]) if status[i + 1] == sk.STATUS_OK else 0,
+                              int(period[i + 1]) if status[i + 1] == STATUS_OK else 0,
                               carried[1] if carried[0] == i and period[i] == period[i - 1] else None,
                               phases)
                 carried = (i + 1, r["carry"]) if r is not None and "carry" in r else (-1, None)

@@ -21,7 +21,9 @@ import numpy as np
 
 from hypoid.model.case import LoadCase
 from hypoid.model.errors import ValidationError
-from hypoid.numerics import steady as sk
+from hypoid.numerics.period_table import steps_per_period
+from hypoid.numerics.solver_layout import ST_PERIOD
+from hypoid.numerics.steady import solve_frequency
 from hypoid.numerics.equation import static_state
 from hypoid.numerics.floquet import iterate_map, orbit_statistics, shooting_system
 from hypoid.numerics.impact import ImpactType, impact_from_mask
@@ -118,7 +120,7 @@ def _check(w: float, n_periods: int) -> tuple[float, int]:
 def period_map(case, w: float, x, n_periods: int = 1, settings: SolverSettings | None = None):
     """``(P^n(x), J)``: the state after ``n_periods`` mesh periods and the exact Jacobian."""
     w, n_periods = _check(w, n_periods)
-    n = sk.steps_per_period(w, steps_of(settings))
+    n = steps_per_period(w, steps_of(settings))
     xe, J, _ = iterate_map(np.asarray(x, float).copy(), param_array(case), w, n, n_periods,
                            RK4_A, RK4_B, RK4_C)
     return xe, J
@@ -178,8 +180,8 @@ def sweep_state(case, w: float, x0=None, settings: SolverSettings | None = None)
     s = resolve_settings(settings)
     prm = param_array(case)
     start = static_state(prm) if x0 is None else np.asarray(x0, float)
-    stats, xe, _ = sk.solve_frequency(prm, float(w), start, s.to_array(), 0)
-    return xe, int(stats[sk.ST_PERIOD])
+    stats, xe, _ = solve_frequency(prm, float(w), start, s.to_array(), 0)
+    return xe, int(stats[ST_PERIOD])
 
 
 def shoot(case, w: float, x0=None, n_periods: int | None = None,

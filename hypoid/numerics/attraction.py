@@ -27,9 +27,9 @@ from numba import njit
 from scipy.linalg import solve_discrete_lyapunov
 
 from hypoid.numerics.floquet import iterate_map
-from hypoid.numerics.period_table import build_affine_maps, tabulate
+from hypoid.numerics.period_table import build_affine_maps, steps_per_period, tabulate
 from hypoid.numerics.rk4 import rk4_period
-from hypoid.numerics.steady import DIVERGENCE_BOUND, steps_per_period
+from hypoid.numerics.solver_layout import DIVERGENCE_BOUND
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 
 #: Labels besides the attractors' indices 0, 1, ...

@@ -12,16 +12,26 @@ import numpy as np
 from numba import njit
 
 from hypoid.numerics.equation import COEF_K, NCOEF, NSTATE, coefficient_row, mesh_force, regime_of
-from hypoid.numerics.period_stats import PS_EVENTS, PS_IFD, PS_IFD2, PS_ILFD, PS_PMAX, PS_PMIN, observe, reset_period_stats
+from hypoid.numerics.period_stats import (PS_EVENTS, PS_IFD, PS_IFD2, PS_ILFD, PS_PMAX, PS_PMIN, observe,
+                                          reset_period_stats)
 from hypoid.numerics.regimes import leaves, regime_after, switch_boundary
 from hypoid.numerics.runge_kutta import (
     CTRL_MIN,
     accepted_factor,
+    controller,
     rejected_factor,
     rk_combine,
     rk_stages_from,
     stage_workspace,
 )
+from hypoid.numerics.tableau import DOPRI5
+
+
+# dp5_period reuses the last stage as the next first one (FSAL): only valid for such a tableau.
+if not DOPRI5.fsal:
+    raise RuntimeError("dp5_period needs an FSAL tableau")
+#: Its step-size controller, from the tableau's error order.
+DP_CTRL = controller(DOPRI5.error_order)
 
 
 @njit(cache=True, nogil=True)
@@ -136,8 +146,10 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
     so a grazing excursion shorter than a quarter step is seen -- which is located by bisection
     on the continuous extension; integration restarts there in the new regime.  p_min / p_max
     are the extension's in-step extrema. ``hs = (h, previous error)`` carries the controller state
-    between periods; ``ctrl`` holds the controller's constants (:func:`controller`, from the
-    tableau's error order), which only :func:`accepted_factor` and :func:`rejected_factor` read.
+    between periods; ``ctrl`` holds the controller's constants
+    (:func:`~hypoid.numerics.runge_kutta.controller`, from the tableau's error order), which only
+    :func:`~hypoid.numerics.runge_kutta.accepted_factor` and
+    :func:`~hypoid.numerics.runge_kutta.rejected_factor` read.
 
     FSAL: the last stage of an accepted step is ``f`` at its end point, so it is the next step's
     first stage (Dormand-Prince's B row equals its last A row); it is re-evaluated only where

@@ -21,9 +21,8 @@ from numba import njit
 
 from hypoid.numerics.equation import ETA, TP
 from hypoid.numerics.period_stats import NPS, PS_EVENTS, window_statistics
-from hypoid.numerics.period_table import tabulate
+from hypoid.numerics.period_table import steps_per_period, tabulate
 from hypoid.numerics.rk4 import rk4_period
-from hypoid.numerics.steady import steps_per_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 
 @njit(cache=True, nogil=True)

@@ -3,7 +3,7 @@
 :func:`follow_orbit` is the jitted core of jump location (:func:`hypoid.analysis.jump_location.fold_jump`):
 natural-parameter continuation of a sweep point's orbit towards the next grid frequency, each
 point solved by Newton on the shooting equation ``P^m(x) = x`` with the exact Jacobian of the
-period map (:func:`hypoid.numerics.steady.newton_orbit`, the sweeps' own Newton on the sweeps'
+period map (:func:`hypoid.numerics.newton_shooting.newton_orbit`, the sweeps' own Newton on the sweeps'
 own map), each checked stable (spectral radius of the monodromy below 1).  No transient is
 integrated, so the cost is a few Newton periods per point instead of the tens to hundreds of
 transient periods a finer-stepped re-run of the sweep spends near a jump.
@@ -30,9 +30,11 @@ import numpy as np
 from numba import njit
 
 from hypoid.numerics.equation import ETA, NCOEF, TP, coefficient_table, grid_phases
+from hypoid.numerics.newton_shooting import newton_orbit
 from hypoid.numerics.period_stats import NPS, window_statistics
+from hypoid.numerics.period_table import steps_per_period
 from hypoid.numerics.rk4 import rk4_period
-from hypoid.numerics.steady import S_SS_TOL, S_STEPS, newton_orbit, steps_per_period
+from hypoid.numerics.solver_layout import S_SS_TOL, S_STEPS
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 from hypoid.numerics.tangent import spectral_radius
 

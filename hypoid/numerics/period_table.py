@@ -29,6 +29,12 @@ from hypoid.numerics.equation import (
 
 
 @njit(cache=True, nogil=True)
+def steps_per_period(w, n_min):
+    """Grid steps per mesh period: ``n_min`` for w >= 1, more below so h <= 2 pi / n_min."""
+    return int(n_min) * max(1, int(np.ceil(1.0 / w - 1e-12)))
+
+
+@njit(cache=True, nogil=True)
 def tabulate(w, prm, n_steps):
     """Coefficient rows at the 2N+1 step and half-step times of one mesh period."""
     table = np.empty((2 * n_steps + 1, NCOEF))

@@ -126,7 +126,8 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     * a split step is ``x -> Psi(t_e, t_{n+1} - t_e, (b, Phi_v(t_a, s, x)))`` with the partial
       step length ``s`` fixed implicitly by ``Phi_p(t_a, s, x) = b``; its Jacobian needs
       ``ds/dx = -(dPhi_p/dx) / (dPhi_p/ds)``, the discrete counterpart of the saltation matrix.
-      The partial steps' derivatives are complex-step ones (:func:`step_derivatives`).
+      The partial steps' derivatives are complex-step ones
+      (:func:`~hypoid.numerics.runge_kutta.step_derivatives`).
     """
     n_steps = maps.shape[1]
     record = rec.shape[0] > 0

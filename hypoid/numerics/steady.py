@@ -1,4 +1,4 @@
-"""Steady state at one frequency, detected from stroboscopic samples, and the sweep loop.
+"""Steady state at one frequency, detected from stroboscopic samples.
 
 The state is sampled once per mesh period.  Periodicity of order m (in mesh cycles) is declared
 when two consecutive samples agree with the samples m periods earlier, within ``ss_tol``
@@ -6,38 +6,75 @@ when two consecutive samples agree with the samples m periods earlier, within ``
 ``max_periods`` are reported as not converged (period 0), with statistics over the last
 ``window_periods`` periods.
 
-Shortcut for always-in-contact points: there the period map is affine, ``x -> Phi x + c``, and
-its fixed point is the periodic orbit.  It is taken only when provably equivalent to iterating:
-the orbit through the fixed point stays in contact with a margin larger than a bound on the
-transient's excursion from it (``max_j |Phi^j e| * max_n |row 0 of the partial maps|``).
-
-Newton acceleration (``S_ACCELERATE``, RK4 only): the shooting equation ``P^m(x) = x``
-(m = 1, 2) is solved by Newton with the exact Jacobian of the period map
-(:func:`~hypoid.numerics.rk4.rk4_period`'s Jacobian option) from the start state (in a
-sweep, the previous frequency's orbit; told its period and, on a period-1 branch, started from
-the orbit extrapolated from the two points before) and again after ``NEWTON_TRIES`` transient
-periods.  A stable orbit found is kept and every further period of the transient is checked
-against it.
-The orbit replaces iterating only when it is stable, the current state lies where the map is
-linear about it to within the contraction margin, the transient is approaching it, the
-linearized transient would pass the stroboscopic test well within ``max_periods``, and the real
-transient, shadowed through its widest predicted swing, keeps the orbit's contact structure.
-Otherwise the stroboscopic loop simply carries on; with ``S_ACCELERATE`` off it is the only path.
+Two shortcuts replace iterating, each only where it reaches what iterating would: the affine
+fixed point of an always-in-contact point (:mod:`hypoid.numerics.contact_shortcut`) and the
+Newton solution of the shooting equation, accepted for a stable orbit the transient is seen to
+approach (:mod:`hypoid.numerics.newton_shooting`).  Otherwise the stroboscopic loop simply
+carries on.  The arrays the solver reads and fills are laid out in
+:mod:`hypoid.numerics.solver_layout`; the branch sweep that calls it frequency after frequency is
+:mod:`hypoid.numerics.branch_sweep`.
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.equation import (ETA, NCOEF, TP, coefficient_table, coefficients, grid_phases, mesh_force,
-                                      regime_of)
+from hypoid.numerics.contact_shortcut import adopt_contact_fixed_point, contact_fixed_point
+from hypoid.numerics.dopri5 import DP_CTRL, dp5_period
+from hypoid.numerics.equation import ETA, NCOEF, TP, coefficient_table, coefficients, grid_phases, mesh_force, regime_of
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP, impact_from_mask
-from hypoid.numerics.dopri5 import dp5_period
-from hypoid.numerics.period_stats import NPS, PS_EVENTS, PS_MASK, PS_PMAX, PS_PMIN, window_statistics
-from hypoid.numerics.period_table import build_affine_maps
-from hypoid.numerics.regimes import regime_bit
+from hypoid.numerics.newton_shooting import (
+    NEWTON_MAX_ORDER,
+    NEWTON_TRIES,
+    accept_newton,
+    in_linear_region,
+    newton_candidate,
+    shadow_transient,
+)
+from hypoid.numerics.period_stats import NPS, PS_MASK, window_statistics
+from hypoid.numerics.period_table import steps_per_period
 from hypoid.numerics.rk4 import rk4_period
-from hypoid.numerics.runge_kutta import controller
+from hypoid.numerics.solver_layout import (
+    DISTINCT_POINTS,
+    DIVERGENCE_BOUND,
+    METHOD_RK4,
+    NSTAT,
+    STATUS_DIVERGED,
+    STATUS_NOT_CONVERGED,
+    STATUS_OK,
+    ST_CONVERGED,
+    ST_FD_MAX,
+    ST_FD_MEAN,
+    ST_FD_MIN,
+    ST_FD_STD,
+    ST_IMPACT,
+    ST_LFD_MEAN,
+    ST_LYAPUNOV,
+    ST_LYAPUNOV_ERROR,
+    ST_MOTION,
+    ST_PERIOD,
+    ST_P_MAX,
+    ST_P_MIN,
+    ST_RESIDUAL,
+    ST_STATUS,
+    ST_SWITCHES,
+    ST_TRANSIENT,
+    S_ACCELERATE,
+    S_ATOL,
+    S_HMAX_DIV,
+    S_LYAPUNOV,
+    S_LYAPUNOV_TOL,
+    S_MAX_ORDER,
+    S_MAX_PERIODS,
+    S_METHOD,
+    S_MIN_PERIODS,
+    S_RTOL,
+    S_SHORTCUT,
+    S_SS_TOL,
+    S_STEPS,
+    S_WINDOW,
+)
+from hypoid.numerics.tableau import DP_A, DP_B, DP_C, DP_E, DP_P, RK4_A, RK4_B, RK4_C
 from hypoid.numerics.tangent import (
     BURN,
     MOTION_DIVERGED,
@@ -48,363 +85,6 @@ from hypoid.numerics.tangent import (
     state_growth,
     tangent_step,
 )
-from hypoid.numerics.tableau import DOPRI5, DP_A, DP_B, DP_C, DP_E, DP_P, RK4_A, RK4_B, RK4_C
-
-# dp5_period reuses the last stage as the next first one (FSAL): only valid for such a tableau.
-if not DOPRI5.fsal:
-    raise RuntimeError("dp5_period needs an FSAL tableau")
-#: Its step-size controller, from the tableau's error order.
-DP_CTRL = controller(DOPRI5.error_order)
-
-# Solver settings array (flat float64, one documented order).
-(S_METHOD, S_STEPS, S_RTOL, S_ATOL, S_SS_TOL, S_MIN_PERIODS, S_MAX_PERIODS, S_MAX_ORDER,
- S_WINDOW, S_SHORTCUT, S_HMAX_DIV, S_ACCELERATE, S_SAMPLES, S_LYAPUNOV, S_LYAPUNOV_TOL) = range(15)
-NSETTINGS = 15
-METHOD_RK4, METHOD_DOPRI5 = 0, 1
-
-# Per-point statistics array.
-(ST_FD_STD, ST_FD_MEAN, ST_FD_MIN, ST_FD_MAX, ST_P_MIN, ST_P_MAX, ST_IMPACT, ST_PERIOD,
- ST_TRANSIENT, ST_CONVERGED, ST_LFD_MEAN, ST_STATUS, ST_SWITCHES, ST_RESIDUAL, ST_LYAPUNOV,
- ST_LYAPUNOV_ERROR, ST_MOTION) = range(17)
-NSTAT = 17
-STAT_NAMES = ("fd_std", "fd_mean", "fd_min", "fd_max", "p_min", "p_max", "impact", "period",
-              "transient_periods", "converged", "lfd_mean", "status", "switches_per_period",
-              "residual", "lyapunov", "lyapunov_error", "motion")
-STATUS_OK, STATUS_NOT_CONVERGED, STATUS_DIVERGED = 0, 1, 2
-#: |p| beyond this (in half-backlash units) is a blow-up, not a response.
-DIVERGENCE_BOUND = 1e6
-#: Stroboscopic points of a period-m orbit closer than this (relative) count as one point.
-DISTINCT_POINTS = 1e-6
-
-# Newton-accelerated steady state (``S_ACCELERATE``): the transient periods after which the
-# shooting equation P^m(x) = x is tried from the current state (geometric, so a point whose
-# transient first has to leave a vanished branch gets a second chance near its new attractor
-# at a bounded extra cost), the orders m tried, and the Newton budget per try.
-NEWTON_TRIES = (2, 12, 32, 64, 128, 256)
-NEWTON_MAX_ORDER = 2
-NEWTON_MAX_ITER = 8
-#: Newton stops once the residual is below this fraction of the steady-state tolerance (one
-#: more quadratic step costs one evaluation and makes the orbit independent of the start).
-NEWTON_TOL_FRACTION = 1e-3
-#: Newton's answer replaces iterating only if iterating would have converged (predicted from
-#: the linearized transient) within this fraction of ``max_periods``: the stroboscopic verdict
-#: on slow points (multipliers near the unit circle) is left to the stroboscopic detector.
-NEWTON_HORIZON = 0.8
-#: The shadowing (:func:`shadow_transient`) ends past the widest predicted swing once the real
-#: deviation has shrunk below this fraction of it (0.25 before: ~4 periods more per impacting
-#: point at a multiplier ~0.83, with the same verdicts on all five loads and the damping study).
-SHADOW_FRACTION = 0.5
-
-
-@njit(cache=True, nogil=True)
-def steps_per_period(w, n_min):
-    """Grid steps per mesh period: ``n_min`` for w >= 1, more below so h <= 2 pi / n_min."""
-    return int(n_min) * max(1, int(np.ceil(1.0 / w - 1e-12)))
-
-
-@njit(cache=True, nogil=True)
-def affine_period_map(maps_r):
-    """Period map ``(Phi, c)`` of one regime and the largest row-0 norm of the partial maps."""
-    a00, a01, a10, a11, c0, c1 = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
-    row0 = 1.0
-    for n in range(maps_r.shape[0]):
-        m = maps_r[n]
-        b00 = m[0] * a00 + m[1] * a10
-        b01 = m[0] * a01 + m[1] * a11
-        b10 = m[2] * a00 + m[3] * a10
-        b11 = m[2] * a01 + m[3] * a11
-        d0 = m[0] * c0 + m[1] * c1 + m[4]
-        d1 = m[2] * c0 + m[3] * c1 + m[5]
-        a00, a01, a10, a11, c0, c1 = b00, b01, b10, b11, d0, d1
-        nr = abs(a00) + abs(a01)
-        if nr > row0:
-            row0 = nr
-    return a00, a01, a10, a11, c0, c1, row0
-
-
-@njit(cache=True, nogil=True)
-def transient_excursion(a00, a01, a10, a11, e0, e1):
-    """max over j >= 0 of |Phi^j e|_inf (the transient's stroboscopic deviation)."""
-    best = max(abs(e0), abs(e1))
-    x0, x1 = e0, e1
-    for _ in range(100000):
-        y0 = a00 * x0 + a01 * x1
-        y1 = a10 * x0 + a11 * x1
-        x0, x1 = y0, y1
-        nrm = max(abs(x0), abs(x1))
-        if nrm > best:
-            best = nrm
-        if nrm < 1e-6 * best or nrm < 1e-300:
-            break
-    return best
-
-
-@njit(cache=True, nogil=True)
-def newton_orbit(xs, prm, w, h, table, maps, built, shift, m, tol, ps_win, pts, x_end, J, x_first):
-    """Newton on the shooting equation ``P^m(x) = x`` of the RK4 period map from ``xs``.
-
-    Each evaluation is ``m`` periods of :func:`~hypoid.numerics.rk4.rk4_period` with its Jacobian
-    option, so the statistics of the last evaluation (``ps_win``, ``m`` rows) are those of the
-    orbit through the returned state, exactly what the stroboscopic window would average.
-    Gives up (returns ``ok = False``) at a non-finite value, a residual that grows (the start
-    is outside Newton's region: a jump is under way) or after ``NEWTON_MAX_ITER`` steps.
-
-    Returns ``(ok, residual, periods)``: ``xs`` holds the solution, ``x_end = P^m(xs)``, ``J``
-    the monodromy of ``P^m`` at ``xs``; ``residual = max|P^m(xs) - xs| / (1 + max|xs|)``;
-    ``pts[j] = P^j(xs)`` for ``j < m`` (the orbit's stroboscopic points); ``x_first`` is
-    ``P^m`` of the start state (the first evaluation), for :func:`accept_newton`.
-    """
-    periods = 0
-    prev = np.inf
-    for it in range(NEWTON_MAX_ITER + 1):
-        x_end[0] = xs[0]
-        x_end[1] = xs[1]
-        J[0, 0] = 1.0
-        J[0, 1] = 0.0
-        J[1, 0] = 0.0
-        J[1, 1] = 1.0
-        for j in range(m):
-            pts[j, 0] = x_end[0]
-            pts[j, 1] = x_end[1]
-            rk4_period(x_end, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps_win[j],
-                       np.zeros((0, 3)), 0, J)
-        periods += m
-        if it == 0:
-            x_first[0] = x_end[0]
-            x_first[1] = x_end[1]
-        g0 = x_end[0] - xs[0]
-        g1 = x_end[1] - xs[1]
-        res = max(abs(g0), abs(g1)) / (1.0 + max(abs(xs[0]), abs(xs[1])))
-        if not np.isfinite(res) or abs(x_end[0]) > DIVERGENCE_BOUND:
-            return False, res, periods
-        if res <= NEWTON_TOL_FRACTION * tol or (res <= tol and res >= 0.5 * prev):
-            # converged (or stagnating at rounding level, below the tolerance)
-            return True, res, periods
-        if res >= prev or it == NEWTON_MAX_ITER:
-            return False, res, periods
-        prev = res
-        a00 = J[0, 0] - 1.0
-        a01 = J[0, 1]
-        a10 = J[1, 0]
-        a11 = J[1, 1] - 1.0
-        det = a00 * a11 - a01 * a10
-        if det == 0.0 or not np.isfinite(det):
-            return False, res, periods
-        xs[0] -= (a11 * g0 - a01 * g1) / det
-        xs[1] -= (-a10 * g0 + a00 * g1) / det
-    return False, np.inf, periods
-
-
-@njit(cache=True, nogil=True)
-def accept_newton(x, x_prev, x_next, xs, J, rho, m, k, tol_abs, max_periods):
-    """Whether a stable Newton orbit ``xs`` of ``P^m`` is what iterating from ``x`` would reach.
-
-    ``x_prev`` is the state ``m`` periods before ``x``, ``x_next = P^m(x)``, ``J`` the
-    monodromy at ``xs`` and ``rho`` its spectral radius (< 1).  Three conditions on the
-    transient that Newton replaces, all of which must hold:
-
-    * it lies where the map is linear about the orbit to well within the contraction margin:
-      ``|P^m(x) - xs - J (x - xs)| <= (1 - rho) |x - xs| / 2``.  Then the next iterate is
-      closer than ``(1 + rho) / 2`` of the distance (for the spectral norm of J, approximately),
-      so iterating converges to ``xs`` rather than to a coexisting attractor: a start beyond the
-      saddle of a nearby fold, or on another orbit, is far outside this region;
-    * it is approaching ``xs``: the distance from ``x_prev`` has shrunk (Euclidean, which the
-      lightly damped rotation of the stroboscopic map roughly preserves where the max norm
-      would not);
-    * the linearized transient ``e_(i+1) = J e_i`` (accurate here, by the first condition)
-      passes the stroboscopic test (two consecutive changes ``|(J - I) e_i|`` below the
-      tolerance) within ``NEWTON_HORIZON * max_periods``, so points whose transient the detector
-      would give up on, or only just accept, stay with the detector and keep its verdict.
-    """
-    e0 = x[0] - xs[0]
-    e1 = x[1] - xs[1]
-    e_k = np.sqrt(e0 * e0 + e1 * e1)
-    if e_k <= tol_abs:
-        return True
-    if not in_linear_region(x, x_next, xs, J, rho):
-        return False
-    e_prev = np.sqrt((x_prev[0] - xs[0]) ** 2 + (x_prev[1] - xs[1]) ** 2)
-    if not e_k < e_prev:
-        return False
-    limit = NEWTON_HORIZON * max_periods
-    y0, y1 = e0, e1
-    passed = 0
-    j = k
-    while j <= limit:
-        d = max(abs((J[0, 0] - 1.0) * y0 + J[0, 1] * y1), abs(J[1, 0] * y0 + (J[1, 1] - 1.0) * y1))
-        j += m
-        passed = passed + 1 if d <= tol_abs else 0
-        if passed >= 2:
-            return True
-        y0, y1 = J[0, 0] * y0 + J[0, 1] * y1, J[1, 0] * y0 + J[1, 1] * y1
-    return False
-
-
-@njit(cache=True, nogil=True)
-def widest_deviation(J, e0, e1):
-    """The largest deviation ``J^j e`` (Euclidean) of the linearized transient, and ``j``.
-
-    The transient from ``xs + e`` swings out before it settles when the multipliers are complex
-    (the stroboscopic map rotates) or ``J`` is far from normal; its widest swing, not its start,
-    is where the linear model must still hold (an in-contact orbit's transient can lose contact
-    there although the map is exactly affine where it starts).
-    """
-    best = np.sqrt(e0 * e0 + e1 * e1)
-    b0, b1 = e0, e1
-    jbest = 0
-    y0, y1 = e0, e1
-    for j in range(1, 100000):
-        y0, y1 = J[0, 0] * y0 + J[0, 1] * y1, J[1, 0] * y0 + J[1, 1] * y1
-        nrm = np.sqrt(y0 * y0 + y1 * y1)
-        if nrm > best:
-            best = nrm
-            b0, b1 = y0, y1
-            jbest = j
-        if nrm < 1e-3 * best:
-            break
-    return b0, b1, jbest
-
-
-@njit(cache=True, nogil=True)
-def newton_candidate(x, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs, c_end, c_J, c_ps, c_pts,
-                     c_res, c_rho, x_first):
-    """Newton on ``P^m(x) = x`` from ``x``; a stable orbit of order ``m`` goes into slot ``m - 1``
-    of the candidate arrays (``cand[m - 1] = 1``; see :func:`newton_orbit` for what each holds).
-
-    Returns ``(found, periods)``: ``found`` is 1 for a stored stable orbit, 0 when Newton fails
-    or the orbit is unstable (never the attractor the sweep reaches), -1 for a stable orbit of
-    lower order (its m points not distinct: the lower order has it).
-    """
-    i = m - 1
-    xs = c_xs[i]
-    xs[0] = x[0]
-    xs[1] = x[1]
-    ok, res, used = newton_orbit(xs, prm, w, h, table, maps, built, shift, m, tol, c_ps[i], c_pts[i],
-                                 c_end[i], c_J[i], x_first)
-    cand[i] = 0
-    if not ok:
-        return 0, used
-    rho = spectral_radius(c_J[i])
-    if not rho < 1.0:
-        return 0, used
-    scale = 1.0 + max(abs(xs[0]), abs(xs[1]))
-    for j in range(1, m):
-        if max(abs(c_pts[i, j, 0] - xs[0]), abs(c_pts[i, j, 1] - xs[1])) <= DISTINCT_POINTS * scale:
-            return -1, used
-    c_res[i] = res
-    c_rho[i] = rho
-    cand[i] = 1
-    return 1, used
-
-
-@njit(cache=True, nogil=True)
-def in_linear_region(x, x_next, xs, J, rho):
-    """``|P^m(x) - xs - J (x - xs)| <= (1 - rho) |x - xs| / 2``: the map is linear about the
-    orbit ``xs`` at ``x`` to well within the contraction margin (``x_next = P^m(x)``; the first
-    condition of :func:`accept_newton`, also checked at every block of the shadowing)."""
-    e0 = x[0] - xs[0]
-    e1 = x[1] - xs[1]
-    l0 = x_next[0] - xs[0] - (J[0, 0] * e0 + J[0, 1] * e1)
-    l1 = x_next[1] - xs[1] - (J[1, 0] * e0 + J[1, 1] * e1)
-    return np.sqrt(l0 * l0 + l1 * l1) <= 0.5 * (1.0 - rho) * np.sqrt(e0 * e0 + e1 * e1)
-
-
-@njit(cache=True, nogil=True)
-def shadow_transient(x, xs, J, rho, ps_orbit, m, k, tol_abs, max_periods, prm, w, h, table, maps, built,
-                     shift, pstats, strobe):
-    """Shadow the real transient from ``x`` (period ``k``) through its widest predicted swing.
-
-    Every block of ``m`` periods must keep the orbit's contact structure (regimes visited and
-    switch count per period, ``ps_orbit``) and follow the linear model about ``xs``, until past
-    the widest swing the deviation is below ``SHADOW_FRACTION`` of it.  This is
-    where a transient that loses contact later (or finds another attractor) is caught; the
-    periods integrated here are the plain path's own transient (``x``, ``pstats``, ``strobe``
-    advance), so declining costs nothing.  Returns ``(good, k)``.
-    """
-    empty = np.zeros((0, 3))
-    nojac = np.zeros((0, 2))
-    e0 = x[0] - xs[0]
-    e1 = x[1] - xs[1]
-    y0, y1, jw = widest_deviation(J, e0, e1)
-    widest = np.sqrt(y0 * y0 + y1 * y1)
-    i = 0
-    good = True
-    x_block = np.empty(2)  # the state at the start of a block of m periods
-    while good:
-        e0 = x[0] - xs[0]
-        e1 = x[1] - xs[1]
-        dev = np.sqrt(e0 * e0 + e1 * e1)
-        if dev <= tol_abs or (i > jw and dev <= SHADOW_FRACTION * widest):
-            break
-        if k + 2 * m > max_periods:
-            return False, k
-        x_block[0] = x[0]
-        x_block[1] = x[1]
-        for j in range(m):
-            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0, nojac)
-            k += 1
-            strobe[k, 0] = x[0]
-            strobe[k, 1] = x[1]
-            if (pstats[k - 1, PS_MASK] != ps_orbit[j, PS_MASK]
-                    or pstats[k - 1, PS_EVENTS] != ps_orbit[j, PS_EVENTS]
-                    or not abs(x[0]) < DIVERGENCE_BOUND):
-                good = False
-        if not in_linear_region(x_block, x, xs, J, rho):
-            good = False
-        i += 1
-    return good, k
-
-
-@njit(cache=True, nogil=True)
-def contact_fixed_point(x, r, prm, w, h, table, maps, built, shift, tol, ps, xs, phi):
-    """The periodic orbit of contact regime ``r`` (+-1), if iterating from ``x`` provably reaches it.
-
-    In one regime the period map is affine, ``x -> Phi x + c``; its fixed point ``xs`` (returned
-    in ``xs`` after one verifying period, whose record is ``ps``) is the orbit.  It is what the
-    stroboscopic loop would converge to from ``x`` when the orbit stays in regime ``r`` over the
-    whole period (``ps``'s mask) with a margin larger than the transient's largest excursion in
-    p, ``max_j |Phi^j e| * max_n |row 0 of the partial maps|`` (``e = x - xs``): then every
-    period of the transient is in regime ``r`` too.  Returns the verifying period's closing
-    error (relative), or ``inf`` when the test fails; ``phi`` (2x2) receives ``Phi``, the
-    orbit's monodromy.
-    """
-    if built[r + 1] == 0:
-        build_affine_maps(table, h, r, prm, RK4_A, RK4_B, RK4_C, maps[r + 1])
-        built[r + 1] = 1
-    a00, a01, a10, a11, c0, c1, row0 = affine_period_map(maps[r + 1])
-    det = (1.0 - a00) * (1.0 - a11) - a01 * a10
-    if not abs(det) > 1e-12:
-        return np.inf
-    phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1] = a00, a01, a10, a11
-    xs0 = ((1.0 - a11) * c0 + a01 * c1) / det
-    xs1 = (a10 * c0 + (1.0 - a00) * c1) / det
-    bound = row0 * transient_excursion(a00, a01, a10, a11, x[0] - xs0, x[1] - xs1)
-    xs[0] = xs0
-    xs[1] = xs1
-    rk4_period(xs, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, np.zeros((0, 3)), 0,
-               np.zeros((0, 2)))
-    if r == 1:
-        margin = ps[PS_PMIN] - 1.0
-    else:
-        margin = -1.0 - ps[PS_PMAX]
-    scale = 1.0 + max(abs(xs0), abs(xs1))
-    dev = max(abs(xs[0] - xs0), abs(xs[1] - xs1)) / scale
-    if int(ps[PS_MASK]) == regime_bit(r) and margin > bound and dev <= tol:
-        return dev
-    return np.inf
-
-
-@njit(cache=True, nogil=True)
-def adopt_contact_fixed_point(phi, xs, x, orbit, Jt):
-    """Take the contact regime's fixed point ``xs`` (from :func:`contact_fixed_point`, its period
-    map's linear part ``phi``) as the steady orbit: the state, the orbit's one point and the
-    monodromy; returns the monodromy's spectral radius."""
-    Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1]
-    x[0] = xs[0]
-    x[1] = xs[1]
-    orbit[0, 0] = xs[0]
-    orbit[0, 1] = xs[1]
-    return spectral_radius(Jt)
 
 
 @njit(cache=True, nogil=True)
@@ -757,69 +437,3 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, see
     rec[n_record * n_steps, 1] = xr[1]
     rec[n_record * n_steps, 2] = mesh_force(xr[0], xr[1], rr, kk, prm)
     return stats, x, rec
-
-
-@njit(cache=True, nogil=True)
-def sweep_branch(prm, frequencies, x0, settings):
-    """Solve the frequencies in the given order, each from the previous end state.
-
-    A diverged point restarts the next one from the static deflection (so one blow-up does not
-    poison the branch).  Returns ``(stats[n, NSTAT], end_states[n, 2], samples[n, K, 2])``
-    with K = ``settings[S_SAMPLES]`` stroboscopic samples per point
-    (:func:`solve_frequency_sampled`).
-    """
-    return sweep_branch_after(prm, frequencies, x0, settings, np.empty(0), np.empty((0, NSTAT)), np.empty((0, 2)))
-
-
-@njit(cache=True, nogil=True)
-def sweep_branch_after(prm, frequencies, x0, settings, prev_w, prev_stats, prev_ends):
-    """:func:`sweep_branch` continuing a branch after the points ``prev_w`` (frequencies, in sweep
-    order; up to the last two are read) with their ``prev_stats`` rows and ``prev_ends`` states, as
-    if one call had swept them all: a sweep in chunks (progress) gives the same result as one in
-    a single call, since each point's first Newton solve is seeded from the two points before.
-    ``x0`` is the start state (normally ``prev_ends[-1]``, or the static state after a diverged
-    point).  Returns the new points' ``(stats, end_states, samples)``."""
-    k = min(2, prev_w.shape[0])
-    n = frequencies.shape[0]
-    w_all = np.empty(k + n)
-    out = np.empty((k + n, NSTAT))
-    ends = np.empty((k + n, 2))
-    for j in range(k):
-        w_all[j] = prev_w[prev_w.shape[0] - k + j]
-        out[j] = prev_stats[prev_stats.shape[0] - k + j]
-        ends[j] = prev_ends[prev_ends.shape[0] - k + j]
-    for j in range(n):
-        w_all[k + j] = frequencies[j]
-    samples = np.empty((n, int(settings[S_SAMPLES]), 2))
-    x = x0.copy()
-    phases = np.empty((0, 2))  # grid_phases of the current step count, shared while it holds
-    guess = np.empty(2)
-    none = np.empty(0)
-    for i in range(k, k + n):
-        n_steps = steps_per_period(w_all[i], settings[S_STEPS])
-        if settings[S_METHOD] == METHOD_RK4 and phases.shape[0] != 2 * n_steps:
-            phases = grid_phases(n_steps)
-        # the first Newton solve is told the previous point's period, and starts from the orbit
-        # extrapolated from the two points before when both are period-1 orbits of one impact type
-        # (an end state is the orbit's point at t = 0 mod T, so the two are comparable)
-        order = int(out[i - 1, ST_PERIOD]) if i > 0 and out[i - 1, ST_STATUS] == STATUS_OK else 1
-        extrapolate = (i >= 2 and order == 1 and out[i - 2, ST_STATUS] == STATUS_OK and out[i - 2, ST_PERIOD] == 1
-                       and out[i - 1, ST_IMPACT] == out[i - 2, ST_IMPACT])
-        if extrapolate:
-            dw = w_all[i - 1] - w_all[i - 2]
-            f = (w_all[i] - w_all[i - 1]) / dw if dw != 0.0 else 0.0
-            extrapolate = 0.0 < f <= 2.0  # (a grid with steps of one sign and size, near enough)
-            guess[0] = ends[i - 1, 0] + f * (ends[i - 1, 0] - ends[i - 2, 0])
-            guess[1] = ends[i - 1, 1] + f * (ends[i - 1, 1] - ends[i - 2, 1])
-        st, xe, _ = solve_frequency_sampled(prm, w_all[i], x, settings, 0, samples[i - k], phases, order,
-                                            guess if extrapolate else none)
-        out[i] = st
-        ends[i, 0] = xe[0]
-        ends[i, 1] = xe[1]
-        if st[ST_STATUS] == STATUS_DIVERGED:
-            x[0] = 1.0 + (1.0 + prm[ETA]) * prm[TP]
-            x[1] = 0.0
-        else:
-            x[0] = xe[0]
-            x[1] = xe[1]
-    return out[k:], ends[k:], samples

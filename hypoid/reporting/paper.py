@@ -19,7 +19,7 @@ import numpy as np
 
 from hypoid.analysis.jumps import JumpAnalysis, find_jumps
 from hypoid.model.case import LoadCase
-from hypoid.numerics import steady as sk
+from hypoid.numerics import solver_layout as sk
 from hypoid.numerics.impact import ImpactType
 from hypoid.solve.settings import SolverSettings, resolve_settings
 from hypoid.solve.sweep import Simulation, SweepResult, frequency_grid, simulate, sweep

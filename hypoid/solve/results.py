@@ -14,7 +14,7 @@ from hypoid._version import __version__
 from hypoid.model.case import LoadCase
 from hypoid.model.display import physical_dataset, physical_name, resolve_units
 from hypoid.model.errors import ValidationError
-from hypoid.numerics import steady as sk
+from hypoid.numerics.solver_layout import STATUS_DIVERGED, STATUS_NOT_CONVERGED, STAT_NAMES
 from hypoid.numerics.impact import ImpactType
 from hypoid.numerics.tangent import MOTION_NAMES
 from hypoid.solve.settings import SolverSettings
@@ -127,7 +127,7 @@ class SweepResult:
                  "motion": {"flag_values": np.arange(len(MOTION_NAMES), dtype="int8"),
                             "flag_meanings": " ".join(MOTION_NAMES)}}
         data = {}
-        for j, name in enumerate(sk.STAT_NAMES):
+        for j, name in enumerate(STAT_NAMES):
             arr = np.stack([branches[d][0][:, j] for d in dirs])
             if name in _INT_VARS:
                 arr = np.where(np.isfinite(arr), arr, 0).astype(_INT_VARS[name])
@@ -259,8 +259,8 @@ class SweepResult:
             "mean_range": ([float(finite_mean.min()), float(finite_mean.max())] if finite_mean.size
                            else [float("nan"), float("nan")]),
             "impacts": counts,
-            "not_converged": int(np.count_nonzero(status == sk.STATUS_NOT_CONVERGED)),
-            "diverged": int(np.count_nonzero(status == sk.STATUS_DIVERGED)),
+            "not_converged": int(np.count_nonzero(status == STATUS_NOT_CONVERGED)),
+            "diverged": int(np.count_nonzero(status == STATUS_DIVERGED)),
             "mean_transient_periods": float(np.nanmean(ds["transient_periods"].values)),
         }
 

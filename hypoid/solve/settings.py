@@ -6,9 +6,11 @@ import param
 
 from hypoid.model.errors import ValidationError
 from hypoid.model.params import Count, Finite
-from hypoid.numerics import steady as sk
+from hypoid.numerics.solver_layout import (METHOD_DOPRI5, METHOD_RK4, NSETTINGS, S_ACCELERATE, S_ATOL, S_HMAX_DIV,
+                                           S_LYAPUNOV, S_LYAPUNOV_TOL, S_MAX_ORDER, S_MAX_PERIODS, S_METHOD,
+                                           S_MIN_PERIODS, S_RTOL, S_SAMPLES, S_SHORTCUT, S_SS_TOL, S_STEPS, S_WINDOW)
 
-METHODS = {"rk4": sk.METHOD_RK4, "dopri5": sk.METHOD_DOPRI5}
+METHODS = {"rk4": METHOD_RK4, "dopri5": METHOD_DOPRI5}
 
 
 class SolverSettings(param.Parameterized):
@@ -72,22 +74,22 @@ class SolverSettings(param.Parameterized):
             raise ValidationError("min_periods", f"{self.min_periods} exceeds max_periods = {self.max_periods}")
 
     def to_array(self) -> np.ndarray:
-        a = np.zeros(sk.NSETTINGS)
-        a[sk.S_METHOD] = METHODS[self.method]
-        a[sk.S_STEPS] = self.steps_per_period
-        a[sk.S_RTOL] = self.rtol
-        a[sk.S_ATOL] = self.atol
-        a[sk.S_SS_TOL] = self.steady_tol
-        a[sk.S_MIN_PERIODS] = self.min_periods
-        a[sk.S_MAX_PERIODS] = self.max_periods
-        a[sk.S_MAX_ORDER] = self.max_order
-        a[sk.S_WINDOW] = self.window_periods
-        a[sk.S_SHORTCUT] = 1.0 if self.contact_shortcut else 0.0
-        a[sk.S_HMAX_DIV] = self.hmax_divisor
-        a[sk.S_ACCELERATE] = 1.0 if self.accelerate else 0.0
-        a[sk.S_SAMPLES] = self.samples
-        a[sk.S_LYAPUNOV] = self.lyapunov_periods
-        a[sk.S_LYAPUNOV_TOL] = self.lyapunov_tol
+        a = np.zeros(NSETTINGS)
+        a[S_METHOD] = METHODS[self.method]
+        a[S_STEPS] = self.steps_per_period
+        a[S_RTOL] = self.rtol
+        a[S_ATOL] = self.atol
+        a[S_SS_TOL] = self.steady_tol
+        a[S_MIN_PERIODS] = self.min_periods
+        a[S_MAX_PERIODS] = self.max_periods
+        a[S_MAX_ORDER] = self.max_order
+        a[S_WINDOW] = self.window_periods
+        a[S_SHORTCUT] = 1.0 if self.contact_shortcut else 0.0
+        a[S_HMAX_DIV] = self.hmax_divisor
+        a[S_ACCELERATE] = 1.0 if self.accelerate else 0.0
+        a[S_SAMPLES] = self.samples
+        a[S_LYAPUNOV] = self.lyapunov_periods
+        a[S_LYAPUNOV_TOL] = self.lyapunov_tol
         return a
 
     def to_dict(self) -> dict:

@@ -11,7 +11,9 @@ import numpy as np
 from hypoid.model.case import LoadCase
 from hypoid.model.errors import ValidationError
 from hypoid.model.params import check_range
-from hypoid.numerics import steady as sk
+from hypoid.numerics.branch_sweep import sweep_branch, sweep_branch_after
+from hypoid.numerics.solver_layout import NSTAT, STATUS_DIVERGED, STAT_NAMES, ST_STATUS, S_SAMPLES
+from hypoid.numerics.steady import solve_frequency, solve_frequency_sampled
 from hypoid.numerics.equation import static_state
 from hypoid.solve.results import (  # noqa: F401
     DIRECTIONS,
@@ -69,21 +71,21 @@ def _directions(direction: str) -> tuple[str, ...]:
 def run_branch(prm: np.ndarray, frequencies: np.ndarray, x0: np.ndarray, settings_array: np.ndarray,
                progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Kernel call for one branch, in chunks when progress is reported (same result):
-    ``(stats, end states, stroboscopic samples)`` (see :func:`hypoid.numerics.steady.sweep_branch`)."""
+    ``(stats, end states, stroboscopic samples)`` (see :func:`hypoid.numerics.branch_sweep.sweep_branch`)."""
     if progress is None:
-        return sk.sweep_branch(prm, frequencies, x0, settings_array)
-    stats = np.empty((frequencies.size, sk.NSTAT))
+        return sweep_branch(prm, frequencies, x0, settings_array)
+    stats = np.empty((frequencies.size, NSTAT))
     ends = np.empty((frequencies.size, 2))
-    samples = np.empty((frequencies.size, int(settings_array[sk.S_SAMPLES]), 2))
+    samples = np.empty((frequencies.size, int(settings_array[S_SAMPLES]), 2))
     x = np.asarray(x0, float).copy()
     for lo in range(0, frequencies.size, PROGRESS_CHUNK):
         hi = min(lo + PROGRESS_CHUNK, frequencies.size)
         # the points before the chunk seed its first Newton solves as in one call (same result)
-        s, e, smp = sk.sweep_branch_after(prm, frequencies[lo:hi], x, settings_array, frequencies[max(0, lo - 2):lo],
-                                          stats[max(0, lo - 2):lo], ends[max(0, lo - 2):lo])
+        s, e, smp = sweep_branch_after(prm, frequencies[lo:hi], x, settings_array, frequencies[max(0, lo - 2):lo],
+                                       stats[max(0, lo - 2):lo], ends[max(0, lo - 2):lo])
         stats[lo:hi], ends[lo:hi], samples[lo:hi] = s, e, smp
         last = s[-1]
-        x = static_state(prm) if last[sk.ST_STATUS] == sk.STATUS_DIVERGED else e[-1].copy()
+        x = static_state(prm) if last[ST_STATUS] == STATUS_DIVERGED else e[-1].copy()
         progress(hi - lo)
     return stats, ends, samples
 
@@ -165,10 +167,10 @@ def simulate(case: LoadCase, w: float, *, from_w: float | None = None, w_step: f
         n = int(round(abs(w - from_w) / w_step))
         path = np.linspace(from_w, w, n + 1)[:-1] if n > 0 else np.zeros(0)
         if path.size:
-            stats, ends, _ = sk.sweep_branch(prm, path, x, sa)
-            x = static_state(prm) if stats[-1, sk.ST_STATUS] == sk.STATUS_DIVERGED else ends[-1].copy()
-    stats, xe, rec = sk.solve_frequency(prm, w, x, sa, periods)
-    sd = {name: float(v) for name, v in zip(sk.STAT_NAMES, stats)}
+            stats, ends, _ = sweep_branch(prm, path, x, sa)
+            x = static_state(prm) if stats[-1, ST_STATUS] == STATUS_DIVERGED else ends[-1].copy()
+    stats, xe, rec = solve_frequency(prm, w, x, sa, periods)
+    sd = {name: float(v) for name, v in zip(STAT_NAMES, stats)}
     sd["end_p"], sd["end_v"] = float(xe[0]), float(xe[1])
     if rec.shape[0] == 0:
         raise ValidationError("w", f"the response at w = {w} diverged; no time history to show")
@@ -196,5 +198,5 @@ def poincare_section(case: LoadCase, w: float, x0: Sequence[float] | None = None
     if x.shape != (2,) or not np.all(np.isfinite(x)):
         raise ValidationError("x0", "expected a finite (p, p') pair")
     out = np.empty((points, 2))
-    sk.solve_frequency_sampled(prm, w, x, st.to_array(), 0, out, np.empty((0, 2)), 1, np.empty(0))  # phases: inside
+    solve_frequency_sampled(prm, w, x, st.to_array(), 0, out, np.empty((0, 2)), 1, np.empty(0))  # phases: inside
     return out

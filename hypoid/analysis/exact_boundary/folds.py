@@ -25,7 +25,7 @@ from hypoid.analysis.exact_boundary.parameter import ParameterPath
 from hypoid.analysis.orbits import ShootingError
 from hypoid.model.case import LoadCase
 from hypoid.numerics.extrema import map_points
-from hypoid.numerics.steady import steps_per_period
+from hypoid.numerics.period_table import steps_per_period
 
 
 #: The conditions appended to the shooting system, by curve kind.
