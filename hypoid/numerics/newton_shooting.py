@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.period_stats import PS_EVENTS, PS_MASK
+from hypoid.numerics.period_stats import NPS, PS_EVENTS, PS_MASK
 from hypoid.numerics.rk4 import rk4_period
 from hypoid.numerics.solver_layout import DISTINCT_POINTS, DIVERGENCE_BOUND
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
@@ -260,3 +260,105 @@ def shadow_transient(x, xs, J, rho, ps_orbit, m, k, tol_abs, max_periods, prm, w
             good = False
         i += 1
     return good, k
+
+
+@njit(cache=True, nogil=True)
+def seed_candidates(x, guess, seed_order, n_order, max_periods, prm, w, h, table, maps, built, shift, tol, cand,
+                    c_xs, c_end, c_J, c_ps, c_pts, c_res, c_rho, x_first):
+    """Newton from the start state before any period is integrated: order ``seed_order`` first
+    (a sweep passes the previous point's period), the period-1 solve from ``guess`` when it is a
+    state (else from ``x``).  Stable orbits go into the candidate slots (:func:`newton_candidate`);
+    returns the periods the solves cost."""
+    periods = 0
+    first = 2 if seed_order == 2 and n_order >= 2 else 1
+    for q in range(n_order):
+        m = first if q == 0 else (2 if first == 1 else 1)
+        if m > max_periods:
+            break
+        start = guess if m == 1 and guess.shape[0] == 2 else x
+        found, used = newton_candidate(start, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs, c_end,
+                                       c_J, c_ps, c_pts, c_res, c_rho, x_first)
+        periods += used
+        if found == 1 or m == 1:
+            break  # (from a period-1 start no order-2 solve: the tries after a few periods have it)
+    return periods
+
+
+@njit(cache=True, nogil=True)
+def try_candidates(x, strobe, k, n_order, max_periods, prm, w, h, table, maps, built, shift, tol, cand, c_xs,
+                   c_end, c_J, c_ps, c_pts, c_res, c_rho, x_first):
+    """A Newton try at period ``k`` (one of ``NEWTON_TRIES``) from the current state ``x``, order
+    1 then 2.  Returns ``(take, periods)``: ``take`` the order m of an orbit :func:`accept_newton`
+    accepts at once (0: none; a stable orbit found stays in its candidate slot), ``periods`` what
+    the solves cost."""
+    take = 0
+    periods = 0
+    for m in range(1, n_order + 1):
+        if k - m < 0 or k + m > max_periods:
+            break
+        i = m - 1
+        if cand[i] == 1 and k >= 2 * m and in_linear_region(strobe[k - 2 * m], strobe[k - m],
+                                                           c_xs[i], c_J[i], c_rho[i]):
+            # the transient is in a stored orbit's linear region: Newton from x
+            # would find that orbit again (the per-period check below covers it)
+            if m == 1:
+                break
+            continue
+        found, used = newton_candidate(x, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs,
+                                       c_end, c_J, c_ps, c_pts, c_res, c_rho, x_first)
+        periods += used
+        if found == -1:
+            break  # a stable orbit of lower order: already tried
+        if found == 0:
+            continue
+        scale = 1.0 + max(abs(c_xs[i, 0]), abs(c_xs[i, 1]))
+        if accept_newton(x, strobe[k - m], x_first, c_xs[i], c_J[i], c_rho[i], m, k, tol * scale,
+                         max_periods):
+            take = m
+            break
+        if m == 1 and in_linear_region(x, x_first, c_xs[i], c_J[i], c_rho[i]):
+            # x is where the map is linear about a stable period-1 orbit, which
+            # iterating then reaches: no period-2 attractor to look for from here
+            break
+    return take, periods
+
+
+@njit(cache=True, nogil=True)
+def tracked_candidate(strobe, k, n_order, max_periods, tol, cand, c_xs, c_J, c_rho):
+    """The order m of a stored candidate orbit that :func:`accept_newton` now accepts for the
+    transient (the state m periods ago, its predecessor and successor), 0 for none: the
+    per-period check that takes an orbit as soon as the transient is seen approaching it."""
+    for m in range(1, n_order + 1):
+        i = m - 1
+        if cand[i] == 1 and k >= 2 * m and k + m <= max_periods:
+            scale = 1.0 + max(abs(c_xs[i, 0]), abs(c_xs[i, 1]))
+            if accept_newton(strobe[k - m], strobe[k - 2 * m], strobe[k], c_xs[i], c_J[i], c_rho[i], m,
+                             k - m, tol * scale, max_periods):
+                return m
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def adopt_candidate(m, k, x, orbit, pstats, c_xs, c_end, c_ps, c_pts, c_res, c_rho):
+    """Take the stored period-``m`` orbit as the steady state after the transient was shadowed to
+    period ``k``: its period records into ``pstats[k:k + m]``, its end state into ``x``, its
+    stroboscopic points into ``orbit`` (``orbit[j]`` the state j periods before the end).
+    Returns ``(residual, rho)``: the orbit's closing error (relative) and its monodromy's
+    spectral radius."""
+    i = m - 1
+    scale = 1.0 + max(abs(c_xs[i, 0]), abs(c_xs[i, 1]))
+    for j in range(m):
+        for q in range(NPS):
+            pstats[k + j, q] = c_ps[i, j, q]
+    x[0] = c_end[i, 0]
+    x[1] = c_end[i, 1]
+    orbit[0, 0] = c_end[i, 0]
+    orbit[0, 1] = c_end[i, 1]
+    for j in range(1, m):
+        orbit[j, 0] = c_pts[i, m - j, 0]
+        orbit[j, 1] = c_pts[i, m - j, 1]
+    if m == 1:
+        residual = c_res[i]
+    else:
+        residual = max(abs(c_pts[i, 1, 0] - c_xs[i, 0]), abs(c_pts[i, 1, 1] - c_xs[i, 1])) / scale
+    return residual, c_rho[i]

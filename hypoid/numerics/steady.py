@@ -23,14 +23,8 @@ from hypoid.numerics.contact_shortcut import adopt_contact_fixed_point, contact_
 from hypoid.numerics.dopri5 import DP_CTRL, dp5_period
 from hypoid.numerics.equation import ETA, NCOEF, TP, coefficient_table, coefficients, grid_phases, mesh_force, regime_of
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP, impact_from_mask
-from hypoid.numerics.newton_shooting import (
-    NEWTON_MAX_ORDER,
-    NEWTON_TRIES,
-    accept_newton,
-    in_linear_region,
-    newton_candidate,
-    shadow_transient,
-)
+from hypoid.numerics.newton_shooting import (NEWTON_MAX_ORDER, NEWTON_TRIES, adopt_candidate, seed_candidates,
+                                             shadow_transient, tracked_candidate, try_candidates)
 from hypoid.numerics.period_stats import NPS, PS_MASK, window_statistics
 from hypoid.numerics.period_table import steps_per_period
 from hypoid.numerics.rk4 import rk4_period
@@ -107,6 +101,98 @@ def fill_samples(samples, orbit, m):
     for i in range(n):
         samples[n - 1 - i, 0] = orbit[i % m, 0]
         samples[n - 1 - i, 1] = orbit[i % m, 1]
+
+
+@njit(cache=True, nogil=True)
+def stroboscopic_order(strobe, k, scale, tol, max_order, residual):
+    """The stroboscopic test at period ``k``: ``(order, residual)``, ``order`` the smallest m whose
+    last two samples agree with those m periods earlier within ``tol * scale`` at m distinct points
+    (0 for none), ``residual`` the period-1 change over ``scale`` (the one passed in where no
+    m = 1 test fits in the samples)."""
+    order = 0
+    for m in range(1, max_order + 1):
+        if k - 1 - m < 0:
+            break
+        d1 = max(abs(strobe[k, 0] - strobe[k - m, 0]), abs(strobe[k, 1] - strobe[k - m, 1]))
+        d2 = max(abs(strobe[k - 1, 0] - strobe[k - 1 - m, 0]),
+                 abs(strobe[k - 1, 1] - strobe[k - 1 - m, 1]))
+        if m == 1:
+            residual = d1 / scale
+        if d1 <= tol * scale and d2 <= tol * scale:
+            # A slowly converging period-1 transient that rotates (complex multipliers)
+            # can return close to itself after m periods; a period-m orbit must visit
+            # m clearly distinct stroboscopic points.
+            distinct = True
+            for j in range(1, m):
+                dj = max(abs(strobe[k, 0] - strobe[k - j, 0]), abs(strobe[k, 1] - strobe[k - j, 1]))
+                if dj <= DISTINCT_POINTS * scale:
+                    distinct = False
+            if distinct:
+                order = m
+                break
+    return order, residual
+
+
+@njit(cache=True, nogil=True)
+def monodromy_radius(x, order, prm, w, h, table, maps, built, shift, xv, Jt):
+    """Spectral radius of the monodromy of the period-``order`` orbit through ``x``, integrated
+    over its periods (``xv``, ``Jt``: scratch)."""
+    empty = np.zeros((0, 3))
+    xv[0] = x[0]
+    xv[1] = x[1]
+    Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = 1.0, 0.0, 0.0, 1.0
+    ps1 = np.empty(NPS)
+    for _ in range(order):
+        rk4_period(xv, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps1, empty, 0, Jt)
+    return spectral_radius(Jt)
+
+
+@njit(cache=True, nogil=True)
+def tangent_window_exponent(growth, strobe, pstats, lo, hi, period):
+    """A point that does not settle: ``(lam, lam_err, swell, mask)``, its exponent from the tangent
+    growth over periods ``lo:hi`` (:func:`~hypoid.numerics.tangent.exponent_estimate`), the
+    growth rate of the state's own envelope there and the regimes visited."""
+    lam, lam_err = exponent_estimate(growth, lo, hi, period)
+    swell = state_growth(strobe, lo, hi, period)
+    tan_mask = 0
+    for j in range(lo, hi):
+        tan_mask |= int(pstats[j, PS_MASK])
+    return lam, lam_err, swell, tan_mask
+
+
+@njit(cache=True, nogil=True)
+def fill_unsettled_samples(samples, strobe, k, integrated):
+    """Stroboscopic samples of a point that did not settle: the last K period ends integrated,
+    ``strobe[k - K + 1 .. k]``, where ``integrated`` (not converged) and they exist; NaN elsewhere
+    (a diverged point)."""
+    n_s = samples.shape[0]
+    for i in range(n_s):
+        j = k - i
+        ok = integrated and j >= 0
+        samples[n_s - 1 - i, 0] = strobe[j, 0] if ok else np.nan
+        samples[n_s - 1 - i, 1] = strobe[j, 1] if ok else np.nan
+
+
+@njit(cache=True, nogil=True)
+def record_periods(x, n_record, n_steps, method, prm, w, h, table, maps, built, shift, hs, rtol, atol, hmax):
+    """``(p, v, Fd)`` on the uniform grid of ``n_record`` further periods from the steady state
+    ``x`` (``n_record * N + 1`` rows; ``x`` itself is left as it is)."""
+    nojac = np.zeros((0, 2))
+    rec = np.empty((n_record * n_steps + 1, 3))
+    xr = x.copy()
+    ps = np.empty(NPS)
+    for j in range(n_record):
+        if method == METHOD_RK4:
+            rk4_period(xr, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, rec, j * n_steps, nojac)
+        else:
+            dp5_period(xr, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P, DP_CTRL,
+                       ps, rec, j * n_steps, n_steps)
+    c, F, kk, dk, L, dL = coefficients(0.0, w, prm)
+    rr = regime_of(xr[0])
+    rec[n_record * n_steps, 0] = xr[0]
+    rec[n_record * n_steps, 1] = xr[1]
+    rec[n_record * n_steps, 2] = mesh_force(xr[0], xr[1], rr, kk, prm)
+    return rec
 
 
 @njit(cache=True, nogil=True)
@@ -214,17 +300,8 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, see
         # In a sweep the start state is the previous frequency's orbit, close to this one's
         # when the branch goes on: solving from it at once lets the per-period check take the
         # orbit as soon as the transient is seen approaching it (period 2 and on).
-        first = 2 if seed_order == 2 and n_order >= 2 else 1
-        for q in range(n_order):
-            m = first if q == 0 else (2 if first == 1 else 1)
-            if m > max_periods:
-                break
-            start = guess if m == 1 and guess.shape[0] == 2 else x
-            found, used = newton_candidate(start, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs, c_end,
-                                           c_J, c_ps, c_pts, c_res, c_rho, x_first)
-            newton_periods += used
-            if found == 1 or m == 1:
-                break  # (from a period-1 start no order-2 solve: the tries after a few periods have it)
+        newton_periods += seed_candidates(x, guess, seed_order, n_order, max_periods, prm, w, h, table, maps, built,
+                                          shift, tol, cand, c_xs, c_end, c_J, c_ps, c_pts, c_res, c_rho, x_first)
     while k < max_periods and status != STATUS_OK:
         if method == METHOD_RK4:
             tangent = k >= tan_start
@@ -259,44 +336,13 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, see
             if n_try < len(NEWTON_TRIES) and k >= NEWTON_TRIES[n_try]:
                 while n_try < len(NEWTON_TRIES) and NEWTON_TRIES[n_try] <= k:
                     n_try += 1
-                for m in range(1, n_order + 1):
-                    if k - m < 0 or k + m > max_periods:
-                        break
-                    i = m - 1
-                    if cand[i] == 1 and k >= 2 * m and in_linear_region(strobe[k - 2 * m], strobe[k - m],
-                                                                       c_xs[i], c_J[i], c_rho[i]):
-                        # the transient is in a stored orbit's linear region: Newton from x
-                        # would find that orbit again (the per-period check below covers it)
-                        if m == 1:
-                            break
-                        continue
-                    found, used = newton_candidate(x, m, prm, w, h, table, maps, built, shift, tol, cand, c_xs,
-                                                   c_end, c_J, c_ps, c_pts, c_res, c_rho, x_first)
-                    newton_periods += used
-                    if found == -1:
-                        break  # a stable orbit of lower order: already tried
-                    if found == 0:
-                        continue
-                    scale = 1.0 + max(abs(c_xs[i, 0]), abs(c_xs[i, 1]))
-                    if accept_newton(x, strobe[k - m], x_first, c_xs[i], c_J[i], c_rho[i], m, k, tol * scale,
-                                     max_periods):
-                        take = m
-                        break
-                    if m == 1 and in_linear_region(x, x_first, c_xs[i], c_J[i], c_rho[i]):
-                        # x is where the map is linear about a stable period-1 orbit, which
-                        # iterating then reaches: no period-2 attractor to look for from here
-                        break
+                take, used = try_candidates(x, strobe, k, n_order, max_periods, prm, w, h, table, maps, built, shift,
+                                            tol, cand, c_xs, c_end, c_J, c_ps, c_pts, c_res, c_rho, x_first)
+                newton_periods += used
             if take == 0 and k < tan_start:
                 # (not inside the tangent window: a declined shadowing there would cut the run
                 # of tangent periods a point that never settles takes its exponent from)
-                for m in range(1, n_order + 1):
-                    i = m - 1
-                    if cand[i] == 1 and k >= 2 * m and k + m <= max_periods:
-                        scale = 1.0 + max(abs(c_xs[i, 0]), abs(c_xs[i, 1]))
-                        if accept_newton(strobe[k - m], strobe[k - 2 * m], strobe[k], c_xs[i], c_J[i], c_rho[i], m,
-                                         k - m, tol * scale, max_periods):
-                            take = m
-                            break
+                take = tracked_candidate(strobe, k, n_order, max_periods, tol, cand, c_xs, c_J, c_rho)
             if take > 0:
                 m = take
                 i = m - 1
@@ -305,21 +351,8 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, see
                 good, k = shadow_transient(x, c_xs[i], c_J[i], c_rho[i], c_ps[i], m, k, tol * scale, max_periods,
                                            prm, w, h, table, maps, built, shift, pstats, strobe)
                 if good:
-                    for j in range(m):
-                        for q in range(NPS):
-                            pstats[k + j, q] = c_ps[i, j, q]
-                    x[0] = c_end[i, 0]
-                    x[1] = c_end[i, 1]
-                    orbit[0, 0] = c_end[i, 0]
-                    orbit[0, 1] = c_end[i, 1]
-                    for j in range(1, m):
-                        orbit[j, 0] = c_pts[i, m - j, 0]
-                        orbit[j, 1] = c_pts[i, m - j, 1]
-                    if m == 1:
-                        residual = c_res[i]
-                    else:
-                        residual = max(abs(c_pts[i, 1, 0] - c_xs[i, 0]), abs(c_pts[i, 1, 1] - c_xs[i, 1])) / scale
-                    rho_orbit = c_rho[i]
+                    residual, rho_orbit = adopt_candidate(m, k, x, orbit, pstats, c_xs, c_end, c_ps, c_pts, c_res,
+                                                          c_rho)
                     order = m
                     win_lo = k
                     win_hi = k + m
@@ -332,27 +365,8 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, see
                 if k != k_before:
                     tan_first = -1  # the shadowing periods ran without the tangent: restart it
         if k >= min_periods:
-            scale = 1.0 + max(abs(x[0]), abs(x[1]))
-            for m in range(1, max_order + 1):
-                if k - 1 - m < 0:
-                    break
-                d1 = max(abs(strobe[k, 0] - strobe[k - m, 0]), abs(strobe[k, 1] - strobe[k - m, 1]))
-                d2 = max(abs(strobe[k - 1, 0] - strobe[k - 1 - m, 0]),
-                         abs(strobe[k - 1, 1] - strobe[k - 1 - m, 1]))
-                if m == 1:
-                    residual = d1 / scale
-                if d1 <= tol * scale and d2 <= tol * scale:
-                    # A slowly converging period-1 transient that rotates (complex multipliers)
-                    # can return close to itself after m periods; a period-m orbit must visit
-                    # m clearly distinct stroboscopic points.
-                    distinct = True
-                    for j in range(1, m):
-                        dj = max(abs(strobe[k, 0] - strobe[k - j, 0]), abs(strobe[k, 1] - strobe[k - j, 1]))
-                        if dj <= DISTINCT_POINTS * scale:
-                            distinct = False
-                    if distinct:
-                        order = m
-                        break
+            order, residual = stroboscopic_order(strobe, k, 1.0 + max(abs(x[0]), abs(x[1])), tol, max_order,
+                                                 residual)
             if order > 0:
                 for j in range(order):
                     orbit[j, 0] = strobe[k - j, 0]
@@ -372,22 +386,13 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, see
     if n_lyap > 0 and status == STATUS_OK:
         if not np.isfinite(rho_orbit):
             # detected by the stroboscopic test: the monodromy over the orbit's m periods
-            xv[0] = x[0]
-            xv[1] = x[1]
-            Jt[0, 0], Jt[0, 1], Jt[1, 0], Jt[1, 1] = 1.0, 0.0, 0.0, 1.0
-            ps1 = np.empty(NPS)
-            for _ in range(order):
-                rk4_period(xv, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps1, empty, 0, Jt)
-            rho_orbit = spectral_radius(Jt)
+            rho_orbit = monodromy_radius(x, order, prm, w, h, table, maps, built, shift, xv, Jt)
         lam = orbit_exponent(rho_orbit, order, period)
         lam_err = 0.0
     tan_mask = 0
     swell = np.nan  # growth rate of the state's own envelope over the tangent window
     if n_lyap > 0 and status == STATUS_NOT_CONVERGED and tan_first >= 0:
-        lam, lam_err = exponent_estimate(growth, tan_first + BURN, k, period)
-        swell = state_growth(strobe, tan_first + BURN, k, period)
-        for j in range(tan_first + BURN, k):
-            tan_mask |= int(pstats[j, PS_MASK])
+        lam, lam_err, swell, tan_mask = tangent_window_exponent(growth, strobe, pstats, tan_first + BURN, k, period)
     stats[ST_LYAPUNOV] = lam
     stats[ST_LYAPUNOV_ERROR] = lam_err
     stats[ST_MOTION] = classify_motion(status == STATUS_OK, status == STATUS_DIVERGED, lam, lam_err,
@@ -405,12 +410,7 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, see
     if status == STATUS_OK:
         fill_samples(samples, orbit, order)
     else:
-        n_s = samples.shape[0]
-        for i in range(n_s):
-            j = k - i
-            ok = status == STATUS_NOT_CONVERGED and j >= 0
-            samples[n_s - 1 - i, 0] = strobe[j, 0] if ok else np.nan
-            samples[n_s - 1 - i, 1] = strobe[j, 1] if ok else np.nan
+        fill_unsettled_samples(samples, strobe, k, status == STATUS_NOT_CONVERGED)
     if status == STATUS_DIVERGED:
         stats[ST_IMPACT] = 0
         stats[ST_TRANSIENT] = k
@@ -422,18 +422,5 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, see
 
     if n_record <= 0:
         return stats, x, np.zeros((0, 3))
-    rec = np.empty((n_record * n_steps + 1, 3))
-    xr = x.copy()
-    ps = np.empty(NPS)
-    for j in range(n_record):
-        if method == METHOD_RK4:
-            rk4_period(xr, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, rec, j * n_steps, nojac)
-        else:
-            dp5_period(xr, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P, DP_CTRL,
-                       ps, rec, j * n_steps, n_steps)
-    c, F, kk, dk, L, dL = coefficients(0.0, w, prm)
-    rr = regime_of(xr[0])
-    rec[n_record * n_steps, 0] = xr[0]
-    rec[n_record * n_steps, 1] = xr[1]
-    rec[n_record * n_steps, 2] = mesh_force(xr[0], xr[1], rr, kk, prm)
-    return stats, x, rec
+    return stats, x, record_periods(x, n_record, n_steps, method, prm, w, h, table, maps, built, shift, hs, rtol,
+                                    atol, hmax)
