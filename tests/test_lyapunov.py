@@ -108,13 +108,9 @@ def test_chaotic_point_exponent_agrees_with_two_trajectory_dop853():
     # extrapolated; zeta 0.005; w 0.62 up; bounded, p within 0.27..3.75; still chaotic with
     # 3,000 periods).  Independent estimate: Benettin's two trajectories with the DOP853
     # reference from the sweep's end state, the neighbour renormalised to 1e-8 every period.
-    # The settledness test at the default lyapunov_tol (halves of the 256-period window within
-    # 1e-3) is a coin toss on a chaotic trajectory: with the start state of w = 0.61 moved by
-    # 1e-15 relative, 5 of 6 runs of 91db06b read 'not_converged' at 0.62.  At 1e-2 (still far
-    # below the exponent, ~0.048) 12 of 12 such runs read 'chaotic'.
     case = hypoid.LoadCase.from_table(0.5, zeta=0.005, extrapolate=True)
     w = 0.62
-    pt = hypoid.sweep(case, hypoid.frequency_grid(0.1, w, 0.01), direction="up", lyapunov_tol=1e-2).point("up", w)
+    pt = hypoid.sweep(case, hypoid.frequency_grid(0.1, w, 0.01), direction="up").point("up", w)
     assert pt["motion"] == MOTION_NAMES.index("chaotic") and pt["p_max"] < 10
     T, d0 = 2 * np.pi / w, 1e-8
 
@@ -131,3 +127,21 @@ def test_chaotic_point_exponent_agrees_with_two_trajectory_dop853():
     # finite-time exponents of a chaotic attractor scatter like 1 / sqrt(n) (RK4 two-trajectory
     # runs of 600 periods at 256 and 1024 steps: 0.050, 0.045; the sweep's window: 0.048)
     assert total / (n * T) == pytest.approx(pt["lyapunov"], rel=0.2)
+
+
+def test_the_chaotic_window_reads_chaotic_from_every_nearby_start():
+    """On a chaotic trajectory the two half-window estimates agree within the default tolerance
+    (1e-3) by chance: from start states 1e-15 apart, 2 of 12 read 'chaotic' and 10 'not
+    converged' at an exponent of ~0.05.  An exponent whose error is within a quarter of itself has
+    a known sign, and is settled (tangent.SETTLED_FRACTION)."""
+    case = hypoid.LoadCase.from_table(0.5, zeta=0.005, extrapolate=True)
+    before = hypoid.sweep(case, hypoid.frequency_grid(0.1, 0.61, 0.01), direction="up").point("up", 0.61)
+    x = np.array([before["end_p"], before["end_v"]])
+    read = []
+    for k in range(6):
+        pt = hypoid.sweep(case, [0.61, 0.62], direction="up", x0=x * (1 + 1e-15 * (k - 3))).point("up", 0.62)
+        read.append((MOTION_NAMES[int(pt["motion"])], round(float(pt["lyapunov"]), 4),
+                     round(float(pt["lyapunov_error"]), 4)))
+    assert [m for m, _, _ in read] == ["chaotic"] * 6, read
+    assert all(0.04 < lam < 0.06 and err > 0 for _, lam, err in read), read
+    assert sum(err > 1e-3 for _, _, err in read) >= 2, read  # what the absolute test alone left unsettled

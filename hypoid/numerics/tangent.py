@@ -10,7 +10,7 @@ step maps, with the discrete saltation at every located contact switch), not of 
   ``v <- J_k v``, renormalised every period, ``lambda = sum ln|J_k v| / (n T)``.  Its error is
   the spread of the estimates over the two halves of the window about the whole-window one
   (:func:`exponent_estimate`), so "settled" is a measured statement: that error within the
-  tolerance ``lyapunov_tol``.
+  tolerance ``lyapunov_tol``, or within :data:`SETTLED_FRACTION` of the exponent itself.
 
 The exponent is per unit of dimensionless time (omega_n t), so ``-zeta`` is the contraction rate
 of the undamped-contact linear oscillator.  The motion of a point is classified from it
@@ -25,6 +25,12 @@ from numba import njit
 BURN = 32
 #: At least this many tangent periods, else the exponent counts as not settled.
 MIN_PERIODS = 32
+#: An exponent has also settled when its error is within this fraction of its size: its sign is
+#: then known, whatever ``lyapunov_tol``.  On a chaotic attractor the error (two half-window
+#: estimates against the whole) scatters like 1 / sqrt(n): at Tp 0.5, zeta 0.005, w 0.62 it was
+#: 0.0006-0.0046 for an exponent of 0.046-0.057 over twelve start states 1e-15 apart, so the
+#: absolute test alone (1e-3) read 2 of them chaotic and 10 not converged.
+SETTLED_FRACTION = 0.25
 
 MOTION_NONE, MOTION_PERIODIC, MOTION_QUASI_PERIODIC, MOTION_CHAOTIC, MOTION_DIVERGED, MOTION_NOT_CONVERGED = range(6)
 MOTION_NAMES = ("none", "periodic", "quasi_periodic", "chaotic", "diverged", "not_converged")
@@ -132,7 +138,8 @@ def classify_motion(status_ok, diverged, lam, err, tol, one_regime, growth):
     """The motion code of a point (:data:`MOTION_NAMES`).
 
     Periodic where the steady-state test passed; diverged where the state blew up.  Elsewhere
-    the exponent decides once it has settled (``err <= tol``): ``lam > tol`` chaotic,
+    the exponent decides once it has settled (``err <= tol``, or ``err <= SETTLED_FRACTION *
+    |lam|``: its sign is known): ``lam > tol`` chaotic,
     ``|lam| <= tol`` quasi-periodic, ``lam < -tol`` periodic (a stable orbit of a period above
     ``max_order``, or one the transient had not reached within ``max_periods``); not converged
     while it has not.  ``tol`` <= 0 or a NaN exponent: no exponent was computed.
@@ -152,7 +159,7 @@ def classify_motion(status_ok, diverged, lam, err, tol, one_regime, growth):
         return MOTION_PERIODIC
     if not np.isfinite(lam) or tol <= 0.0:
         return MOTION_NOT_CONVERGED
-    if not err <= tol:
+    if not (err <= tol or err <= SETTLED_FRACTION * abs(lam)):
         return MOTION_NOT_CONVERGED
     if one_regime:
         return MOTION_PERIODIC if lam < -tol else MOTION_NOT_CONVERGED

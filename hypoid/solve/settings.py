@@ -57,8 +57,9 @@ class SolverSettings(param.Parameterized):
                                  "monodromy); 0: no exponents [periods]")
     lyapunov_tol = Finite(1e-3, bounds=(1e-9, 1.0),
                           doc="An exponent has settled when its estimates over either half of the tangent "
-                              "window agree with the whole window's within this; beyond +-tol a settled "
-                              "exponent is chaotic / periodic, within it quasi-periodic [1 / dimensionless time]")
+                              "window agree with the whole window's within this (or within a quarter of the "
+                              "exponent: its sign is then known); beyond +-tol a settled exponent is "
+                              "chaotic / periodic, within it quasi-periodic [1 / dimensionless time]")
 
     def __init__(self, **params):
         unknown = set(params) - set(self.param) 
