@@ -15,7 +15,8 @@ import pytest
 
 import hypoid
 from hypoid.analysis import exact_boundary as xb
-from hypoid.numerics.extrema import contact_orbit, hermite_extrema
+from hypoid.numerics.extrema import contact_orbit
+from hypoid.numerics.period_stats import hermite_extrema
 from hypoid.numerics.impact import ImpactType
 from hypoid.solve.settings import resolve_settings
 

@@ -67,8 +67,9 @@ def capture_region(prm, w, n_min, points, n_periods, floor, exclude=None, start_
     """The capture ellipses of one period-``n_periods`` attractor with stroboscopic ``points``.
 
     Returns ``(metric, radius)``: ``metric[j] = (P00, P01, P11)`` of point j and ``radius[j]``
-    its P-norm radius, at least ``floor`` (the plain tolerance, where the linearisation rules).  No ellipse reaches past half the distance to a
-    point of ``exclude`` (``(k, 2)``: the other attractors' points).  ``start_radius=0`` gives
+    its P-norm radius, at least ``floor`` (the plain tolerance, where the linearisation rules).
+    No ellipse reaches past half the distance to a point of ``exclude`` (``(k, 2)``: the other
+    attractors' points).  ``start_radius=0`` gives
     the plain tolerance alone (the capture of the previous kernel, kept to compare against).
     """
     n_steps = steps_per_period(w, n_min)

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from hypoid.numerics.contact_shortcut import affine_period_map
-from hypoid.numerics.period_stats import NPS, PS_PMAX, PS_PMIN, hermite_extrema  # noqa: F401  (re-exported)
+from hypoid.numerics.period_stats import NPS, PS_PMAX, PS_PMIN, hermite_extrema
 from hypoid.numerics.period_table import build_affine_maps, steps_per_period, tabulate
 from hypoid.numerics.rk4 import rk4_period
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
