@@ -12,7 +12,7 @@ from hypoid.numerics import follow
 from hypoid.numerics.branch_sweep import sweep_branch
 from hypoid.numerics.dopri5 import DP_CTRL
 from hypoid.numerics.period_stats import NPS, PS_EVENTS
-from hypoid.numerics.period_table import steps_per_period, tabulate
+from hypoid.numerics.period_table import NO_UNIT_TABLE, steps_per_period, tabulate
 from hypoid.numerics.rk4 import NO_JACOBIAN, rk4_period
 from hypoid.numerics.runge_kutta import CTRL_ALPHA, CTRL_BETA, CTRL_REJECT, controller
 from hypoid.numerics.solver_layout import STATUS_NOT_CONVERGED, STATUS_OK, ST_FD_STD, ST_IMPACT, ST_STATUS, S_ACCELERATE
@@ -109,7 +109,7 @@ def _by_fold(jump) -> bool:
 def _stable_orbit(case, settings, w, x, m):
     """(converged and stable, state) of Newton on P^m(x) = x at w from x."""
     y = np.array(x, float)
-    ok, rho, _, _, _ = follow.orbit_at(case.to_array(), w, y, m, settings.to_array(), np.zeros((0, 2)),
+    ok, rho, _, _, _ = follow.orbit_at(case.to_array(), w, y, m, settings.to_array(), NO_UNIT_TABLE,
                                        np.empty((2, 2)), np.empty((m, 2)))
     return bool(ok and rho < 1.0), y
 
@@ -175,7 +175,7 @@ def test_located_folds_end_the_pre_jump_branch(sweeps_for_jumps, tp):
         x = _orbit_near_fold(result, jump)
         J = np.empty((2, 2))
         follow.orbit_at(result.case.to_array(), jump.w_located - sign * 1e-6, x.copy(), m,
-                        result.settings.to_array(), np.zeros((0, 2)), J, np.empty((m, 2)))
+                        result.settings.to_array(), NO_UNIT_TABLE, J, np.empty((m, 2)))
         multipliers = np.linalg.eigvals(J)
         assert np.max(multipliers.real) > 0.97 and np.all(np.abs(multipliers) < 1.0), (jump, multipliers)
         beyond, _ = _stable_orbit(result.case, result.settings, jump.w_located + sign * 1e-5, x, m)
@@ -224,11 +224,11 @@ def test_orbit_std_is_the_newton_orbits_statistics_and_the_sweeps():
         x0 = np.array([float(b.end_p[i]), float(b.end_v[i])])
         with_stats, without = x0.copy(), x0.copy()
         J1, J2, pts = np.empty((2, 2)), np.empty((2, 2)), np.empty((1, 2))
-        ok1, rho1, det1, s1, _ = follow.orbit_at(prm, w, with_stats, 1, sa, np.zeros((0, 2)), J1, pts)
-        ok2, rho2, det2, s2, _ = follow.orbit_at(prm, w, without, 1, sa, np.zeros((0, 2)), J2, pts, False)
+        ok1, rho1, det1, s1, _ = follow.orbit_at(prm, w, with_stats, 1, sa, NO_UNIT_TABLE, J1, pts)
+        ok2, rho2, det2, s2, _ = follow.orbit_at(prm, w, without, 1, sa, NO_UNIT_TABLE, J2, pts, False)
         assert ok1 and ok2 and np.isnan(s2)
         assert np.array_equal(with_stats, without) and np.array_equal(J1, J2) and det1 == det2
-        assert follow.orbit_std(prm, w, without, 1, sa, np.zeros((0, 2))) == s1
+        assert follow.orbit_std(prm, w, without, 1, sa, NO_UNIT_TABLE) == s1
         assert s1 == pytest.approx(float(b.fd_std[i]), rel=1e-7)
 
 
@@ -236,7 +236,7 @@ def test_a_carried_orbit_reaches_the_same_fold_with_fewer_periods():
     """Following the Tp 2.01 up branch's orbit 0.92 -> 0.93 (a flank) and carrying its end into
     0.93 -> 0.94 locates the fold where an uncarried follow from the sweep's state at 0.93 does
     (to 1e-8), and within the 1e-4 of a tol = 1e-4 bisection, with fewer periods integrated."""
-    from hypoid.analysis.jump_location import NO_CARRY, NO_PHASES
+    from hypoid.analysis.jump_location import NO_CARRY
     from hypoid.analysis.jumps import find_jumps
 
     result = paper_sweep(2.01)
@@ -245,12 +245,12 @@ def test_a_carried_orbit_reaches_the_same_fold_with_fewer_periods():
     k = {w: int(np.argmin(np.abs(result.frequency - w))) for w in (0.92, 0.93, 0.94)}
     x = {w: np.array([float(b.end_p[i]), float(b.end_v[i])]) for w, i in k.items()}
     first = np.zeros(follow.NFI)
-    follow.follow_orbit(prm, sa, 0.92, x[0.92], 1, 0.93, x[0.93], 2, 3, 1e-4, first, NO_CARRY, NO_PHASES)
+    follow.follow_orbit(prm, sa, 0.92, x[0.92], 1, 0.93, x[0.93], 2, 3, 1e-4, first, NO_CARRY, NO_UNIT_TABLE)
     assert first[follow.FI_CODE] == follow.FOLLOW_REACHED and np.isfinite(first[follow.FI_W_PREV])
     s93 = float(b.fd_std[k[0.93]])
     carried, fresh = np.zeros(follow.NFI), np.zeros(follow.NFI)
-    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, carried, first, NO_PHASES, s93)
-    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, fresh, NO_CARRY, NO_PHASES, s93)
+    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, carried, first, NO_UNIT_TABLE, s93)
+    follow.follow_orbit(prm, sa, 0.93, x[0.93], 1, 0.94, x[0.94], 2, 3, 1e-4, fresh, NO_CARRY, NO_UNIT_TABLE, s93)
     assert carried[follow.FI_CODE] == fresh[follow.FI_CODE] == follow.FOLLOW_FOLD
     assert abs(carried[follow.FI_W] - fresh[follow.FI_W]) <= 1e-8
     assert carried[follow.FI_PERIODS] < fresh[follow.FI_PERIODS]

@@ -1,6 +1,7 @@
 """The fixed-step kernel's per-frequency set-up equals the direct evaluation it replaces (#15).
 
-The coefficient table comes from one phase table per step count (no cosine per frequency), the
+The coefficient table comes from one unit-frequency table per step count, scaled to each frequency
+(no cosine per frequency, one table for every frequency with the same step count), the
 affine step maps from 2x2 stage algebra, and in-step extrema are solved for only where they can
 change the period record.  Each is checked here against the slow, direct path: the coefficients
 evaluated at the grid times, the generic RK4 step applied to the origin and the unit vectors with
@@ -17,7 +18,7 @@ from hypoid.numerics.equation import coefficient_row
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP
 from hypoid.numerics.period_stats import (NPS, PS_MASK, PS_PMAX, PS_PMIN, hermite_extrema, observe_step,
                                           reset_period_stats)
-from hypoid.numerics.period_table import build_affine_maps, steps_per_period, tabulate
+from hypoid.numerics.period_table import build_affine_maps, frequency_table, steps_per_period, tabulate, unit_table
 from hypoid.numerics.runge_kutta import direct_step, stage_workspace
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
 
@@ -55,6 +56,23 @@ def test_coefficient_table_equals_direct_evaluation_at_the_grid_times(name, w):
         coefficient_row(0.5 * h * j, w, prm, direct[j])
     scale = np.max(np.abs(direct), axis=0)
     assert np.max(np.abs(table - direct) / scale) < 1e-13
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_one_unit_table_serves_every_frequency_of_its_step_count(name):
+    """A sweep keeps one unit table while N holds: scaled to each of N = 256's frequencies (and to
+    N = 768's from its own), it is the direct evaluation at that frequency's grid times."""
+    prm = CASES[name]
+    for n, ws in ((256, (1.0, 1.37, 2.5)), (768, (0.34, 0.41, 0.49))):
+        unit = unit_table(prm, n)
+        for w in ws:
+            assert steps_per_period(w, 256) == n
+            h = 2 * np.pi / w / n
+            table = frequency_table(w, unit)
+            direct = np.empty_like(table)
+            for j in range(table.shape[0]):
+                coefficient_row(0.5 * h * j, w, prm, direct[j])
+            assert np.max(np.abs(table - direct) / np.max(np.abs(direct), axis=0)) < 1e-13
 
 
 @pytest.mark.parametrize("name", list(CASES))

@@ -16,9 +16,8 @@ import numpy as np
 
 from hypoid.numerics import follow
 from hypoid.numerics.branch_sweep import sweep_branch
-from hypoid.numerics.period_table import steps_per_period
+from hypoid.numerics.period_table import NO_UNIT_TABLE, steps_per_period, unit_table
 from hypoid.numerics.solver_layout import METHOD_RK4, STATUS_DIVERGED, ST_FD_STD, ST_STATUS, S_METHOD, S_STEPS
-from hypoid.numerics.equation import grid_phases
 
 #: Bisection levels at least (so the step shrinks >= 8x before the persistence test).
 MIN_LEVELS = 3
@@ -105,18 +104,15 @@ FOLLOW_SUBSTEPS = 2
 FLANK_MATCH = 1e-4
 #: ``carry`` of :func:`hypoid.numerics.follow.follow_orbit` when nothing is carried.
 NO_CARRY = np.zeros(0)
-#: ``phases`` of :func:`hypoid.numerics.follow.follow_orbit` when the caller keeps none.
-NO_PHASES = np.zeros((0, 2))
-
-
-def grid_phases_of(settings_array: np.ndarray, w: float, kept: dict | None) -> np.ndarray:
-    """The step grid's phase table at ``w`` (:func:`hypoid.numerics.equation.grid_phases`),
-    kept in ``kept`` per step count (one branch's follows share one or two); None: not kept."""
+def unit_table_of(prm: np.ndarray, settings_array: np.ndarray, w: float, kept: dict | None) -> np.ndarray:
+    """The step grid's coefficient table at ``w`` with the frequency factored out
+    (:func:`hypoid.numerics.period_table.unit_table`), kept in ``kept`` per step count (one
+    branch's follows share one or two; ``prm`` is the same for all of them); None: not kept."""
     if kept is None:
-        return NO_PHASES
+        return NO_UNIT_TABLE
     n = steps_per_period(float(w), settings_array[S_STEPS])
     if n not in kept:
-        kept[n] = grid_phases(n)
+        kept[n] = unit_table(prm, n)
     return kept[n]
 
 
@@ -126,7 +122,7 @@ def _flank(w_a, s_a, w_b, s_b) -> dict:
             "d0": abs(float(s_b - s_a)), "d_final": 0.0, "persistence": 0.0, "is_jump_shape": False}
 
 
-def _followed_std(prm, settings_array, w_from, x_from, period, w_to, h0, phases=None) -> float | None:
+def _followed_std(prm, settings_array, w_from, x_from, period, w_to, h0, units=None) -> float | None:
     """Fd STD of the stable period-``period`` orbit through ``x_from`` at ``w_from``, followed to
     ``w_to`` (:data:`FOLLOW_SUBSTEPS` steps per grid step ``h0``); None if it cannot be."""
     if period not in (1, 2) or w_to == w_from:
@@ -135,13 +131,13 @@ def _followed_std(prm, settings_array, w_from, x_from, period, w_to, h0, phases=
     n_sub = max(1, int(math.ceil(abs(w_to - w_from) / h0 * FOLLOW_SUBSTEPS - 1e-9)))
     follow.follow_orbit(prm, settings_array, float(w_from), np.asarray(x_from, np.float64), int(period),
                         float(w_to), np.zeros(2), n_sub, 0, math.inf, info, NO_CARRY,
-                        grid_phases_of(settings_array, w_from, phases))
+                        unit_table_of(prm, settings_array, w_from, units))
     return float(info[follow.FI_FD_STD]) if int(info[follow.FI_CODE]) == follow.FOLLOW_REACHED else None
 
 
 def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.ndarray, s_a: float,
               period: int, w_b: float, s_b: float, x_b: np.ndarray, tol: float = 1e-3,
-              period_b: int = 0, carry: np.ndarray | None = None, phases: dict | None = None):
+              period_b: int = 0, carry: np.ndarray | None = None, units: dict | None = None):
     """Locate a jump from the fold where the pre-jump branch ends (issue #15).
 
     The sweep's state ``x_a`` at ``w_a`` (the last point before the jump, a period-``period``
@@ -160,8 +156,8 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
     ``carry``: when the previous interval's call followed this orbit to ``w_a`` (a flank's dict
     carries it as ``carry``), its end there: the Newton solution at ``w_a`` is not repeated and
     the followed orbit continues from it with a secant predictor (and, should the branch end in
-    the first step, an estimate of the fold at once).  ``phases``: a dict in which the step grids'
-    phase tables are kept across calls (None: computed per call).
+    the first step, an estimate of the fold at once).  ``units``: a dict in which the step grids'
+    unit tables are kept across calls (None: computed per call).
 
     Returns the :func:`refine_jump` dict (with ``w_fold`` for a fold), or None when the orbit
     is lost otherwise (Newton fails away from a fold, a multiplier leaves the unit circle
@@ -174,7 +170,7 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
     follow.follow_orbit(prm, settings_array, float(w_a), np.asarray(x_a, np.float64), int(period),
                         float(w_b), np.asarray(x_b, np.float64), FOLLOW_SUBSTEPS, MAX_EXTENSION_STEPS,
                         FLANK_MATCH, info, NO_CARRY if carry is None else carry,
-                        grid_phases_of(settings_array, w_a, phases), float(s_a), False)
+                        unit_table_of(prm, settings_array, w_a, units), float(s_a), False)
     code = int(info[follow.FI_CODE])
     if code == follow.FOLLOW_REACHED:
         return {**_flank(w_a, s_a, w_b, s_b), "carry": info}
@@ -185,7 +181,7 @@ def fold_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np.n
     h0 = abs(w_b - w_a)
     w_hi = w_fold + sign * 0.5 * tol
     s_lo = float(info[follow.FI_FD_STD])
-    s_hi = _followed_std(prm, settings_array, w_b, x_b, period_b, w_hi, h0, phases)
+    s_hi = _followed_std(prm, settings_array, w_b, x_b, period_b, w_hi, h0, units)
     if s_hi is None:  # the transient from the orbit at the fold, just beyond it
         stats, _ = _solve(prm, settings_array, [w_hi], info[follow.FI_P:follow.FI_V + 1])
         if stats[0, ST_STATUS] == STATUS_DIVERGED:

@@ -307,7 +307,7 @@ def _branch_jumps(branch, w, s, status, impact, ends, period, hyst, floor, refin
     found: list[Jump] = []
     d = np.abs(np.diff(s))
     carried = (-1, None)  # (grid point, follow info) of an orbit a flank's follow reached
-    phases: dict = {}  # the step grids' phase tables, per step count
+    units: dict = {}  # the step grids' unit tables (numerics.period_table.unit_table), per step count
     for i in _candidates(s, status, floor, forced):
         jump = Jump(branch=branch, w_before=float(w[i]), w_after=float(w[i + 1]), w_located=None,
                     std_before=float(s[i]), std_after=float(s[i + 1]),
@@ -321,7 +321,7 @@ def _branch_jumps(branch, w, s, status, impact, ends, period, hyst, floor, refin
                               w[i + 1], s[i + 1], ends[i + 1], tol,
                               int(period[i + 1]) if status[i + 1] == STATUS_OK else 0,
                               carried[1] if carried[0] == i and period[i] == period[i - 1] else None,
-                              phases)
+                              units)
                 carried = (i + 1, r["carry"]) if r is not None and "carry" in r else (-1, None)
             if r is None:
                 r = refine_jump(prm, settings_array, w[i], ends[i], s[i],

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.equation import ETA, TP, grid_phases
-from hypoid.numerics.period_table import steps_per_period
+from hypoid.numerics.equation import ETA, NUNIT, TP
+from hypoid.numerics.period_table import steps_per_period, unit_table
 from hypoid.numerics.solver_layout import (
     METHOD_RK4,
     NSTAT,
@@ -60,13 +60,13 @@ def sweep_branch_after(prm, frequencies, x0, settings, prev_w, prev_stats, prev_
         w_all[k + j] = frequencies[j]
     samples = np.empty((n, int(settings[S_SAMPLES]), 2))
     x = x0.copy()
-    phases = np.empty((0, 2))  # grid_phases of the current step count, shared while it holds
+    unit = np.empty((0, NUNIT))  # the unit_table of the current step count, shared while it holds
     guess = np.empty(2)
     none = np.empty(0)
     for i in range(k, k + n):
         n_steps = steps_per_period(w_all[i], settings[S_STEPS])
-        if settings[S_METHOD] == METHOD_RK4 and phases.shape[0] != 2 * n_steps:
-            phases = grid_phases(n_steps)
+        if settings[S_METHOD] == METHOD_RK4 and unit.shape[0] != 2 * n_steps + 1:
+            unit = unit_table(prm, n_steps)
         # the first Newton solve is told the previous point's period, and starts from the orbit
         # extrapolated from the two points before when both are period-1 orbits of one impact type
         # (an end state is the orbit's point at t = 0 mod T, so the two are comparable)
@@ -79,7 +79,7 @@ def sweep_branch_after(prm, frequencies, x0, settings, prev_w, prev_stats, prev_
             extrapolate = 0.0 < f <= 2.0  # (a grid with steps of one sign and size, near enough)
             guess[0] = ends[i - 1, 0] + f * (ends[i - 1, 0] - ends[i - 2, 0])
             guess[1] = ends[i - 1, 1] + f * (ends[i - 1, 1] - ends[i - 2, 1])
-        st, xe, _ = solve_frequency_sampled(prm, w_all[i], x, settings, 0, samples[i - k], phases, order,
+        st, xe, _ = solve_frequency_sampled(prm, w_all[i], x, settings, 0, samples[i - k], unit, order,
                                             guess if extrapolate else none)
         out[i] = st
         ends[i, 0] = xe[0]

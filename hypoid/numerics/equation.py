@@ -155,7 +155,7 @@ def grid_phases(n_steps):
     On the tabulated grid ``t_j = j h / 2`` (``h = T / N``) the phase of harmonic ``n`` is
     ``n w t_j = pi (n j) / N`` whatever ``w`` is, so every harmonic at every grid point is an
     entry of this one table (index ``n j mod 2N``, exact integer reduction): the coefficient
-    table of a frequency needs no trigonometric call, and a sweep computes this once per ``N``.
+    tables need no trigonometric call (:func:`unit_coefficient_table`).
     """
     out = np.empty((2 * n_steps, 2))
     for q in range(2 * n_steps):
@@ -180,10 +180,11 @@ def harmonic_phasors(prm):
 
 
 @njit(cache=True, nogil=True)
-def tabulated_series(phasors, quantity, w, j, phases, mean):
-    """:func:`harmonic_series` at grid point ``t_j`` from :func:`grid_phases` and quantity
-    ``quantity``'s row of :func:`harmonic_phasors` (angle addition: ``a cos(x + phi) = a cos phi
-    cos x - a sin phi sin x``).  The phase index of harmonic n is ``n j mod 2N``, accumulated
+def tabulated_series(phasors, quantity, j, phases, mean):
+    """:func:`harmonic_series` at grid point ``t_j`` at unit mesh frequency (the phases are w's
+    whatever w is; the rates scale with w, :func:`unit_coefficient_table`) from :func:`grid_phases`
+    and quantity ``quantity``'s row of :func:`harmonic_phasors` (angle addition: ``a cos(x + phi)
+    = a cos phi cos x - a sin phi sin x``).  The phase index of harmonic n is ``n j mod 2N``, accumulated
     (``j <= 2N``, so one subtraction reduces each sum; no integer division).  The arrays are
     indexed, never sliced: a slice per call costs a reference count pair in a hot loop."""
     v = mean
@@ -198,27 +199,54 @@ def tabulated_series(phasors, quantity, w, j, phases, mean):
         ac = phasors[quantity, n - 1, 0]
         a_s = phasors[quantity, n - 1, 1]
         if ac != 0.0 or a_s != 0.0:
-            nw = n * w
             c = ac * phases[q, 0] - a_s * phases[q, 1]
             s = a_s * phases[q, 0] + ac * phases[q, 1]
             v += c
-            dv -= nw * s
-            dd_neg += nw * nw * c
+            dv -= n * s
+            dd_neg += n * n * c
     return v, dv, dd_neg
 
 
+#: Columns of the unit-frequency table (:func:`unit_coefficient_table`): the coefficients that do
+#: not depend on w (c, k, L), the load part of F, and the rest of F and the rates per power of w.
+UNIT_C, UNIT_G, UNIT_K, UNIT_DK, UNIT_L, UNIT_DL, UNIT_E = range(7)
+NUNIT = 7
+
+
 @njit(cache=True, nogil=True)
-def coefficient_table(w, prm, phases, out):
-    """:func:`coefficients` at the ``2N + 1`` step and half-step times ``t_j = j T / (2N)`` of one
-    mesh period into ``out[j, 0:6]``; ``phases = grid_phases(N)``."""
+def unit_coefficient_table(prm, phases, out):
+    """The step grid's coefficients with the frequency factored out, into ``out[j, 0:7]``.
+
+    On the grid ``t_j = j T / (2N)`` the phase of every harmonic is ``pi n j / N`` whatever w is
+    (:func:`grid_phases`), so c, k and L at the grid times do not depend on w, the rates dk and dL
+    are w times theirs at w = 1, and ``-e''`` is w^2 times its own: one table per step count
+    serves every frequency of a sweep (:func:`coefficient_table` scales it).  Columns: ``c``,
+    ``G = Tp lambda_p + eta Tp lambda_g`` (F without ``-e''``), ``k``, ``dk / w``, ``L``,
+    ``dL / w``, ``-e'' / w^2``.
+    """
     ph = harmonic_phasors(prm)
     for j in range(out.shape[0]):
-        lp, dlp, _ = tabulated_series(ph, 0, w, j, phases, 1.0)
-        lg, dlg, _ = tabulated_series(ph, 1, w, j, phases, 1.0)
-        k, dk, _ = tabulated_series(ph, 2, w, j, phases, 1.0)
-        _, _, e_dd_neg = tabulated_series(ph, 3, w, j, phases, 0.0)
-        (out[j, COEF_C], out[j, COEF_F], out[j, COEF_K], out[j, COEF_DK], out[j, COEF_L],
-         out[j, COEF_DL]) = combine_coefficients(lp, dlp, lg, dlg, k, dk, e_dd_neg, prm)
+        lp, dlp, _ = tabulated_series(ph, 0, j, phases, 1.0)
+        lg, dlg, _ = tabulated_series(ph, 1, j, phases, 1.0)
+        k, dk, _ = tabulated_series(ph, 2, j, phases, 1.0)
+        _, _, e_dd_neg = tabulated_series(ph, 3, j, phases, 0.0)
+        (out[j, UNIT_C], out[j, UNIT_G], out[j, UNIT_K], out[j, UNIT_DK], out[j, UNIT_L],
+         out[j, UNIT_DL]) = combine_coefficients(lp, dlp, lg, dlg, k, dk, 0.0, prm)
+        out[j, UNIT_E] = e_dd_neg
+
+
+@njit(cache=True, nogil=True)
+def coefficient_table(w, unit, out):
+    """:func:`coefficients` at the ``2N + 1`` step and half-step times ``t_j = j T / (2N)`` of one
+    mesh period into ``out[j, 0:6]``, from the step count's :func:`unit_coefficient_table`."""
+    w2 = w * w
+    for j in range(out.shape[0]):
+        out[j, COEF_C] = unit[j, UNIT_C]
+        out[j, COEF_F] = unit[j, UNIT_G] + w2 * unit[j, UNIT_E]
+        out[j, COEF_K] = unit[j, UNIT_K]
+        out[j, COEF_DK] = w * unit[j, UNIT_DK]
+        out[j, COEF_L] = unit[j, UNIT_L]
+        out[j, COEF_DL] = w * unit[j, UNIT_DL]
 
 
 @njit(cache=True, nogil=True)

@@ -29,10 +29,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.equation import ETA, NCOEF, TP, coefficient_table, grid_phases
+from hypoid.numerics.equation import ETA, TP
 from hypoid.numerics.newton_shooting import newton_orbit
 from hypoid.numerics.period_stats import NPS, window_statistics
-from hypoid.numerics.period_table import steps_per_period
+from hypoid.numerics.period_table import frequency_table, steps_per_period, unit_table
 from hypoid.numerics.rk4 import rk4_period
 from hypoid.numerics.solver_layout import S_SS_TOL, S_STEPS
 from hypoid.numerics.tableau import RK4_A, RK4_B, RK4_C
@@ -59,20 +59,19 @@ FOLD_MAX_STEPS = 40
 
 
 @njit(cache=True, nogil=True)
-def _period_grid(prm, w, settings, phases):
-    """The sweeps' RK4 grid at ``w``: ``(period, h, shift, coefficient table)``; ``phases`` as in
+def _period_grid(prm, w, settings, unit):
+    """The sweeps' RK4 grid at ``w``: ``(period, h, shift, coefficient table)``; ``unit`` as in
     :func:`orbit_at`."""
     n_steps = steps_per_period(w, settings[S_STEPS])
     period = 2.0 * np.pi / w
-    table = np.empty((2 * n_steps + 1, NCOEF))
-    if phases.shape[0] != 2 * n_steps:
-        phases = grid_phases(n_steps)
-    coefficient_table(w, prm, phases, table)
+    if unit.shape[0] != 2 * n_steps + 1:
+        unit = unit_table(prm, n_steps)
+    table = frequency_table(w, unit)
     return period, period / n_steps, (1.0 + prm[ETA]) * prm[TP], table
 
 
 @njit(cache=True, nogil=True)
-def orbit_at(prm, w, x, m, settings, phases, J, pts, stats=True):
+def orbit_at(prm, w, x, m, settings, unit, J, pts, stats=True):
     """Newton on ``P^m(x) = x`` at ``w`` from ``x`` (updated in place to the orbit).
 
     Returns ``(ok, rho, det, fd_std, periods)``: ``ok`` when Newton converged to a finite orbit;
@@ -80,11 +79,11 @@ def orbit_at(prm, w, x, m, settings, phases, J, pts, stats=True):
     orbit's Fd STD (its ``m`` periods' statistics, as a sweep's steady window; NaN with
     ``stats`` False: then no Newton period gathers statistics, which only observe the
     trajectory, and :func:`orbit_std` gives the same number when it is wanted), ``periods`` the
-    periods integrated; ``pts[j]`` = ``P^j(x)``, ``j < m``.  ``phases``: the
-    :func:`~hypoid.numerics.equation.grid_phases` of ``w``'s step count if the caller has it
+    periods integrated; ``pts[j]`` = ``P^j(x)``, ``j < m``.  ``unit``: the
+    :func:`~hypoid.numerics.period_table.unit_table` of ``w``'s step count if the caller has it
     (any other length: computed here).
     """
-    period, h, shift, table = _period_grid(prm, w, settings, phases)
+    period, h, shift, table = _period_grid(prm, w, settings, unit)
     n_steps = table.shape[0] // 2
     maps = np.zeros((3, n_steps, 6))
     built = np.zeros(3, dtype=np.int64)
@@ -101,11 +100,11 @@ def orbit_at(prm, w, x, m, settings, phases, J, pts, stats=True):
 
 
 @njit(cache=True, nogil=True)
-def orbit_std(prm, w, x, m, settings, phases):
+def orbit_std(prm, w, x, m, settings, unit):
     """Fd STD of the period-``m`` orbit through ``x`` at ``w``: its ``m`` periods' statistics,
     bit for bit what :func:`orbit_at` with ``stats`` reports for the orbit it converged to (the
     same periods from the same state; the Jacobian option does not change the trajectory)."""
-    period, h, shift, table = _period_grid(prm, w, settings, phases)
+    period, h, shift, table = _period_grid(prm, w, settings, unit)
     n_steps = table.shape[0] // 2
     maps = np.zeros((3, n_steps, 6))
     built = np.zeros(3, dtype=np.int64)
@@ -135,22 +134,22 @@ def _predict(x, xq0, xq1, xp0, xp1, t):
 
 
 @njit(cache=True, nogil=True)
-def _point(prm, w, x, m, settings, phases, J, pts, info):
+def _point(prm, w, x, m, settings, unit, J, pts, info):
     """:func:`orbit_at` without statistics (only the point the caller reports needs its Fd STD:
     :func:`_report`), counted in ``info``; returns ``(ok, rho, det)``."""
-    ok, rho, det, _, used = orbit_at(prm, w, x, m, settings, phases, J, pts, False)
+    ok, rho, det, _, used = orbit_at(prm, w, x, m, settings, unit, J, pts, False)
     info[FI_PERIODS] += used
     info[FI_POINTS] += 1
     return ok, rho, det
 
 
 @njit(cache=True, nogil=True)
-def _report(prm, settings, phases, m, info, code, w, x0, x1, s, det, measure, wp, xp0, xp1, dp):
+def _report(prm, settings, unit, m, info, code, w, x0, x1, s, det, measure, wp, xp0, xp1, dp):
     """Fill ``info`` with an outcome: the orbit ``(x0, x1)`` at ``w``, its ``det(J - I)`` and Fd
     STD ``s`` (NaN: not known yet; then, with ``measure``, measured by :func:`orbit_std`, one
     pass over the orbit's ``m`` periods), and the stable point before it (``wp`` NaN: none)."""
     if measure and not np.isfinite(s):
-        s = orbit_std(prm, w, np.array([x0, x1]), m, settings, phases)
+        s = orbit_std(prm, w, np.array([x0, x1]), m, settings, unit)
         info[FI_PERIODS] += m
     info[FI_CODE] = code
     info[FI_W], info[FI_P], info[FI_V], info[FI_FD_STD], info[FI_DET] = w, x0, x1, s, det
@@ -158,7 +157,7 @@ def _report(prm, settings, phases, m, info, code, w, x0, x1, s, det, measure, wp
 
 
 @njit(cache=True, nogil=True)
-def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, info, carry, phases,
+def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, info, carry, unit,
                  s_a=np.nan, reached_std=True):
     """Follow the stable period-``m`` orbit through ``x_a`` at ``w_a`` towards ``w_b``.
 
@@ -169,8 +168,8 @@ def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, 
     in the first step an estimate at once; ``s_a`` is then the Fd STD to report for the orbit at
     ``w_a`` if it is the one reported (a fold before the first stable step).  Without a carry
     the orbit at ``w_a`` is solved here and its Fd STD measured if reported.
-    ``phases``: :func:`~hypoid.numerics.equation.grid_phases` of ``w_a``'s step count if the
-    caller keeps them (one table per step count serves every call; any other length: computed
+    ``unit``: :func:`~hypoid.numerics.period_table.unit_table` of ``w_a``'s step count if the
+    caller keeps it (one table per step count serves every call; any other length: computed
     here).  ``reached_std`` False: a ``FOLLOW_REACHED`` outcome's Fd STD is not wanted (NaN; the
     flank test needs only the state), which saves a pass over the orbit.
 
@@ -189,8 +188,8 @@ def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, 
     pts = np.empty((m, 2))
     x = x_a.copy()
     n_a = steps_per_period(w_a, settings[S_STEPS])
-    if phases.shape[0] != 2 * n_a:
-        phases = grid_phases(n_a)  # shared by the points while N holds
+    if unit.shape[0] != 2 * n_a + 1:
+        unit = unit_table(prm, n_a)  # shared by the points while N holds
     # the last two stable points (w, x, det): p = older, q = newer
     wp, xp0, xp1, dp = np.nan, 0.0, 0.0, np.nan
     s0 = np.nan  # the Fd STD of the orbit at w_a: measured only if it is the one reported
@@ -200,7 +199,7 @@ def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, 
         if np.isfinite(carry[FI_W_PREV]):
             wp, xp0, xp1, dp = carry[FI_W_PREV], carry[FI_P_PREV], carry[FI_V_PREV], carry[FI_DET_PREV]
     else:
-        ok, rho, det0 = _point(prm, w_a, x, m, settings, phases, J, pts, info)
+        ok, rho, det0 = _point(prm, w_a, x, m, settings, unit, J, pts, info)
         if not ok or not rho < 1.0:
             return
     if det0 == 0.0:
@@ -213,14 +212,14 @@ def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, 
         w = w_a + k * step
         # secant predictor (none from the first point)
         _predict(x, xq0, xq1, xp0, xp1, (w - wq) / (wq - wp) if np.isfinite(wp) else 0.0)
-        ok, rho, det = _point(prm, w, x, m, settings, phases, J, pts, info)
+        ok, rho, det = _point(prm, w, x, m, settings, unit, J, pts, info)
         if not ok or not rho < 1.0 or det * dq <= 0.0:
             w_fail = w
             break
         wp, xp0, xp1, dp = wq, xq0, xq1, dq
         wq, xq0, xq1, dq, sq = w, x[0], x[1], det, np.nan
         if k == n_sub and _distance(pts, m, x_b) <= match_tol:
-            _report(prm, settings, phases, m, info, FOLLOW_REACHED, w, xq0, xq1, sq, dq, reached_std,
+            _report(prm, settings, unit, m, info, FOLLOW_REACHED, w, xq0, xq1, sq, dq, reached_std,
                     wp, xp0, xp1, dp)
             return
     if not np.isfinite(w_fail):
@@ -233,7 +232,7 @@ def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, 
             wf = wq + (wq - wp) * dq * dq / (dp * dp - dq * dq)
         if np.isfinite(wf) and abs(wf - wq) <= FOLD_W_TOL and dq * dq <= FOLD_DET_DROP * det0 * det0:
             if (wf - wq) * (w_hi - wq) >= 0.0 and abs(wf - wq) <= abs(w_hi - wq) + FOLD_W_TOL:
-                _report(prm, settings, phases, m, info, FOLLOW_FOLD, wq, xq0, xq1, sq, dq, True,
+                _report(prm, settings, unit, m, info, FOLLOW_FOLD, wq, xq0, xq1, sq, dq, True,
                         wp, xp0, xp1, dp)
                 info[FI_W] = wf  # the fold itself; the orbit reported is the last stable one
             return
@@ -249,7 +248,7 @@ def follow_orbit(prm, settings, w_a, x_a, m, w_b, x_b, n_sub, n_ext, match_tol, 
             r_q = np.sqrt(abs(wf - wq))
             t = (np.sqrt(abs(wf - w)) - r_q) / (r_q - np.sqrt(abs(wf - wp)))
         _predict(x, xq0, xq1, xp0, xp1, t)
-        ok, rho, det = _point(prm, w, x, m, settings, phases, J, pts, info)
+        ok, rho, det = _point(prm, w, x, m, settings, unit, J, pts, info)
         if ok and rho < 1.0 and det * dq > 0.0:
             wp, xp0, xp1, dp = wq, xq0, xq1, dq
             wq, xq0, xq1, dq, sq = w, x[0], x[1], det, np.nan

@@ -2,7 +2,8 @@
 step maps built from it, and the mesh-force values at a table row.
 
 The periodic coefficients depend only on the phase within a mesh period, so with a fixed step
-h = T/N they are tabulated once per frequency, at the step and half-step times (:func:`tabulate`).
+h = T/N they are tabulated at the step and half-step times: once per step count with the frequency
+factored out (:func:`unit_table`), then scaled to each frequency (:func:`tabulate`).
 Within one contact regime the equation is linear, so one RK4 step is an affine map of the state
 (:func:`build_affine_maps`); stepping inside a regime is then a 2x2 multiply-add with no
 coefficient evaluation (:func:`hypoid.numerics.rk4.rk4_period`).
@@ -20,9 +21,11 @@ from hypoid.numerics.equation import (
     COEF_K,
     COEF_L,
     NCOEF,
+    NUNIT,
     acceleration,
     coefficient_table,
     grid_phases,
+    unit_coefficient_table,
     mesh_force,
     mesh_force_rate,
 )
@@ -34,12 +37,34 @@ def steps_per_period(w, n_min):
     return int(n_min) * max(1, int(np.ceil(1.0 / w - 1e-12)))
 
 
+#: A ``unit`` argument that names no table (the callee computes its own): numba freezes
+#: globals read-only, so jitted callers make their own empty array.
+NO_UNIT_TABLE = np.zeros((0, NUNIT))
+
+
+@njit(cache=True, nogil=True)
+def unit_table(prm, n_steps):
+    """The step count's coefficient rows with the frequency factored out
+    (:func:`~hypoid.numerics.equation.unit_coefficient_table`): shared by every frequency with
+    ``n_steps`` steps per period."""
+    unit = np.empty((2 * n_steps + 1, NUNIT))
+    unit_coefficient_table(prm, grid_phases(n_steps), unit)
+    return unit
+
+
+@njit(cache=True, nogil=True)
+def frequency_table(w, unit):
+    """Coefficient rows at the 2N+1 step and half-step times of one mesh period at ``w``, from
+    its step count's :func:`unit_table`."""
+    table = np.empty((unit.shape[0], NCOEF))
+    coefficient_table(w, unit, table)
+    return table
+
+
 @njit(cache=True, nogil=True)
 def tabulate(w, prm, n_steps):
     """Coefficient rows at the 2N+1 step and half-step times of one mesh period."""
-    table = np.empty((2 * n_steps + 1, NCOEF))
-    coefficient_table(w, prm, grid_phases(n_steps), table)
-    return table
+    return frequency_table(w, unit_table(prm, n_steps))
 
 
 @njit(cache=True, nogil=True)

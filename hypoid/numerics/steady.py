@@ -21,12 +21,12 @@ from numba import njit
 
 from hypoid.numerics.contact_shortcut import adopt_contact_fixed_point, contact_fixed_point
 from hypoid.numerics.dopri5 import DP_CTRL, dp5_period
-from hypoid.numerics.equation import ETA, NCOEF, TP, coefficient_table, coefficients, grid_phases, mesh_force, regime_of
+from hypoid.numerics.equation import ETA, TP, coefficients, mesh_force, regime_of
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP, impact_from_mask
 from hypoid.numerics.newton_shooting import (NEWTON_MAX_ORDER, NEWTON_TRIES, adopt_candidate, seed_candidates,
                                              shadow_transient, tracked_candidate, try_candidates)
 from hypoid.numerics.period_stats import NPS, PS_MASK, window_statistics
-from hypoid.numerics.period_table import steps_per_period
+from hypoid.numerics.period_table import frequency_table, steps_per_period, unit_table
 from hypoid.numerics.rk4 import rk4_period
 from hypoid.numerics.solver_layout import (
     DISTINCT_POINTS,
@@ -88,7 +88,7 @@ def solve_frequency(prm, w, x0, settings, n_record):
     Returns ``(stats, x_end, record)``; ``record`` holds ``(p, v, Fd)`` on the uniform grid of
     ``n_record`` further steady periods (``n_record * N + 1`` rows).
     """
-    return solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)), np.empty((0, 2)), 1,
+    return solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)), np.empty((0, 7)), 1,
                                    np.empty(0))
 
 
@@ -196,10 +196,10 @@ def record_periods(x, n_record, n_steps, method, prm, w, h, table, maps, built, 
 
 
 @njit(cache=True, nogil=True)
-def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, seed_order, guess):
+def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_order, guess):
     """:func:`solve_frequency` that also fills ``samples`` (``(K, 2)``, K >= 0): the state
     ``(p, p')`` at the ends of the last K mesh periods of the steady window, oldest first, the
-    last row the end state.  ``phases`` is :func:`~hypoid.numerics.equation.grid_phases` of this
+    last row the end state.  ``unit`` is :func:`~hypoid.numerics.period_table.unit_table` of this
     frequency's step count when the caller has it (a sweep keeps it while N stays the same), or
     any array of another length to have it computed here.  ``seed_order`` is the order m the
     first Newton solve (from ``x0``) tries first: a sweep passes the previous point's period, so
@@ -229,10 +229,9 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, phases, see
     hmax = min(period, 2.0 * np.pi) / settings[S_HMAX_DIV]
 
     if method == METHOD_RK4:
-        if phases.shape[0] != 2 * n_steps:
-            phases = grid_phases(n_steps)
-        table = np.empty((2 * n_steps + 1, NCOEF))
-        coefficient_table(w, prm, phases, table)
+        if unit.shape[0] != 2 * n_steps + 1:
+            unit = unit_table(prm, n_steps)
+        table = frequency_table(w, unit)
     else:
         table = np.zeros((1, 6))
     # a regime's maps are built on first use (``built``), so they need no zero fill

@@ -13,6 +13,7 @@ from hypoid.model.errors import ValidationError
 from hypoid.model.params import check_range
 from hypoid.numerics.branch_sweep import sweep_branch, sweep_branch_after
 from hypoid.numerics.solver_layout import NSTAT, STATUS_DIVERGED, STAT_NAMES, ST_STATUS, S_SAMPLES
+from hypoid.numerics.period_table import NO_UNIT_TABLE
 from hypoid.numerics.steady import solve_frequency, solve_frequency_sampled
 from hypoid.numerics.equation import static_state
 from hypoid.solve.results import (  # noqa: F401
@@ -198,5 +199,5 @@ def poincare_section(case: LoadCase, w: float, x0: Sequence[float] | None = None
     if x.shape != (2,) or not np.all(np.isfinite(x)):
         raise ValidationError("x0", "expected a finite (p, p') pair")
     out = np.empty((points, 2))
-    solve_frequency_sampled(prm, w, x, st.to_array(), 0, out, np.empty((0, 2)), 1, np.empty(0))  # phases: inside
+    solve_frequency_sampled(prm, w, x, st.to_array(), 0, out, NO_UNIT_TABLE, 1, np.empty(0))
     return out
