@@ -118,15 +118,24 @@ def record_solving_every_step(ps, p0, v0, p1, v1, s, r):
 
 
 def test_in_step_extrema_skipped_only_where_solving_would_not_change_the_record():
+    """Random steps whose ends lie in their regime and in the running record (as the kernel's do:
+    every grid point and switch is observed): the skips leave exactly the record solving leaves.
+    Half of the steps are smooth (a chord close to the mean slope), where the monotone skip acts."""
     rng = np.random.default_rng(3)
-    skipped = 0
+    skipped = monotone = 0
     for trial in range(20000):
         r = int(rng.integers(-1, 2))
+        inside = {1: lambda p: max(p, 1.0), 0: lambda p: min(max(p, -0.999), 0.999), -1: lambda p: min(p, -1.0)}[r]
         centre = {1: 1.0 + rng.exponential(0.05), 0: rng.uniform(-1, 1), -1: -1.0 - rng.exponential(0.05)}[r]
-        p0 = centre + rng.normal(0, 0.02)
-        p1 = p0 + rng.normal(0, 0.02)
+        p0 = inside(centre + rng.normal(0, 0.02))
         v0, v1 = rng.normal(0, 1.0, 2)
         s = 10 ** rng.uniform(-3, -1)
+        if trial % 2:
+            v1 = v0 * (1.0 + rng.normal(0, 0.3))
+            p1 = p0 + 0.5 * (v0 + v1) * s * (1.0 + rng.normal(0, 0.2))
+        else:
+            p1 = p0 + rng.normal(0, 0.02)
+        p1 = inside(p1)
         ps = np.zeros(NPS)
         reset_period_stats(ps)
         ps[PS_PMIN] = min(p0, p1) - abs(rng.normal(0, 0.01))
@@ -138,4 +147,7 @@ def test_in_step_extrema_skipped_only_where_solving_would_not_change_the_record(
         assert np.array_equal(got, expected), (trial, r, p0, v0, p1, v1, s)
         lo, _, hi, _ = hermite_extrema(p0, v0 * s, p1, v1 * s)
         skipped += lo >= ps[PS_PMIN] and hi <= ps[PS_PMAX]
+        chord = p1 - p0
+        monotone += bool(chord != 0.0 and 0.0 <= v0 * s / chord <= 3.0 and 0.0 <= v1 * s / chord <= 3.0)
+    assert monotone > 3000  # the monotone steps occur in the sample
     assert skipped > 1000  # the cases the guard is for occur in the sample

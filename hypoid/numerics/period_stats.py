@@ -129,7 +129,8 @@ def observe_step_values(pmin, pmax, m, p0, v0, p1, v1, s, r):
     excursion that leaves the regime and comes back inside the step (the step's ends, all the
     kernel checks, stay in ``r``).  Observation only: the step itself is unchanged.
 
-    Most steps cannot change the record: the interpolant lies within ``(4/27)(|d0| + |d1|)`` of
+    Most steps cannot change the record.  A monotone step's extremes are its ends.  Otherwise the
+    interpolant lies within ``(4/27)(|d0| + |d1|)`` of
     its end values' range (the Hermite slope weights peak at 4/27), so when that envelope, widened
     by a rounding margin far above the cubic's evaluation error, stays inside the running p range
     and on the step's side of every contact boundary not yet flagged, the extrema are not solved
@@ -139,6 +140,16 @@ def observe_step_values(pmin, pmax, m, p0, v0, p1, v1, s, r):
     """
     d0 = v0 * s
     d1 = v1 * s
+    # A monotone interpolant (both end slopes within [0, 3] times the chord, de Boor and Swartz's
+    # box inside Fritsch and Carlson's monotonicity region) has its extremes at the step's ends,
+    # which the record holds already and which lie in r: nothing to fold in.
+    dp = p1 - p0
+    if dp > 0.0:
+        if 0.0 <= d0 <= 3.0 * dp and 0.0 <= d1 <= 3.0 * dp:
+            return pmin, pmax, m
+    elif dp < 0.0:
+        if 3.0 * dp <= d0 <= 0.0 and 3.0 * dp <= d1 <= 0.0:
+            return pmin, pmax, m
     spread = HERMITE_SLOPE_WEIGHT * (abs(d0) + abs(d1)) + 1e-13 * (abs(p0) + abs(p1) + abs(d0) + abs(d1))
     lb = min(p0, p1) - spread
     ub = max(p0, p1) + spread

@@ -69,25 +69,22 @@ def tabulate(w, prm, n_steps):
 
 @njit(cache=True, nogil=True)
 def linear_fields(table, r, prm, out):
-    """``f(t_j, y) = A_j y + b_j`` for ``(p, v)`` at every table row in regime ``r``:
-    ``out[j] = (A00, A01, A10, A11, b0, b1)``.
+    """The velocity row of ``f(t_j, y) = A_j y + b_j`` at every table row in regime ``r``:
+    ``out[j] = (A10, A11, b1)``.
 
-    Within one regime the equation is linear in ``(p, v)``: ``p' = v`` and ``v' =``
-    :func:`~hypoid.numerics.equation.acceleration`, whose matrix row and offset are read off at
-    the origin and the two unit vectors (exact: it is affine there), so the equation is still
-    written in one place.  The table is indexed, not sliced per row (a slice in a loop costs a
-    reference count pair, more than the arithmetic here).
+    Within one regime the equation is linear in ``(p, v)``: ``p' = v`` (the first row, ``(0, 1 |
+    0)``, the same everywhere) and ``v' =`` :func:`~hypoid.numerics.equation.acceleration`, whose
+    matrix row and offset are read off at the origin and the two unit vectors (exact: it is
+    affine there), so the equation is still written in one place.  The table is indexed, not
+    sliced per row (a slice in a loop costs a reference count pair, more than the arithmetic here).
     """
     for j in range(out.shape[0]):
         c = table[j, COEF_C]
         F = table[j, COEF_F]
         a0 = acceleration(0.0, 0.0, r, c, F, prm)
-        out[j, 0] = 0.0
-        out[j, 1] = 1.0
-        out[j, 2] = acceleration(1.0, 0.0, r, c, F, prm) - a0
-        out[j, 3] = acceleration(0.0, 1.0, r, c, F, prm) - a0
-        out[j, 4] = 0.0
-        out[j, 5] = a0
+        out[j, 0] = acceleration(1.0, 0.0, r, c, F, prm) - a0
+        out[j, 1] = acceleration(0.0, 1.0, r, c, F, prm) - a0
+        out[j, 2] = a0
 
 
 @njit(cache=True, nogil=True)
@@ -98,11 +95,13 @@ def build_affine_maps(table, h, r, prm, A, B, C, maps):
     (:func:`linear_fields`), so the generic RK step is affine and its map follows from the
     stages carried as affine functions of the start state: ``K_i = A(t_i) Y_i + b(t_i)`` with
     ``Y_i = y + h sum_j A[i, j] K_j``, all 2x2 matrix algebra (``maps[n] = (M00, M01, M10, M11,
-    d0, d1)``); stepping is then a 2x2 multiply-add, with no coefficient evaluation.  All
-    arrays are indexed element-wise (no row slices in the loop: see :func:`linear_fields`).
+    d0, d1)``); stepping is then a 2x2 multiply-add, with no coefficient evaluation.  Since
+    ``p' = v``, a stage's first row is its ``Y``'s second (no products with the constant row; the
+    same numbers as the full product, which only adds zeros and multiplies by one).  All arrays
+    are indexed element-wise (no row slices in the loop: see :func:`linear_fields`).
     """
     s = C.shape[0]
-    lin = np.empty((table.shape[0], 6))
+    lin = np.empty((table.shape[0], 3))
     linear_fields(table, r, prm, lin)
     row = np.empty(s, dtype=np.int64)  # stage i reads table row 2 n + row[i] (t_n + C[i] h)
     for i in range(s):
@@ -111,11 +110,13 @@ def build_affine_maps(table, h, r, prm, A, B, C, maps):
     # Y_i = y + h sum_m A[i, m] K_m likewise (matrix part y00..y11, offset yd0, yd1)
     K = np.empty((s, 6))
     for n in range(maps.shape[0]):
+        m00, m01, m10, m11, d0, d1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         for i in range(s):
             y00, y01, y10, y11, yd0, yd1 = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
             for m in range(i):
-                if A[i, m] != 0.0:
-                    c = h * A[i, m]
+                a = A[i, m]
+                if a != 0.0:
+                    c = h * a
                     y00 += c * K[m, 0]
                     y01 += c * K[m, 1]
                     y10 += c * K[m, 2]
@@ -123,25 +124,24 @@ def build_affine_maps(table, h, r, prm, A, B, C, maps):
                     yd0 += c * K[m, 4]
                     yd1 += c * K[m, 5]
             q = 2 * n + row[i]
-            f0 = lin[q, 0]
-            f1 = lin[q, 1]
-            f2 = lin[q, 2]
-            f3 = lin[q, 3]
-            K[i, 0] = f0 * y00 + f1 * y10
-            K[i, 1] = f0 * y01 + f1 * y11
-            K[i, 2] = f2 * y00 + f3 * y10
-            K[i, 3] = f2 * y01 + f3 * y11
-            K[i, 4] = f0 * yd0 + f1 * yd1 + lin[q, 4]
-            K[i, 5] = f2 * yd0 + f3 * yd1 + lin[q, 5]
-        m00, m01, m10, m11, d0, d1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        for i in range(s):
+            f2 = lin[q, 0]
+            f3 = lin[q, 1]
+            k2 = f2 * y00 + f3 * y10
+            k3 = f2 * y01 + f3 * y11
+            k5 = f2 * yd0 + f3 * yd1 + lin[q, 2]
+            K[i, 0] = y10
+            K[i, 1] = y11
+            K[i, 2] = k2
+            K[i, 3] = k3
+            K[i, 4] = yd1
+            K[i, 5] = k5
             b = B[i]
-            m00 += b * K[i, 0]
-            m01 += b * K[i, 1]
-            m10 += b * K[i, 2]
-            m11 += b * K[i, 3]
-            d0 += b * K[i, 4]
-            d1 += b * K[i, 5]
+            m00 += b * y10
+            m01 += b * y11
+            m10 += b * k2
+            m11 += b * k3
+            d0 += b * yd1
+            d1 += b * k5
         maps[n, 0] = 1.0 + h * m00
         maps[n, 1] = h * m01
         maps[n, 2] = h * m10
