@@ -157,6 +157,28 @@ def test_contact_shortcut_is_exactly_what_iterating_gives():
     assert float(fast["transient_periods"].mean()) < float(slow["transient_periods"].mean())
 
 
+def test_the_excursion_bound_stops_only_where_the_shortcut_test_has_failed():
+    """transient_excursion stops iterating once ``row0 * max`` reaches the margin; the shortcut's
+    verdict (margin > row0 * max) is then what the whole iteration (no margin) gives, for stable,
+    slowly decaying and unstable period maps alike."""
+    from hypoid.numerics.contact_shortcut import transient_excursion
+
+    rng = np.random.default_rng(11)
+    verdicts = set()
+    for _ in range(3000):
+        rho = rng.choice([rng.uniform(0.1, 0.9), rng.uniform(0.99, 0.99999), rng.uniform(1.0001, 1.05)])
+        angle = rng.uniform(0, np.pi)
+        q, _ = np.linalg.qr(rng.normal(size=(2, 2)))
+        phi = rho * q @ np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]]) @ q.T
+        e0, e1 = rng.normal(0, 1e-3, 2)
+        row0, margin = rng.uniform(1.0, 3.0), 10 ** rng.uniform(-4, -1)
+        full = transient_excursion(phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1], e0, e1, row0, np.inf)
+        capped = transient_excursion(phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1], e0, e1, row0, margin)
+        assert (margin > row0 * capped) == (margin > row0 * full)
+        verdicts.add((rho > 1.0, bool(margin > row0 * full)))
+    assert {(False, True), (False, False), (True, False)} <= verdicts
+
+
 def test_steady_state_is_detected_and_reported():
     ds = paper_sweep(2.01).dataset
     assert (ds["converged"] == 1).all() and (ds["period"] == 1).all()

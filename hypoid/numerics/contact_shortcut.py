@@ -40,9 +40,14 @@ def affine_period_map(maps_r):
 
 
 @njit(cache=True, nogil=True)
-def transient_excursion(a00, a01, a10, a11, e0, e1):
-    """max over j >= 0 of |Phi^j e|_inf (the transient's stroboscopic deviation)."""
+def transient_excursion(a00, a01, a10, a11, e0, e1, row0, margin):
+    """max over j >= 0 of |Phi^j e|_inf (the transient's stroboscopic deviation), or the first
+    partial maximum whose ``row0`` multiple reaches ``margin``: the shortcut's test
+    ``margin > row0 * max`` has failed then, so the rest need not be iterated (an unstable or
+    slowly decaying ``Phi`` would otherwise run the whole iteration limit)."""
     best = max(abs(e0), abs(e1))
+    if row0 * best >= margin:
+        return best
     x0, x1 = e0, e1
     for _ in range(100000):
         y0 = a00 * x0 + a01 * x1
@@ -51,6 +56,8 @@ def transient_excursion(a00, a01, a10, a11, e0, e1):
         nrm = max(abs(x0), abs(x1))
         if nrm > best:
             best = nrm
+            if row0 * best >= margin:
+                break
         if nrm < 1e-6 * best or nrm < 1e-300:
             break
     return best
@@ -79,7 +86,6 @@ def contact_fixed_point(x, r, prm, w, h, table, maps, built, shift, tol, ps, xs,
     phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1] = a00, a01, a10, a11
     xs0 = ((1.0 - a11) * c0 + a01 * c1) / det
     xs1 = (a10 * c0 + (1.0 - a00) * c1) / det
-    bound = row0 * transient_excursion(a00, a01, a10, a11, x[0] - xs0, x[1] - xs1)
     xs[0] = xs0
     xs[1] = xs1
     rk4_period(xs, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, np.zeros((0, 3)), 0,
@@ -90,7 +96,10 @@ def contact_fixed_point(x, r, prm, w, h, table, maps, built, shift, tol, ps, xs,
         margin = -1.0 - ps[PS_PMAX]
     scale = 1.0 + max(abs(xs0), abs(xs1))
     dev = max(abs(xs[0] - xs0), abs(xs[1] - xs1)) / scale
-    if int(ps[PS_MASK]) == regime_bit(r) and margin > bound and dev <= tol:
+    if int(ps[PS_MASK]) != regime_bit(r) or not dev <= tol or not margin > 0.0:
+        return np.inf
+    bound = row0 * transient_excursion(a00, a01, a10, a11, x[0] - xs0, x[1] - xs1, row0, margin)
+    if margin > bound:
         return dev
     return np.inf
 
