@@ -255,13 +255,16 @@ def test_runs_in_panel_thread_pool_when_asked(dash, monkeypatch):
         runner = dash.spectra.orbits
         done = threading.Event()
         runner.param.watch(lambda e: done.set() if not e.new else None, ["busy"])
+        statuses = [runner.status]
+        runner.param.watch(lambda e: statuses.append(e.new), ["status"])
         on_pool = []
         real = branches_mod.cached_branches
         monkeypatch.setattr(branches_mod, "cached_branches",
                             lambda key, progress=None: on_pool.append(threading.current_thread()) or real(key, progress))
         runner.request(dash.runner.run, threaded=True)
-        assert runner.status.startswith("Computing branches")
         assert done.wait(60), "the branch computation never finished"
+        # (the pool may finish before this thread looks, so the statuses are read as they were set)
+        assert any(s.startswith("Computing branches") for s in statuses), statuses
         assert on_pool and on_pool[0] is not threading.main_thread()  # it ran on Panel's pool
         assert not runner.busy and runner.key == branches_mod.branch_key(dash.runner.run.key)
         assert len(runner.branches.folds()) == 2

@@ -179,6 +179,45 @@ def test_the_excursion_bound_stops_only_where_the_shortcut_test_has_failed():
     assert {(False, True), (False, False), (True, False)} <= verdicts
 
 
+@pytest.mark.parametrize("tp", [2.01, 0.99])
+def test_contact_orbits_shared_by_both_directions_change_nothing(tp):
+    """A sweep up and down computes each frequency's in-contact orbit once for both branches
+    (numerics.branch_sweep.contact_orbits); the branches swept one direction at a time compute
+    their own: every variable is the same, bit for bit, in parallel, in sequence and in chunks."""
+    case = hypoid.LoadCase.from_table(tp)
+    alone = {d: hypoid.sweep(case, direction=d).dataset for d in ("up", "down")}
+    calls = []
+    for kwargs in ({}, {"parallel": False}, {"progress": calls.append}):
+        both = hypoid.sweep(case, **kwargs).dataset
+        for d, ds in alone.items():
+            for name in ds.data_vars:
+                a, b = both[name].sel(direction=d).values, ds[name].sel(direction=d).values
+                assert np.array_equal(a, b, equal_nan=True), (kwargs, d, name)
+    assert sum(calls) == 2 * alone["up"].sizes["frequency"]
+
+
+def test_contact_orbits_are_shared_out_without_gaps_or_overlaps():
+    from hypoid.numerics.branch_sweep import contact_orbits
+    from hypoid.numerics.contact_shortcut import CO_STATE, CO_USABLE, NCO
+
+    prm, sa = hypoid.LoadCase.from_table(2.01).to_array(), hypoid.SolverSettings().to_array()
+    w = hypoid.frequency_grid()
+    whole = np.full((w.size, NCO), np.nan)
+    contact_orbits(prm, w, sa, whole, 0, 1)
+    shared = np.full((w.size, NCO), np.nan)
+    owner = np.full(w.size, -1)
+    for part in range(3):
+        own = np.full((w.size, NCO), np.nan)
+        contact_orbits(prm, w, sa, own, part, 3)
+        mine = ~np.isnan(own[:, CO_STATE])
+        assert (owner[mine] == -1).all()  # no row written by two parts
+        owner[mine] = part
+        shared[mine] = own[mine]
+    assert (owner >= 0).all() and len(set(owner)) == 3
+    assert np.array_equal(shared, whole, equal_nan=True)
+    assert (whole[:, CO_STATE] == CO_USABLE).sum() > 200  # the in-contact frequencies of Tp 2.01
+
+
 def test_steady_state_is_detected_and_reported():
     ds = paper_sweep(2.01).dataset
     assert (ds["converged"] == 1).all() and (ds["period"] == 1).all()

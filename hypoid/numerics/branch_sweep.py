@@ -11,7 +11,8 @@ import numpy as np
 from numba import njit
 
 from hypoid.numerics.equation import ETA, NUNIT, TP
-from hypoid.numerics.period_table import steps_per_period, unit_table
+from hypoid.numerics.contact_shortcut import CO_NONE, CO_STATE, NCO, contact_orbit
+from hypoid.numerics.period_table import frequency_table, steps_per_period, unit_table
 from hypoid.numerics.solver_layout import (
     METHOD_RK4,
     NSTAT,
@@ -22,6 +23,8 @@ from hypoid.numerics.solver_layout import (
     ST_STATUS,
     S_METHOD,
     S_SAMPLES,
+    S_SHORTCUT,
+    S_SS_TOL,
     S_STEPS,
 )
 from hypoid.numerics.steady import solve_frequency_sampled
@@ -36,17 +39,20 @@ def sweep_branch(prm, frequencies, x0, settings):
     with K = ``settings[S_SAMPLES]`` stroboscopic samples per point
     (:func:`~hypoid.numerics.steady.solve_frequency_sampled`).
     """
-    return sweep_branch_after(prm, frequencies, x0, settings, np.empty(0), np.empty((0, NSTAT)), np.empty((0, 2)))
+    return sweep_branch_after(prm, frequencies, x0, settings, np.empty(0), np.empty((0, NSTAT)), np.empty((0, 2)),
+                              np.empty((0, NCO)))
 
 
 @njit(cache=True, nogil=True)
-def sweep_branch_after(prm, frequencies, x0, settings, prev_w, prev_stats, prev_ends):
+def sweep_branch_after(prm, frequencies, x0, settings, prev_w, prev_stats, prev_ends, contact):
     """:func:`sweep_branch` continuing a branch after the points ``prev_w`` (frequencies, in sweep
     order; up to the last two are read) with their ``prev_stats`` rows and ``prev_ends`` states, as
     if one call had swept them all: a sweep in chunks (progress) gives the same result as one in
     a single call, since each point's first Newton solve is seeded from the two points before.
     ``x0`` is the start state (normally ``prev_ends[-1]``, or the static state after a diverged
-    point).  Returns the new points' ``(stats, end_states, samples)``."""
+    point).  ``contact``: the frequencies' drive-contact orbits (:func:`contact_orbits`, one row per
+    frequency), or no rows to have each computed where wanted; the result is the same.  Returns
+    the new points' ``(stats, end_states, samples)``."""
     k = min(2, prev_w.shape[0])
     n = frequencies.shape[0]
     w_all = np.empty(k + n)
@@ -60,13 +66,11 @@ def sweep_branch_after(prm, frequencies, x0, settings, prev_w, prev_stats, prev_
         w_all[k + j] = frequencies[j]
     samples = np.empty((n, int(settings[S_SAMPLES]), 2))
     x = x0.copy()
-    unit = np.empty((0, NUNIT))  # the unit_table of the current step count, shared while it holds
+    unit = np.empty((0, NUNIT))  # the unit_table of the last step count integrated, shared while it holds
     guess = np.empty(2)
     none = np.empty(0)
+    known = contact.shape[0] == n
     for i in range(k, k + n):
-        n_steps = steps_per_period(w_all[i], settings[S_STEPS])
-        if settings[S_METHOD] == METHOD_RK4 and unit.shape[0] != 2 * n_steps + 1:
-            unit = unit_table(prm, n_steps)
         # the first Newton solve is told the previous point's period, and starts from the orbit
         # extrapolated from the two points before when both are period-1 orbits of one impact type
         # (an end state is the orbit's point at t = 0 mod T, so the two are comparable)
@@ -79,8 +83,8 @@ def sweep_branch_after(prm, frequencies, x0, settings, prev_w, prev_stats, prev_
             extrapolate = 0.0 < f <= 2.0  # (a grid with steps of one sign and size, near enough)
             guess[0] = ends[i - 1, 0] + f * (ends[i - 1, 0] - ends[i - 2, 0])
             guess[1] = ends[i - 1, 1] + f * (ends[i - 1, 1] - ends[i - 2, 1])
-        st, xe, _ = solve_frequency_sampled(prm, w_all[i], x, settings, 0, samples[i - k], unit, order,
-                                            guess if extrapolate else none)
+        st, xe, _, unit = solve_frequency_sampled(prm, w_all[i], x, settings, 0, samples[i - k], unit, order,
+                                                  guess if extrapolate else none, contact[i - k] if known else none)
         out[i] = st
         ends[i, 0] = xe[0]
         ends[i, 1] = xe[1]
@@ -91,3 +95,59 @@ def sweep_branch_after(prm, frequencies, x0, settings, prev_w, prev_stats, prev_
             x[0] = xe[0]
             x[1] = xe[1]
     return out[k:], ends[k:], samples
+
+
+@njit(cache=True, nogil=True)
+def orbit_cost(n_steps, previous):
+    """A contact orbit's relative cost, to share a sweep's orbits out evenly: its steps, a fixed
+    part per point, and the unit table when the step count differs from the previous point's
+    (measured: a table row costs ~0.7 of an orbit's step, two rows per step)."""
+    return n_steps + 64.0 + (1.4 * n_steps if n_steps != previous else 0.0)
+
+
+@njit(cache=True, nogil=True)
+def contact_orbits(prm, frequencies, settings, out, part, parts):
+    """The drive-contact orbit (:func:`~hypoid.numerics.contact_shortcut.contact_orbit`) at each
+    of part ``part`` of ``parts`` of the frequencies, into those rows of ``out`` (``(n, NCO)``):
+    consecutive frequencies of about equal cost in all (the cost of an orbit goes with its step
+    count, :func:`orbit_cost`), so threads can share one array, each its own rows and mostly its
+    own step counts.
+
+    An in-contact point's orbit does not depend on where the sweep comes from, only whether its
+    transient provably reaches it does: a sweep up and down computes each frequency's orbit once
+    here for both directions, and each branch applies the start-dependent test alone
+    (:func:`~hypoid.numerics.contact_shortcut.contact_fixed_point_of`), with the same numbers as
+    computing it per point.  Rows are marked not computed where the shortcut is off (or the
+    method is not RK4).
+    """
+    n = frequencies.shape[0]
+    total = 0.0
+    last = -1
+    for i in range(n):
+        n_steps = steps_per_period(frequencies[i], settings[S_STEPS])
+        total += orbit_cost(n_steps, last)
+        last = n_steps
+    on = settings[S_SHORTCUT] > 0.0 and settings[S_METHOD] == METHOD_RK4
+    unit = np.empty((0, NUNIT))
+    shift = (1.0 + prm[ETA]) * prm[TP]
+    tol = settings[S_SS_TOL]
+    done = 0.0
+    last = -1
+    for i in range(n):
+        w = frequencies[i]
+        n_steps = steps_per_period(w, settings[S_STEPS])
+        cost = orbit_cost(n_steps, last)
+        last = n_steps
+        mid = done + 0.5 * cost  # the row belongs to the part its cost's midpoint falls in
+        done += cost
+        if not (part * total <= mid * parts < (part + 1) * total):
+            continue
+        out[i, CO_STATE] = CO_NONE
+        if not on:
+            continue
+        if unit.shape[0] != 2 * n_steps + 1:
+            unit = unit_table(prm, n_steps)
+        h = 2.0 * np.pi / w / n_steps
+        maps = np.empty((3, n_steps, 6))
+        built = np.zeros(3, dtype=np.int64)
+        contact_orbit(1, prm, w, h, frequency_table(w, unit), maps, built, shift, tol, out[i])

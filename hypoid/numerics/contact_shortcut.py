@@ -5,13 +5,18 @@ periodic orbit.  It is taken only when provably equivalent to iterating: the orb
 fixed point stays in contact with a margin larger than a bound on the transient's excursion from
 it (``max_j |Phi^j e| * max_n |row 0 of the partial maps|``).  Called by
 :func:`hypoid.numerics.steady.solve_frequency_sampled`.
+
+The orbit and its margin do not depend on the start state; only the excursion bound does.  So the
+orbit is data (:func:`contact_orbit`, layout ``CO_*``) and the test from a start state is applied
+to it (:func:`contact_fixed_point_of`): a sweep computes each frequency's orbit once for both
+directions (:func:`hypoid.numerics.branch_sweep.contact_orbits`).
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.period_stats import PS_MASK, PS_PMAX, PS_PMIN
+from hypoid.numerics.period_stats import NPS, PS_MASK, PS_PMAX, PS_PMIN
 from hypoid.numerics.period_table import build_affine_maps
 from hypoid.numerics.regimes import regime_bit
 from hypoid.numerics.rk4 import rk4_period
@@ -63,45 +68,90 @@ def transient_excursion(a00, a01, a10, a11, e0, e1, row0, margin):
     return best
 
 
-@njit(cache=True, nogil=True)
-def contact_fixed_point(x, r, prm, w, h, table, maps, built, shift, tol, ps, xs, phi):
-    """The periodic orbit of contact regime ``r`` (+-1), if iterating from ``x`` provably reaches it.
+#: The contact orbit of one frequency and regime, as data (:func:`contact_orbit`): what the
+#: shortcut's test needs besides the start state, so the test can be repeated from other states
+#: (a later period, the other sweep direction) without recomputing it.
+(CO_STATE, CO_XS0, CO_XS1, CO_XE0, CO_XE1, CO_A00, CO_A01, CO_A10, CO_A11, CO_ROW0, CO_MARGIN,
+ CO_DEV) = range(12)
+CO_PS = 12  # the verifying period's record, NPS values from here
+NCO = CO_PS + NPS
+#: ``CO_STATE``: not computed; the orbit passed the start-independent tests; it failed them.
+CO_NONE, CO_USABLE, CO_FAILED = 0, 1, 2
 
-    In one regime the period map is affine, ``x -> Phi x + c``; its fixed point ``xs`` (returned
-    in ``xs`` after one verifying period, whose record is ``ps``) is the orbit.  It is what the
-    stroboscopic loop would converge to from ``x`` when the orbit stays in regime ``r`` over the
-    whole period (``ps``'s mask) with a margin larger than the transient's largest excursion in
-    p, ``max_j |Phi^j e| * max_n |row 0 of the partial maps|`` (``e = x - xs``): then every
-    period of the transient is in regime ``r`` too.  Returns the verifying period's closing
-    error (relative), or ``inf`` when the test fails; ``phi`` (2x2) receives ``Phi``, the
-    orbit's monodromy.
+
+@njit(cache=True, nogil=True)
+def contact_orbit(r, prm, w, h, table, maps, built, shift, tol, out):
+    """The periodic orbit of contact regime ``r`` (+-1) at ``w``, into ``out`` (:data:`NCO`).
+
+    In one regime the period map is affine, ``x -> Phi x + c``; its fixed point ``xs`` is the
+    orbit.  One verifying period from ``xs`` gives its record and end state ``xe``, its margin
+    from the contact boundary and its closing error (relative); the orbit is ``CO_USABLE`` when
+    it stays in regime ``r`` over the whole period (the record's mask), closes within ``tol`` and
+    has a positive margin, and ``CO_FAILED`` otherwise.  Nothing here depends on the start state:
+    :func:`contact_fixed_point_of` applies the test that does.
     """
+    out[CO_STATE] = CO_FAILED
     if built[r + 1] == 0:
         build_affine_maps(table, h, r, prm, RK4_A, RK4_B, RK4_C, maps[r + 1])
         built[r + 1] = 1
     a00, a01, a10, a11, c0, c1, row0 = affine_period_map(maps[r + 1])
     det = (1.0 - a00) * (1.0 - a11) - a01 * a10
     if not abs(det) > 1e-12:
-        return np.inf
-    phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1] = a00, a01, a10, a11
+        return
     xs0 = ((1.0 - a11) * c0 + a01 * c1) / det
     xs1 = (a10 * c0 + (1.0 - a00) * c1) / det
-    xs[0] = xs0
-    xs[1] = xs1
-    rk4_period(xs, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, np.zeros((0, 3)), 0,
+    xe = np.empty(2)
+    xe[0] = xs0
+    xe[1] = xs1
+    ps = np.empty(NPS)
+    rk4_period(xe, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, ps, np.zeros((0, 3)), 0,
                np.zeros((0, 2)))
     if r == 1:
         margin = ps[PS_PMIN] - 1.0
     else:
         margin = -1.0 - ps[PS_PMAX]
     scale = 1.0 + max(abs(xs0), abs(xs1))
-    dev = max(abs(xs[0] - xs0), abs(xs[1] - xs1)) / scale
-    if int(ps[PS_MASK]) != regime_bit(r) or not dev <= tol or not margin > 0.0:
+    dev = max(abs(xe[0] - xs0), abs(xe[1] - xs1)) / scale
+    out[CO_XS0], out[CO_XS1], out[CO_XE0], out[CO_XE1] = xs0, xs1, xe[0], xe[1]
+    out[CO_A00], out[CO_A01], out[CO_A10], out[CO_A11] = a00, a01, a10, a11
+    out[CO_ROW0], out[CO_MARGIN], out[CO_DEV] = row0, margin, dev
+    for i in range(NPS):
+        out[CO_PS + i] = ps[i]
+    if int(ps[PS_MASK]) == regime_bit(r) and dev <= tol and margin > 0.0:
+        out[CO_STATE] = CO_USABLE
+
+
+@njit(cache=True, nogil=True)
+def contact_fixed_point_of(orbit, x, ps, xs, phi):
+    """The shortcut's test of a :func:`contact_orbit` from start state ``x``: iterating from
+    ``x`` provably reaches the orbit when its margin is larger than the transient's largest
+    excursion in p, ``max_j |Phi^j e| * max_n |row 0 of the partial maps|`` (``e = x - xs``):
+    then every period of the transient stays in the regime too.  Returns the verifying period's
+    closing error, with its record in ``ps``, its end state in ``xs`` and ``Phi`` (the orbit's
+    monodromy) in ``phi`` (2x2); or ``inf`` when the test fails (nothing written then)."""
+    if orbit[CO_STATE] != CO_USABLE:
         return np.inf
-    bound = row0 * transient_excursion(a00, a01, a10, a11, x[0] - xs0, x[1] - xs1, row0, margin)
-    if margin > bound:
-        return dev
-    return np.inf
+    a00, a01, a10, a11 = orbit[CO_A00], orbit[CO_A01], orbit[CO_A10], orbit[CO_A11]
+    row0 = orbit[CO_ROW0]
+    margin = orbit[CO_MARGIN]
+    bound = row0 * transient_excursion(a00, a01, a10, a11, x[0] - orbit[CO_XS0], x[1] - orbit[CO_XS1], row0, margin)
+    if not margin > bound:
+        return np.inf
+    for i in range(NPS):
+        ps[i] = orbit[CO_PS + i]
+    xs[0] = orbit[CO_XE0]
+    xs[1] = orbit[CO_XE1]
+    phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1] = a00, a01, a10, a11
+    return orbit[CO_DEV]
+
+
+@njit(cache=True, nogil=True)
+def contact_fixed_point(x, r, prm, w, h, table, maps, built, shift, tol, ps, xs, phi):
+    """The periodic orbit of contact regime ``r`` (+-1), if iterating from ``x`` provably reaches
+    it: :func:`contact_orbit`, then :func:`contact_fixed_point_of` (returns and fills as that)."""
+    orbit = np.empty(NCO)
+    contact_orbit(r, prm, w, h, table, maps, built, shift, tol, orbit)
+    return contact_fixed_point_of(orbit, x, ps, xs, phi)
 
 
 @njit(cache=True, nogil=True)

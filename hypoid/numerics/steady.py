@@ -19,7 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.contact_shortcut import adopt_contact_fixed_point, contact_fixed_point
+from hypoid.numerics.contact_shortcut import (CO_NONE, CO_STATE, NCO, adopt_contact_fixed_point, contact_fixed_point,
+                                              contact_fixed_point_of)
 from hypoid.numerics.dopri5 import DP_CTRL, dp5_period
 from hypoid.numerics.equation import ETA, TP, coefficients, mesh_force, regime_of
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP, impact_from_mask
@@ -88,8 +89,9 @@ def solve_frequency(prm, w, x0, settings, n_record):
     Returns ``(stats, x_end, record)``; ``record`` holds ``(p, v, Fd)`` on the uniform grid of
     ``n_record`` further steady periods (``n_record * N + 1`` rows).
     """
-    return solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)), np.empty((0, 7)), 1,
-                                   np.empty(0))
+    stats, x_end, record, _ = solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)),
+                                                      np.empty((0, 7)), 1, np.empty(0), np.empty(0))
+    return stats, x_end, record
 
 
 @njit(cache=True, nogil=True)
@@ -196,17 +198,20 @@ def record_periods(x, n_record, n_steps, method, prm, w, h, table, maps, built, 
 
 
 @njit(cache=True, nogil=True)
-def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_order, guess):
+def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_order, guess, contact):
     """:func:`solve_frequency` that also fills ``samples`` (``(K, 2)``, K >= 0): the state
     ``(p, p')`` at the ends of the last K mesh periods of the steady window, oldest first, the
     last row the end state.  ``unit`` is :func:`~hypoid.numerics.period_table.unit_table` of this
-    frequency's step count when the caller has it (a sweep keeps it while N stays the same), or
-    any array of another length to have it computed here.  ``seed_order`` is the order m the
+    frequency's step count when the caller has it, or any array of another length to have it
+    computed here if needed; the one used (or ``unit`` itself, when no period was integrated) is
+    returned as a fourth value, for the next frequency (a sweep keeps it while N stays the same).  ``seed_order`` is the order m the
     first Newton solve (from ``x0``) tries first: a sweep passes the previous point's period, so
     a period-2 branch is not first solved for the period-1 orbit (a coexisting stable one at
     Tp 0.99, which the transient is not approaching); ``guess`` (2,), where that solve of the
     period-1 orbit starts (a sweep extrapolates the two points before), or empty for ``x0``.
-    Both only move Newton's work, never what is accepted.
+    Both only move Newton's work, never what is accepted.  ``contact``: this frequency's
+    drive-contact orbit as :func:`~hypoid.numerics.contact_shortcut.contact_orbit` data, or an
+    empty array to have it computed here when wanted (the same numbers either way).
 
     At a converged point of period m the window is the orbit itself, so the samples are its m
     stroboscopic points continued periodically (no extra integration: the test that declared
@@ -228,15 +233,6 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
     atol = settings[S_ATOL]
     hmax = min(period, 2.0 * np.pi) / settings[S_HMAX_DIV]
 
-    if method == METHOD_RK4:
-        if unit.shape[0] != 2 * n_steps + 1:
-            unit = unit_table(prm, n_steps)
-        table = frequency_table(w, unit)
-    else:
-        table = np.zeros((1, 6))
-    # a regime's maps are built on first use (``built``), so they need no zero fill
-    maps = np.empty((3, n_steps if method == METHOD_RK4 else 1, 6))
-    built = np.zeros(3, dtype=np.int64)
     hs = np.zeros(2)
     empty = np.zeros((0, 3))
     nojac = np.zeros((0, 2))  # a local, not a global: numba freezes globals read-only
@@ -284,7 +280,27 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
     rho_orbit = np.nan  # spectral radius of the steady orbit's monodromy, where a path has it
     Jp = np.empty((2, 2))  # the contact regime's period map (affine part) where it is solved
     r0 = regime_of(x[0])
-    if shortcut and r0 != 0:
+    # the drive-contact orbit at w as data, when the caller has it (a sweep computes it once for
+    # both directions, numerics.branch_sweep.contact_orbits): the test from x needs no table then
+    known = shortcut and contact.shape[0] == NCO and contact[CO_STATE] != CO_NONE
+    if known and r0 == 1:
+        dev = contact_fixed_point_of(contact, x, pstats[0], xv, Jp)
+        if dev <= tol:
+            rho_orbit = adopt_contact_fixed_point(Jp, xv, x, orbit, Jt)
+            residual, order, status = dev, 1, STATUS_OK
+            win_lo, win_hi = k, k + 1
+            stats[ST_TRANSIENT] = k
+    integrate = method == METHOD_RK4 and (status != STATUS_OK or n_record > 0)
+    if integrate:
+        if unit.shape[0] != 2 * n_steps + 1:
+            unit = unit_table(prm, n_steps)
+        table = frequency_table(w, unit)
+    else:
+        table = np.zeros((1, 6))
+    # a regime's maps are built on first use (``built``), so they need no zero fill
+    maps = np.empty((3, n_steps if integrate else 1, 6))
+    built = np.zeros(3, dtype=np.int64)
+    if shortcut and r0 != 0 and status != STATUS_OK and not (known and r0 == 1):
         # Starting in contact (a sweep continuing along an in-contact branch): the transient from
         # x stays in contact whenever the fixed point's margin covers its whole excursion, which
         # the test includes from its very first period, so no period needs integrating first.
@@ -322,8 +338,11 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
         mask = int(pstats[k - 1, PS_MASK])
         if shortcut and k - last_try >= 16 and (mask == 1 or mask == 4):
             last_try = k
-            dev = contact_fixed_point(x, 1 if mask == 1 else -1, prm, w, h, table, maps, built, shift,
-                                      tol, pstats[k], xv, Jp)
+            if known and mask == 1:
+                dev = contact_fixed_point_of(contact, x, pstats[k], xv, Jp)
+            else:
+                dev = contact_fixed_point(x, 1 if mask == 1 else -1, prm, w, h, table, maps, built, shift,
+                                          tol, pstats[k], xv, Jp)
             if dev <= tol:
                 rho_orbit = adopt_contact_fixed_point(Jp, xv, x, orbit, Jt)
                 residual, order, status = dev, 1, STATUS_OK
@@ -413,13 +432,13 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
     if status == STATUS_DIVERGED:
         stats[ST_IMPACT] = 0
         stats[ST_TRANSIENT] = k
-        return stats, x, np.zeros((0, 3))
+        return stats, x, np.zeros((0, 3)), unit
     (stats[ST_FD_STD], stats[ST_FD_MEAN], stats[ST_FD_MIN], stats[ST_FD_MAX], stats[ST_P_MIN],
      stats[ST_P_MAX], mask, stats[ST_SWITCHES], stats[ST_LFD_MEAN]) = window_statistics(
         pstats, win_lo, win_hi, period, shift)
     stats[ST_IMPACT] = impact_from_mask(mask)
 
     if n_record <= 0:
-        return stats, x, np.zeros((0, 3))
+        return stats, x, np.zeros((0, 3)), unit
     return stats, x, record_periods(x, n_record, n_steps, method, prm, w, h, table, maps, built, shift, hs, rtol,
-                                    atol, hmax)
+                                    atol, hmax), unit

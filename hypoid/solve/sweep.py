@@ -11,7 +11,8 @@ import numpy as np
 from hypoid.model.case import LoadCase
 from hypoid.model.errors import ValidationError
 from hypoid.model.params import check_range
-from hypoid.numerics.branch_sweep import sweep_branch, sweep_branch_after
+from hypoid.numerics.branch_sweep import contact_orbits, sweep_branch, sweep_branch_after
+from hypoid.numerics.contact_shortcut import NCO
 from hypoid.numerics.solver_layout import NSTAT, STATUS_DIVERGED, STAT_NAMES, ST_STATUS, S_SAMPLES
 from hypoid.numerics.period_table import NO_UNIT_TABLE
 from hypoid.numerics.steady import solve_frequency, solve_frequency_sampled
@@ -24,6 +25,11 @@ from hypoid.solve.results import (  # noqa: F401
     SweepResult,
 )
 from hypoid.solve.settings import SolverSettings, resolve_settings
+
+
+#: ``run_branch`` / ``sweep_branch_after`` arguments that hold nothing: no points before the
+#: branch, no precomputed contact orbits.
+NO_W, NO_STATS, NO_ENDS, NO_CONTACT = np.empty(0), np.empty((0, NSTAT)), np.empty((0, 2)), np.empty((0, NCO))
 
 
 def frequency_grid(w_min: float = 0.1, w_max: float = 2.5, w_step: float = 0.01) -> np.ndarray:
@@ -70,11 +76,15 @@ def _directions(direction: str) -> tuple[str, ...]:
 
 
 def run_branch(prm: np.ndarray, frequencies: np.ndarray, x0: np.ndarray, settings_array: np.ndarray,
-               progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               progress: Callable[[int], None] | None = None,
+               contact: np.ndarray = NO_CONTACT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Kernel call for one branch, in chunks when progress is reported (same result):
-    ``(stats, end states, stroboscopic samples)`` (see :func:`hypoid.numerics.branch_sweep.sweep_branch`)."""
+    ``(stats, end states, stroboscopic samples)`` (see :func:`hypoid.numerics.branch_sweep.sweep_branch`);
+    ``contact``: the frequencies' drive-contact orbits in branch order
+    (:func:`hypoid.numerics.branch_sweep.contact_orbits`), or none."""
+    known = contact.shape[0] == frequencies.size
     if progress is None:
-        return sweep_branch(prm, frequencies, x0, settings_array)
+        return sweep_branch_after(prm, frequencies, x0, settings_array, NO_W, NO_STATS, NO_ENDS, contact)
     stats = np.empty((frequencies.size, NSTAT))
     ends = np.empty((frequencies.size, 2))
     samples = np.empty((frequencies.size, int(settings_array[S_SAMPLES]), 2))
@@ -83,7 +93,8 @@ def run_branch(prm: np.ndarray, frequencies: np.ndarray, x0: np.ndarray, setting
         hi = min(lo + PROGRESS_CHUNK, frequencies.size)
         # the points before the chunk seed its first Newton solves as in one call (same result)
         s, e, smp = sweep_branch_after(prm, frequencies[lo:hi], x, settings_array, frequencies[max(0, lo - 2):lo],
-                                       stats[max(0, lo - 2):lo], ends[max(0, lo - 2):lo])
+                                       stats[max(0, lo - 2):lo], ends[max(0, lo - 2):lo],
+                                       contact[lo:hi] if known else NO_CONTACT)
         stats[lo:hi], ends[lo:hi], samples[lo:hi] = s, e, smp
         last = s[-1]
         x = static_state(prm) if last[ST_STATUS] == STATUS_DIVERGED else e[-1].copy()
@@ -118,13 +129,25 @@ def sweep(case: LoadCase, frequencies: Sequence[float] | None = None, direction:
     if start.shape != (2,) or not np.all(np.isfinite(start)):
         raise ValidationError("x0", "expected a finite (p, p') pair")
     sa = st.to_array()
+    both = len(dirs) > 1 and st.method == "rk4" and st.contact_shortcut
+    # Both directions visit every frequency, and an in-contact point's orbit does not depend on
+    # the direction: it is computed once (the frequencies shared between the threads), and each
+    # branch tests it from its own start state (the same result as computing it per branch).
+    contact = np.empty((w.size, NCO)) if both else NO_CONTACT
     jobs = {d: (prm, _branch_order(w, d), start, sa, progress) for d in dirs}
     if parallel and len(dirs) > 1:
         with ThreadPoolExecutor(max_workers=min(len(dirs), os.cpu_count() or 1)) as ex:
-            futures = {d: ex.submit(run_branch, *args) for d, args in jobs.items()}
+            if both:
+                for f in [ex.submit(contact_orbits, prm, w, sa, contact, part, 2) for part in (0, 1)]:
+                    f.result()
+            futures = {d: ex.submit(run_branch, *args, contact=_branch_order(contact, d) if both else NO_CONTACT)
+                       for d, args in jobs.items()}
             raw = {d: f.result() for d, f in futures.items()}
     else:
-        raw = {d: run_branch(*args) for d, args in jobs.items()}
+        if both:
+            contact_orbits(prm, w, sa, contact, 0, 1)
+        raw = {d: run_branch(*args, contact=_branch_order(contact, d) if both else NO_CONTACT)
+               for d, args in jobs.items()}
     branches = {}
     for d, (stats, ends, samples) in raw.items():
         if d == "down":
@@ -199,5 +222,5 @@ def poincare_section(case: LoadCase, w: float, x0: Sequence[float] | None = None
     if x.shape != (2,) or not np.all(np.isfinite(x)):
         raise ValidationError("x0", "expected a finite (p, p') pair")
     out = np.empty((points, 2))
-    solve_frequency_sampled(prm, w, x, st.to_array(), 0, out, NO_UNIT_TABLE, 1, np.empty(0))
+    solve_frequency_sampled(prm, w, x, st.to_array(), 0, out, NO_UNIT_TABLE, 1, np.empty(0), np.empty(0))
     return out
