@@ -290,7 +290,9 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
             residual, order, status = dev, 1, STATUS_OK
             win_lo, win_hi = k, k + 1
             stats[ST_TRANSIENT] = k
-    integrate = method == METHOD_RK4 and (status != STATUS_OK or n_record > 0)
+    # (a taken orbit whose monodromy is not finite would need it integrated: never met, as its
+    # closing test fails first, but then the grid is there)
+    integrate = method == METHOD_RK4 and (status != STATUS_OK or n_record > 0 or not np.isfinite(rho_orbit))
     if integrate:
         if unit.shape[0] != 2 * n_steps + 1:
             unit = unit_table(prm, n_steps)
