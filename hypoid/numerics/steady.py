@@ -22,7 +22,7 @@ from numba import njit
 from hypoid.numerics.contact_shortcut import (CO_NONE, CO_STATE, NCO, adopt_contact_fixed_point, contact_fixed_point,
                                               contact_fixed_point_of)
 from hypoid.numerics.dopri5 import DP_CTRL, dp5_period
-from hypoid.numerics.equation import ETA, TP, coefficients, mesh_force, regime_of
+from hypoid.numerics.equation import ETA, NUNIT, TP, coefficients, mesh_force, regime_of
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP, impact_from_mask
 from hypoid.numerics.newton_shooting import (NEWTON_MAX_ORDER, NEWTON_TRIES, adopt_candidate, seed_candidates,
                                              shadow_transient, tracked_candidate, try_candidates)
@@ -90,7 +90,7 @@ def solve_frequency(prm, w, x0, settings, n_record):
     ``n_record`` further steady periods (``n_record * N + 1`` rows).
     """
     stats, x_end, record, _ = solve_frequency_sampled(prm, w, x0, settings, n_record, np.empty((0, 2)),
-                                                      np.empty((0, 7)), 1, np.empty(0), np.empty(0))
+                                                      np.empty((0, NUNIT)), 1, np.empty(0), np.empty(0))
     return stats, x_end, record
 
 
@@ -204,14 +204,15 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
     last row the end state.  ``unit`` is :func:`~hypoid.numerics.period_table.unit_table` of this
     frequency's step count when the caller has it, or any array of another length to have it
     computed here if needed; the one used (or ``unit`` itself, when no period was integrated) is
-    returned as a fourth value, for the next frequency (a sweep keeps it while N stays the same).  ``seed_order`` is the order m the
-    first Newton solve (from ``x0``) tries first: a sweep passes the previous point's period, so
-    a period-2 branch is not first solved for the period-1 orbit (a coexisting stable one at
-    Tp 0.99, which the transient is not approaching); ``guess`` (2,), where that solve of the
-    period-1 orbit starts (a sweep extrapolates the two points before), or empty for ``x0``.
-    Both only move Newton's work, never what is accepted.  ``contact``: this frequency's
-    drive-contact orbit as :func:`~hypoid.numerics.contact_shortcut.contact_orbit` data, or an
-    empty array to have it computed here when wanted (the same numbers either way).
+    returned as a fourth value, for the next frequency (a sweep keeps it while N stays the same).
+    ``seed_order`` is the order m the first Newton solve (from ``x0``) tries first: a sweep
+    passes the previous point's period, so a period-2 branch is not first solved for the
+    period-1 orbit (a coexisting stable one at Tp 0.99, which the transient is not approaching);
+    ``guess`` (2,), where that solve of the period-1 orbit starts (a sweep extrapolates the two
+    points before), or empty for ``x0``.  Both only move Newton's work, never what is accepted.
+    ``contact``: this frequency's drive-contact orbit as
+    :func:`~hypoid.numerics.contact_shortcut.contact_orbit` data, or an empty array to have it
+    computed here when wanted (the same numbers either way).
 
     At a converged point of period m the window is the orbit itself, so the samples are its m
     stroboscopic points continued periodically (no extra integration: the test that declared
