@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import hypoid
-from hypoid.model.layout import DAMPING_MODEL, HEADER, NHARM, VISCOUS
-from hypoid.numerics.equation import coefficient_row
+from hypoid.model.layout import DAMPING_MODEL, ETA, HEADER, NHARM, TP, VISCOUS
+from hypoid.numerics.equation import coefficient_row, coefficients, harmonic_phasors
 from hypoid.numerics.impact import BIT_BACK, BIT_DRIVE, BIT_GAP
 from hypoid.numerics.period_stats import (NPS, PS_MASK, PS_PMAX, PS_PMIN, hermite_extrema, observe_step,
                                           reset_period_stats)
@@ -44,6 +44,45 @@ CASES = {"table2": hypoid.LoadCase.from_table(0.99).to_array(), "three_harmonics
          "viscous": three_harmonic_case(viscous=True)}
 
 
+def closed_form(prm, w, t):
+    """The coefficients from the series as written, ``mean + sum_n a_n cos(n w t + phi_n)`` with
+    numpy's cosine of the whole argument (docs/model.md), independent of the phasors."""
+    nh = int(prm[NHARM])
+    vals = []
+    for q, mean in enumerate((1.0, 1.0, 1.0, 0.0)):
+        v, dv, dd = mean, 0.0, 0.0
+        for n in range(1, nh + 1):
+            i = HEADER + 2 * nh * q + 2 * (n - 1)
+            a, phi = prm[i], prm[i + 1]
+            v += a * np.cos(n * w * t + phi)
+            dv -= a * n * w * np.sin(n * w * t + phi)
+            dd += a * (n * w) ** 2 * np.cos(n * w * t + phi)
+        vals.append((v, dv, dd))
+    (lp, dlp, _), (lg, dlg, _), (k, dk, _), (_, _, e_dd_neg) = vals
+    eta, tp = prm[ETA], prm[TP]
+    L = (lp * lp + eta * lg * lg) / (1 + eta)
+    dL = 2 * (lp * dlp + eta * lg * dlg) / (1 + eta)
+    return np.array([L * k, tp * lp + eta * tp * lg + e_dd_neg, k, dk, L, dL])
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_coefficients_by_angle_addition_equal_the_closed_form_series(name):
+    """The steppers evaluate the coefficients at switch and stage times from phasors (one cosine
+    and sine per harmonic order, shared by the four quantities): the series as written, to
+    rounding, at random times and frequencies, also at complex times (complex-step derivatives)."""
+    prm = CASES[name]
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        w, t = rng.uniform(0.1, 3.0), rng.uniform(0, 200.0)
+        got = np.array(coefficients(t, w, prm))
+        want = closed_form(prm, w, t)
+        assert np.max(np.abs(got - want) / (1.0 + np.abs(want))) < 1e-12
+        # d/dt by a complex step equals the rates dk and dL the series gives
+        c = coefficients(t + 1e-30j, w, prm)
+        assert abs(c[2].imag / 1e-30 - want[3]) <= 1e-9 * (1 + abs(want[3]))
+        assert abs(c[4].imag / 1e-30 - want[5]) <= 1e-9 * (1 + abs(want[5]))
+
+
 @pytest.mark.parametrize("name", list(CASES))
 @pytest.mark.parametrize("w", [0.13, 0.71, 1.0, 2.37])
 def test_coefficient_table_equals_direct_evaluation_at_the_grid_times(name, w):
@@ -53,7 +92,7 @@ def test_coefficient_table_equals_direct_evaluation_at_the_grid_times(name, w):
     table = tabulate(w, prm, n)
     direct = np.empty_like(table)
     for j in range(table.shape[0]):
-        coefficient_row(0.5 * h * j, w, prm, direct[j])
+        coefficient_row(0.5 * h * j, w, prm, harmonic_phasors(prm), direct[j])
     scale = np.max(np.abs(direct), axis=0)
     assert np.max(np.abs(table - direct) / scale) < 1e-13
 
@@ -71,7 +110,7 @@ def test_one_unit_table_serves_every_frequency_of_its_step_count(name):
             table = frequency_table(w, unit)
             direct = np.empty_like(table)
             for j in range(table.shape[0]):
-                coefficient_row(0.5 * h * j, w, prm, direct[j])
+                coefficient_row(0.5 * h * j, w, prm, harmonic_phasors(prm), direct[j])
             assert np.max(np.abs(table - direct) / np.max(np.abs(direct), axis=0)) < 1e-13
 
 
@@ -92,7 +131,8 @@ def test_affine_maps_equal_the_generic_rk4_step_of_the_origin_and_unit_vectors(n
         for start in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)):
             y = np.zeros(5)
             y[:2] = start
-            direct_step(step * h, y, h, regime, w, prm, 0.0, RK4_A, RK4_B, RK4_C, stage_cf, K, ytmp, out)
+            direct_step(step * h, y, h, regime, w, prm, harmonic_phasors(prm), 0.0, RK4_A, RK4_B, RK4_C, stage_cf, K,
+                        ytmp, out)
             ends.append(out[:2].copy())
         o, e1, e2 = ends
         expected = np.array([e1[0] - o[0], e2[0] - o[0], e1[1] - o[1], e2[1] - o[1], o[0], o[1]])

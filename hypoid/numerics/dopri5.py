@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.equation import COEF_K, NCOEF, NSTATE, coefficient_row, mesh_force, regime_of
+from hypoid.numerics.equation import COEF_K, NCOEF, NSTATE, coefficient_row, harmonic_phasors, mesh_force, regime_of
 from hypoid.numerics.period_stats import (PS_EVENTS, PS_IFD, PS_IFD2, PS_ILFD, PS_PMAX, PS_PMIN, observe,
                                           reset_period_stats)
 from hypoid.numerics.regimes import leaves, regime_after, switch_boundary
@@ -160,6 +160,7 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
     reset_period_stats(ps)
     s = C.shape[0]
     stage_cf, K, ytmp, y = stage_workspace(s)
+    phasors = harmonic_phasors(prm)  # every stage evaluates the coefficients
     ynew = np.zeros(NSTATE)
     yd = np.zeros(NSTATE)
     cf = np.empty(NCOEF)
@@ -167,7 +168,7 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
     y[0] = x[0]
     y[1] = x[1]
     r = regime_of(y[0])
-    coefficient_row(0.0, w, prm, cf)
+    coefficient_row(0.0, w, prm, phasors, cf)
     observe(ps, y[0], mesh_force(y[0], y[1], r, cf[COEF_K], prm), r)
     t = 0.0
     h = hs[0] if hs[0] > 0.0 else 0.05 * hmax
@@ -187,7 +188,7 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
             h = period - t
         first = 1 if fsal else 0
         for i in range(first, s):
-            coefficient_row(t + C[i] * h, w, prm, stage_cf[i])
+            coefficient_row(t + C[i] * h, w, prm, phasors, stage_cf[i])
         rk_stages_from(y, h, r, prm, shift, A, stage_cf, K, ytmp, first)
         rk_combine(y, h, B, K, ynew)
         fsal = True  # whatever happens to this attempt, K[0] = f(t, y) stays valid
@@ -248,7 +249,7 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
             while next_out < n_rec and next_out * period / n_rec <= t_stop + 1e-15:
                 th = (next_out * period / n_rec - t) / h
                 dense_eval(y, h, K, P, th, yd)
-                coefficient_row(next_out * period / n_rec, w, prm, cf)
+                coefficient_row(next_out * period / n_rec, w, prm, phasors, cf)
                 rec[rec_off + next_out, 0] = yd[0]
                 rec[rec_off + next_out, 1] = yd[1]
                 rec[rec_off + next_out, 2] = mesh_force(yd[0], yd[1], r, cf[COEF_K], prm)
@@ -257,7 +258,7 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
         for q in range(1, 4):
             th = frac * q / 4.0
             dense_eval(y, h, K, P, th, yd)
-            coefficient_row(t + th * h, w, prm, cf)
+            coefficient_row(t + th * h, w, prm, phasors, cf)
             observe(ps, yd[0], mesh_force(yd[0], yd[1], r, cf[COEF_K], prm), r)
         # p_min / p_max: the in-step extrema of the extension over (t, t_stop], not only its
         # sample points (cf. observe_step for RK4)
@@ -269,7 +270,7 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
         if theta_hit > 0.0:
             dense_eval(y, h, K, P, theta_hit, yd)
             yd[0] = b
-            coefficient_row(t_stop, w, prm, cf)
+            coefficient_row(t_stop, w, prm, phasors, cf)
             observe(ps, b, mesh_force(b, yd[1], r, cf[COEF_K], prm), r)
             r = regime_after(r, b)
             observe(ps, b, mesh_force(b, yd[1], r, cf[COEF_K], prm), r)
@@ -284,7 +285,7 @@ def dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, A, B, C, E, P, ctrl, ps, 
             y[j] = ynew[j]
             K[0, j] = K[s - 1, j]  # FSAL
         t = period if last else t + h
-        coefficient_row(t, w, prm, cf)
+        coefficient_row(t, w, prm, phasors, cf)
         observe(ps, y[0], mesh_force(y[0], y[1], r, cf[COEF_K], prm), r)
         factor = accepted_factor(ctrl, err, err_prev)
         err_prev = max(err, 1e-4)

@@ -28,23 +28,41 @@ from hypoid.model.layout import COAST_RATIO, DAMPING_MODEL, ETA, HEADER, NHARM, 
 
 
 @njit(cache=True, nogil=True)
-def harmonic_series(prm, first, nh, w, t, mean):
-    """``mean + sum_n a_n cos(n w t + phi_n)`` of the quantity whose ``a_1`` is at ``first``, its
-    rate, and minus its second derivative (``e''`` enters the equation with that sign)."""
-    v = mean
-    dv = 0.0
-    dd_neg = 0.0
-    for n in range(1, nh + 1):
-        i = first + 2 * (n - 1)
-        a = prm[i]
-        if a != 0.0:
-            nw = n * w
-            arg = nw * t + prm[i + 1]
-            c = np.cos(arg)
-            v += a * c
-            dv -= a * nw * np.sin(arg)
-            dd_neg += a * nw * nw * c
-    return v, dv, dd_neg
+def rotated(phasors, quantity, n, cx, sx):
+    """Harmonic ``n`` of ``quantity`` at phase angle ``x`` (``cx, sx = cos x, sin x``) from its
+    phasor ``(a cos phi, a sin phi)`` (:func:`harmonic_phasors`): ``(a cos(x + phi), a sin(x +
+    phi))`` by angle addition.  The arrays are indexed, never sliced (a slice per call costs a
+    reference count pair in a hot loop)."""
+    ac = phasors[quantity, n - 1, 0]
+    a_s = phasors[quantity, n - 1, 1]
+    return ac * cx - a_s * sx, a_s * cx + ac * sx
+
+
+@njit(cache=True, nogil=True)
+def phasor_coefficients(t, w, prm, phasors):
+    """:func:`coefficients` from the case's :func:`harmonic_phasors`: one cosine and one sine per
+    harmonic order (the phase angle ``n w t`` is shared by the four quantities), each quantity's
+    harmonic by angle addition.  Generic in the number type of ``t`` (complex: complex-step
+    derivatives in time).  The steppers compute the phasors once per period and call this."""
+    lp = lg = k = 1.0
+    dlp = dlg = dk = e_dd_neg = 0.0
+    for n in range(1, phasors.shape[1] + 1):
+        nw = n * w
+        x = nw * t
+        cx = np.cos(x)
+        sx = np.sin(x)
+        c, sn = rotated(phasors, 0, n, cx, sx)
+        lp += c
+        dlp -= nw * sn
+        c, sn = rotated(phasors, 1, n, cx, sx)
+        lg += c
+        dlg -= nw * sn
+        c, sn = rotated(phasors, 2, n, cx, sx)
+        k += c
+        dk -= nw * sn
+        c, sn = rotated(phasors, 3, n, cx, sx)
+        e_dd_neg += nw * nw * c
+    return combine_coefficients(lp, dlp, lg, dlg, k, dk, e_dd_neg, prm)
 
 
 @njit(cache=True, nogil=True)
@@ -53,17 +71,11 @@ def coefficients(t, w, prm):
 
     Returns ``(c, F, k, dk, L, dL)``: stiffness factor ``c = L k``, right-hand side
     ``F = Tp lambda_p + eta Tp lambda_g - e''``, mesh stiffness ``k`` and its rate ``dk``, and the
-    radius factor ``L`` with its rate ``dL``.
+    radius factor ``L`` with its rate ``dL``; each quantity is ``mean + sum_n a_n cos(n w t +
+    phi_n)`` (mean 1, and 0 for the error ``e``).  A caller that evaluates many times computes
+    the phasors once and calls :func:`phasor_coefficients`.
     """
-    nh = int(prm[NHARM])
-    stride = 2 * nh  # the four quantities' harmonics follow each other (hypoid.model.layout)
-    lp, dlp, _ = harmonic_series(prm, HEADER, nh, w, t, 1.0)
-    lg, dlg, _ = harmonic_series(prm, HEADER + stride, nh, w, t, 1.0)
-    k, dk, _ = harmonic_series(prm, HEADER + 2 * stride, nh, w, t, 1.0)
-    _, _, e_dd_neg = harmonic_series(prm, HEADER + 3 * stride, nh, w, t, 0.0)
-    return combine_coefficients(lp, dlp, lg, dlg, k, dk, e_dd_neg, prm)
-
-
+    return phasor_coefficients(t, w, prm, harmonic_phasors(prm))
 
 
 @njit(cache=True, nogil=True)
@@ -125,9 +137,10 @@ NSTATE = 5
 
 
 @njit(cache=True, nogil=True)
-def coefficient_row(t, w, prm, out):
-    """Store :func:`coefficients` at time ``t`` in ``out[0:6]`` (order ``c, F, k, dk, L, dL``)."""
-    c, F, k, dk, L, dL = coefficients(t, w, prm)
+def coefficient_row(t, w, prm, phasors, out):
+    """Store the coefficients at time ``t`` (:func:`phasor_coefficients`, ``phasors`` the case's
+    :func:`harmonic_phasors`) in ``out[0:6]`` (order ``c, F, k, dk, L, dL``)."""
+    c, F, k, dk, L, dL = phasor_coefficients(t, w, prm, phasors)
     out[COEF_C] = c
     out[COEF_F] = F
     out[COEF_K] = k
@@ -181,12 +194,11 @@ def harmonic_phasors(prm):
 
 @njit(cache=True, nogil=True)
 def tabulated_series(phasors, quantity, j, phases, mean):
-    """:func:`harmonic_series` at grid point ``t_j`` at unit mesh frequency (the phases are w's
-    whatever w is; the rates scale with w, :func:`unit_coefficient_table`) from :func:`grid_phases`
-    and quantity ``quantity``'s row of :func:`harmonic_phasors` (angle addition: ``a cos(x + phi)
-    = a cos phi cos x - a sin phi sin x``).  The phase index of harmonic n is ``n j mod 2N``, accumulated
-    (``j <= 2N``, so one subtraction reduces each sum; no integer division).  The arrays are
-    indexed, never sliced: a slice per call costs a reference count pair in a hot loop."""
+    """One quantity's value, rate and minus second derivative at grid point ``t_j`` at unit mesh
+    frequency (the phases are w's whatever w is; the rates scale with w,
+    :func:`unit_coefficient_table`): its :func:`harmonic_phasors` row rotated (:func:`rotated`)
+    by the :func:`grid_phases` entries.  The phase index of harmonic n is ``n j mod 2N``,
+    accumulated (``j <= 2N``, so one subtraction reduces each sum; no integer division)."""
     v = mean
     dv = 0.0
     dd_neg = 0.0
@@ -196,14 +208,10 @@ def tabulated_series(phasors, quantity, j, phases, mean):
         q += j
         if q >= period:
             q -= period
-        ac = phasors[quantity, n - 1, 0]
-        a_s = phasors[quantity, n - 1, 1]
-        if ac != 0.0 or a_s != 0.0:
-            c = ac * phases[q, 0] - a_s * phases[q, 1]
-            s = a_s * phases[q, 0] + ac * phases[q, 1]
-            v += c
-            dv -= n * s
-            dd_neg += n * n * c
+        c, s = rotated(phasors, quantity, n, phases[q, 0], phases[q, 1])
+        v += c
+        dv -= n * s
+        dd_neg += n * n * c
     return v, dv, dd_neg
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.equation import NCOEF, NSTATE, coefficient_row, regime_of
+from hypoid.numerics.equation import NCOEF, NSTATE, coefficient_row, harmonic_phasors, regime_of
 from hypoid.numerics.period_stats import (
     PS_EVENTS,
     PS_FDMAX,
@@ -79,7 +79,7 @@ def hermite_root(p0, d0, p1, d1, b):
 
 
 @njit(cache=True, nogil=True)
-def locate_switch(t0, pa, va, pb, vb, rem, b, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, y, yout):
+def locate_switch(t0, pa, va, pb, vb, rem, b, r, w, prm, phasors, shift, A, B, C, stage_cf, K, ytmp, y, yout):
     """Fraction ``theta`` of the sub-step ``[t0, t0 + rem]`` at which p reaches ``b``.
 
     Cubic Hermite estimate from the step's end points, then Newton on the direct partial RK
@@ -92,7 +92,7 @@ def locate_switch(t0, pa, va, pb, vb, rem, b, r, w, prm, shift, A, B, C, stage_c
     for _ in range(4):
         y[0] = pa
         y[1] = va
-        direct_step(t0, y, theta * rem, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, yout)
+        direct_step(t0, y, theta * rem, r, w, prm, phasors, shift, A, B, C, stage_cf, K, ytmp, yout)
         g = yout[0] - b
         slope = yout[1] * rem
         if abs(g) <= 1e-13 or slope == 0.0:
@@ -148,6 +148,10 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     D = np.empty((2, 4))
     Ja = np.empty((2, 2))
     g = np.zeros(2)  # d(switch time within the step) / d(start state of the step)
+    # the harmonics' phasors for the coefficients at switch times, computed at the first switch
+    # (a period in one regime needs none)
+    phasors = np.empty((4, 0, 2))
+    have_phasors = False
     p = x[0]
     v = x[1]
     r = regime_of(p)
@@ -191,6 +195,9 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
             if stats:
                 pmin, pmax, mask = observe_step_values(pmin, pmax, mask, p, v, p1, v1, h, r)
         else:
+            if not have_phasors:
+                phasors = harmonic_phasors(prm)
+                have_phasors = True
             t_n = n * h
             tau = 0.0
             pa = p
@@ -224,7 +231,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                         elif rem > 1e-13 * h:
                             # last sub-step, switch -> grid point t_{n+1}: its start time moves
                             # with the switch time, its end time does not
-                            step_derivatives(t_n + tau, rem, pa, va, ra, w, prm, A, B, C, D)
+                            step_derivatives(t_n + tau, rem, pa, va, ra, w, prm, phasors, A, B, C, D)
                             for i in range(2):
                                 dt = D[i, 2] - D[i, 3]
                                 for j in range(2):
@@ -240,13 +247,13 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                     r = ra
                     break
                 b = switch_boundary(ra, pb)
-                theta = locate_switch(t_n + tau, pa, va, pb, vb, rem, b, ra, w, prm, shift, A, B, C,
+                theta = locate_switch(t_n + tau, pa, va, pb, vb, rem, b, ra, w, prm, phasors, shift, A, B, C,
                                       stage_cf, K, ytmp, y, yout)
                 ve = yout[1]
                 if jac:
                     # switch correction: the partial step length sl is fixed by p(sl) = b
                     sl = theta * rem
-                    step_derivatives(t_n + tau, sl, pa, va, ra, w, prm, A, B, C, D)
+                    step_derivatives(t_n + tau, sl, pa, va, ra, w, prm, phasors, A, B, C, D)
                     tot00 = D[0, 0] * Ja[0, 0] + D[0, 1] * Ja[1, 0] + D[0, 2] * g[0]
                     tot01 = D[0, 0] * Ja[0, 1] + D[0, 1] * Ja[1, 1] + D[0, 2] * g[1]
                     tot10 = D[1, 0] * Ja[0, 0] + D[1, 1] * Ja[1, 0] + D[1, 2] * g[0]
@@ -261,7 +268,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                     g[1] += ds1
                 if stats:
                     t_e = t_n + tau + theta * rem
-                    coefficient_row(t_e, w, prm, cfe[0])
+                    coefficient_row(t_e, w, prm, phasors, cfe[0])
                     fde, dfde, le, dle = point_values(b, ve, ra, cfe, 0, prm)
                     a0, a1, a2 = quad_terms(theta * rem, fda, dfda, la, dla, fde, dfde, le, dle, shift)
                     ifd += a0
@@ -281,7 +288,7 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                 if rem > 1e-13 * h:
                     y[0] = pa
                     y[1] = va
-                    direct_step(t_n + tau, y, rem, ra, w, prm, shift, A, B, C, stage_cf, K, ytmp, yout)
+                    direct_step(t_n + tau, y, rem, ra, w, prm, phasors, shift, A, B, C, stage_cf, K, ytmp, yout)
                     pb = yout[0]
                     vb = yout[1]
                 else:

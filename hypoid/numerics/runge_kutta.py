@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hypoid.numerics.equation import NCOEF, NSTATE, acceleration, coefficient_row, coefficients, derivatives
+from hypoid.numerics.equation import NCOEF, NSTATE, acceleration, coefficient_row, derivatives, phasor_coefficients
 
 
 #: Step-size controller constants (Hairer, Norsett & Wanner; Gustafsson's PI control).  The
@@ -91,14 +91,15 @@ def rk_combine(y, h, B, K, out):
 
 
 @njit(cache=True, nogil=True)
-def direct_step(t, y, h, r, w, prm, shift, A, B, C, stage_cf, K, ytmp, out):
+def direct_step(t, y, h, r, w, prm, phasors, shift, A, B, C, stage_cf, K, ytmp, out):
     """One step with the coefficients evaluated at the stage times ``t + C h`` (once per
-    distinct time: RK4's two midpoint stages share theirs)."""
+    distinct time: RK4's two midpoint stages share theirs; ``phasors``: the case's
+    :func:`~hypoid.numerics.equation.harmonic_phasors`)."""
     for i in range(C.shape[0]):
         if i > 0 and C[i] == C[i - 1]:
             stage_cf[i, :] = stage_cf[i - 1, :]
         else:
-            coefficient_row(t + C[i] * h, w, prm, stage_cf[i])
+            coefficient_row(t + C[i] * h, w, prm, phasors, stage_cf[i])
     rk_stages(y, h, r, prm, shift, A, stage_cf, K, ytmp)
     rk_combine(y, h, B, K, out)
 
@@ -108,7 +109,7 @@ CSTEP = 1e-30
 
 
 @njit(cache=True, nogil=True)
-def rk_step_complex(t0, s, p, v, r, w, prm, A, B, C, cf, kp, kv):
+def rk_step_complex(t0, s, p, v, r, w, prm, phasors, A, B, C, cf, kp, kv):
     """One explicit RK step of length ``s`` from time ``t0`` on the state ``(p, v)`` in regime ``r``.
 
     Generic in the number type: called with complex arguments it yields complex-step
@@ -122,7 +123,7 @@ def rk_step_complex(t0, s, p, v, r, w, prm, A, B, C, cf, kp, kv):
             cf[i, 0] = cf[i - 1, 0]
             cf[i, 1] = cf[i - 1, 1]
         else:
-            c, F, k, dk, L, dL = coefficients(t0 + C[i] * s + 0j, w, prm)
+            c, F, k, dk, L, dL = phasor_coefficients(t0 + C[i] * s + 0j, w, prm, phasors)
             cf[i, 0] = c
             cf[i, 1] = F
     return rk_step_on(cf, s, p, v, r, prm, A, B, kp, kv)
@@ -152,7 +153,7 @@ def rk_step_on(cf, s, p, v, r, prm, A, B, kp, kv):
 
 
 @njit(cache=True, nogil=True)
-def step_derivatives(t0, s, p, v, r, w, prm, A, B, C, out):
+def step_derivatives(t0, s, p, v, r, w, prm, phasors, A, B, C, out):
     """Derivatives of one RK step's end state: ``out[:, 0:2]`` d/d(p, v), ``out[:, 2]`` d/dt0,
     ``out[:, 3]`` d/ds (rows: p, v), by complex steps of size :data:`CSTEP`.
 
@@ -168,7 +169,7 @@ def step_derivatives(t0, s, p, v, r, w, prm, A, B, C, out):
             cf[i, 0] = cf[i - 1, 0]
             cf[i, 1] = cf[i - 1, 1]
         else:
-            c, F, k, dk, L, dL = coefficients(t0 + C[i] * s, w, prm)
+            c, F, k, dk, L, dL = phasor_coefficients(t0 + C[i] * s, w, prm, phasors)
             cf[i, 0] = c
             cf[i, 1] = F
     cfc = np.empty((ns, 2), dtype=np.complex128)
@@ -180,6 +181,6 @@ def step_derivatives(t0, s, p, v, r, w, prm, A, B, C, out):
                                 kp, kv)
         else:
             p1, v1 = rk_step_complex(t0 + (e if q == 2 else 0j), s + (e if q == 3 else 0j), p + 0j, v + 0j,
-                                     r, w, prm, A, B, C, cfc, kp, kv)
+                                     r, w, prm, phasors, A, B, C, cfc, kp, kv)
         out[0, q] = p1.imag / CSTEP
         out[1, q] = v1.imag / CSTEP
