@@ -17,7 +17,7 @@ import numpy as np
 from hypoid.numerics import follow
 from hypoid.numerics.branch_sweep import sweep_branch
 from hypoid.numerics.period_table import NO_UNIT_TABLE, steps_per_period, unit_table
-from hypoid.numerics.solver_layout import METHOD_RK4, STATUS_DIVERGED, ST_FD_STD, ST_STATUS, S_METHOD, S_STEPS
+from hypoid.numerics.solver_layout import METHOD_RK4, STATUS_DIVERGED, ST_FD_STD, ST_STATUS, S_LYAPUNOV, S_METHOD, S_STEPS
 
 #: Bisection levels at least (so the step shrinks >= 8x before the persistence test).
 MIN_LEVELS = 3
@@ -46,9 +46,15 @@ def refine_jump(prm: np.ndarray, settings_array: np.ndarray, w_a: float, x_a: np
 
     Returns ``dict(w_lo, w_hi, s_lo, s_hi, d0, d_final, persistence, is_jump_shape, ok)`` where
     ``persistence = d_final / d0`` and the test ``persistence >= sqrt(width_final / width_0)``
-    is in ``is_jump_shape``; ``ok`` is False if a point diverged (no verdict).
+    is in ``is_jump_shape``; ``ok`` is False if a point diverged (no verdict).  The re-runs
+    compute no Lyapunov exponents (``lyapunov_periods`` 0), which they do not read.
     """
     x_a = np.asarray(x_a, dtype=float).copy()
+    # The probes read Fd STD and status only: no Lyapunov exponent, so a point that does not
+    # settle runs its last periods without the tangent (half the cost of such a point; measured
+    # on the 30 x 20 boundary map: every cell's jumps, locations and verdicts the same)
+    settings_array = np.array(settings_array, dtype=float)
+    settings_array[S_LYAPUNOV] = 0.0
     h0 = abs(w_b - w_a)
     sign = 1.0 if w_b > w_a else -1.0
     d0 = abs(s_b - s_a)
