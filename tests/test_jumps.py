@@ -286,3 +286,30 @@ def test_console_script_hypoid_jumps_at_tp327_reports_no_jump(tmp_path):
     assert d["jumps"] == [] and d["hysteresis"] == []
     assert d["criterion_jump"] is False and d["contact_loss"] is False
     assert d["max_std"] < d["fs"]
+
+
+def test_bisection_probes_skip_the_exponent_and_locate_the_same_jump(monkeypatch):
+    """refine_jump's re-runs read Fd STD and status only, so they run without the Lyapunov tangent
+    (a probe that does not settle spends about half its time there); at Tp 0.99's flip on the up
+    branch (the pre-jump point has not converged: bisected) the bracket is the same as with it."""
+    import hypoid.analysis.jump_location as loc
+    from hypoid.numerics.solver_layout import S_LYAPUNOV, STATUS_OK
+
+    r = paper_sweep(0.99)
+    b = r.branch("up")
+    w = r.frequency
+    i = int(np.argmin(np.abs(w - 1.91)))
+    assert int(b.status[i + 1]) != STATUS_OK  # 1.92: the flip, not converged
+    prm, sa = r.case.to_array(), r.settings.to_array()
+    assert sa[S_LYAPUNOV] > 0
+    args = (prm, sa, w[i + 1], np.array([float(b.end_p[i + 1]), float(b.end_v[i + 1])]), float(b.fd_std[i + 1]),
+            w[i + 2], float(b.fd_std[i + 2]))
+    seen = []
+    real = loc._solve
+    monkeypatch.setattr(loc, "_solve", lambda p, s, f, x: seen.append(s[S_LYAPUNOV]) or real(p, s, f, x))
+    without = loc.refine_jump(*args)
+    assert seen and set(seen) == {0.0}
+    monkeypatch.setattr(loc, "_solve", lambda p, s, f, x: real(p, np.where(np.arange(s.size) == S_LYAPUNOV,
+                                                                            sa[S_LYAPUNOV], s), f, x))
+    with_exponent = loc.refine_jump(*args)
+    assert without == with_exponent and without["ok"]
