@@ -248,7 +248,9 @@ def shadow_transient(x, xs, J, rho, ps_orbit, m, k, tol_abs, max_periods, prm, w
         x_block[0] = x[0]
         x_block[1] = x[1]
         for j in range(m):
-            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0, nojac)
+            # the regime record alone (numerics.steady.complete_records completes it if needed)
+            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k, PS_MASK:], empty, 0,
+                       nojac)
             k += 1
             strobe[k, 0] = x[0]
             strobe[k, 1] = x[1]

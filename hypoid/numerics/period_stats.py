@@ -20,6 +20,10 @@ from hypoid.numerics.regimes import regime_bit
 # Per-period record: integrals over the period, extremes, visited-regime mask, switch count.
 PS_IFD, PS_IFD2, PS_ILFD, PS_FDMIN, PS_FDMAX, PS_PMIN, PS_PMAX, PS_MASK, PS_EVENTS = range(9)
 NPS = 9
+#: Length of a period's *regime record*, the record's tail ``ps[PS_MASK:]`` (regimes visited,
+#: switch count): all the steady loop reads of a transient period that is not (yet) a window's,
+#: at about half the cost of the whole record (no force evaluations, quadrature or extrema).
+REGIME_RECORD = NPS - PS_MASK
 
 
 @njit(cache=True, nogil=True)
@@ -123,50 +127,41 @@ HERMITE_SLOPE_WEIGHT = 4.0 / 27.0
 
 
 @njit(cache=True, nogil=True)
-def observe_step_values(pmin, pmax, m, p0, v0, p1, v1, s, r):
-    """Fold the in-step extrema of p over a (sub-)step of length ``s`` in regime ``r`` into the
-    period record: p_min / p_max from the Hermite interpolant, and the regime bit of a grazing
-    excursion that leaves the regime and comes back inside the step (the step's ends, all the
-    kernel checks, stay in ``r``).  Observation only: the step itself is unchanged.
-
-    Most steps cannot change the record.  A monotone step's extremes are its ends.  Otherwise the
-    interpolant lies within ``(4/27)(|d0| + |d1|)`` of
-    its end values' range (the Hermite slope weights peak at 4/27), so when that envelope, widened
-    by a rounding margin far above the cubic's evaluation error, stays inside the running p range
-    and on the step's side of every contact boundary not yet flagged, the extrema are not solved
-    for (the record is then exactly what solving would have left).
-
-    Returns the updated ``(p_min, p_max, mask)``.
-    """
-    d0 = v0 * s
-    d1 = v1 * s
-    # A monotone interpolant (both end slopes within [0, 3] times the chord, de Boor and Swartz's
-    # box inside Fritsch and Carlson's monotonicity region) has its extremes at the step's ends,
-    # which the record holds already and which lie in r: nothing to fold in.
+def monotone_step(p0, d0, p1, d1):
+    """True when the step's cubic Hermite interpolant is monotone, so that its extremes are its
+    ends: both end slopes (scaled by the step) within [0, 3] times the chord (de Boor and
+    Swartz's box, inside Fritsch and Carlson's monotonicity region)."""
     dp = p1 - p0
     if dp > 0.0:
-        if 0.0 <= d0 <= 3.0 * dp and 0.0 <= d1 <= 3.0 * dp:
-            return pmin, pmax, m
-    elif dp < 0.0:
-        if 3.0 * dp <= d0 <= 0.0 and 3.0 * dp <= d1 <= 0.0:
-            return pmin, pmax, m
+        return 0.0 <= d0 <= 3.0 * dp and 0.0 <= d1 <= 3.0 * dp
+    if dp < 0.0:
+        return 3.0 * dp <= d0 <= 0.0 and 3.0 * dp <= d1 <= 0.0
+    return False
+
+
+@njit(cache=True, nogil=True)
+def step_envelope(p0, d0, p1, d1):
+    """``(lb, ub)``, bounds of the step's cubic Hermite interpolant: its end values' range
+    widened by ``(4/27)(|d0| + |d1|)`` (the Hermite slope weights peak at 4/27) and by a
+    rounding margin far above the cubic's evaluation error."""
     spread = HERMITE_SLOPE_WEIGHT * (abs(d0) + abs(d1)) + 1e-13 * (abs(p0) + abs(p1) + abs(d0) + abs(d1))
-    lb = min(p0, p1) - spread
-    ub = max(p0, p1) + spread
-    if lb >= pmin and ub <= pmax:
-        if r > 0:
-            quiet = lb >= 1.0 or (m & BIT_GAP) != 0
-        elif r < 0:
-            quiet = ub <= -1.0 or (m & BIT_GAP) != 0
-        else:
-            quiet = (ub < 1.0 or (m & BIT_DRIVE) != 0) and (lb > -1.0 or (m & BIT_BACK) != 0)
-        if quiet:
-            return pmin, pmax, m
-    lo, _, hi, _ = hermite_extrema(p0, d0, p1, d1)
-    if lo < pmin:
-        pmin = lo
-    if hi > pmax:
-        pmax = hi
+    return min(p0, p1) - spread, max(p0, p1) + spread
+
+
+@njit(cache=True, nogil=True)
+def quiet_side(lb, ub, m, r):
+    """True when p within ``[lb, ub]`` in regime ``r`` crosses no contact boundary whose regime
+    bit is not in ``m`` yet (so an excursion there cannot change the mask)."""
+    if r > 0:
+        return lb >= 1.0 or (m & BIT_GAP) != 0
+    if r < 0:
+        return ub <= -1.0 or (m & BIT_GAP) != 0
+    return (ub < 1.0 or (m & BIT_DRIVE) != 0) and (lb > -1.0 or (m & BIT_BACK) != 0)
+
+
+@njit(cache=True, nogil=True)
+def excursion_bits(m, lo, hi, r):
+    """``m`` with the bit of every regime that p's in-step range ``[lo, hi]`` enters from ``r``."""
     if r > 0 and lo < 1.0:
         m |= BIT_GAP
     elif r < 0 and hi > -1.0:
@@ -176,7 +171,53 @@ def observe_step_values(pmin, pmax, m, p0, v0, p1, v1, s, r):
             m |= BIT_DRIVE
         if lo <= -1.0:
             m |= BIT_BACK
-    return pmin, pmax, m
+    return m
+
+
+@njit(cache=True, nogil=True)
+def observe_step_values(pmin, pmax, m, p0, v0, p1, v1, s, r):
+    """Fold the in-step extrema of p over a (sub-)step of length ``s`` in regime ``r`` into the
+    period record: p_min / p_max from the Hermite interpolant, and the regime bit of a grazing
+    excursion that leaves the regime and comes back inside the step (the step's ends, all the
+    kernel checks, stay in ``r``).  Observation only: the step itself is unchanged.
+
+    Most steps cannot change the record.  A monotone step's extremes are its ends, which the
+    record holds already and which lie in r (:func:`monotone_step`).  Otherwise, when the
+    interpolant's envelope (:func:`step_envelope`) stays inside the running p range and on the
+    step's side of every contact boundary not yet flagged (:func:`quiet_side`), the extrema are
+    not solved for (the record is then exactly what solving would have left).
+
+    Returns the updated ``(p_min, p_max, mask)``.
+    """
+    d0 = v0 * s
+    d1 = v1 * s
+    if monotone_step(p0, d0, p1, d1):
+        return pmin, pmax, m
+    lb, ub = step_envelope(p0, d0, p1, d1)
+    if lb >= pmin and ub <= pmax and quiet_side(lb, ub, m, r):
+        return pmin, pmax, m
+    lo, _, hi, _ = hermite_extrema(p0, d0, p1, d1)
+    if lo < pmin:
+        pmin = lo
+    if hi > pmax:
+        pmax = hi
+    return pmin, pmax, excursion_bits(m, lo, hi, r)
+
+
+@njit(cache=True, nogil=True)
+def observe_step_mask(m, p0, v0, p1, v1, s, r):
+    """The regime bits :func:`observe_step_values` folds in, without the p range: the same mask,
+    since an envelope on the quiet side of every unflagged boundary bounds the extrema there
+    whatever the running range (the regime record of a transient period)."""
+    d0 = v0 * s
+    d1 = v1 * s
+    if monotone_step(p0, d0, p1, d1):
+        return m
+    lb, ub = step_envelope(p0, d0, p1, d1)
+    if quiet_side(lb, ub, m, r):
+        return m
+    lo, _, hi, _ = hermite_extrema(p0, d0, p1, d1)
+    return excursion_bits(m, lo, hi, r)
 
 
 @njit(cache=True, nogil=True)

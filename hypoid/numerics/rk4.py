@@ -15,6 +15,7 @@ from numba import njit
 
 from hypoid.numerics.equation import NCOEF, NSTATE, coefficient_row, harmonic_phasors, regime_of
 from hypoid.numerics.period_stats import (
+    NPS,
     PS_EVENTS,
     PS_FDMAX,
     PS_FDMIN,
@@ -24,12 +25,13 @@ from hypoid.numerics.period_stats import (
     PS_MASK,
     PS_PMAX,
     PS_PMIN,
+    observe_step_mask,
     observe_step_values,
     observe_values,
     quad_terms,
 )
 from hypoid.numerics.period_table import build_affine_maps, point_values
-from hypoid.numerics.regimes import leaves, regime_after, switch_boundary
+from hypoid.numerics.regimes import leaves, regime_after, regime_bit, switch_boundary
 from hypoid.numerics.runge_kutta import direct_step, stage_workspace, step_derivatives
 
 
@@ -115,7 +117,10 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
 
     With an empty ``ps`` (``(0,)``) no period statistics are gathered (no force evaluations, no
     quadrature, no extrema): the trajectory is bit for bit the same, since the statistics only
-    observe it; the basins of attraction iterate the map this way.
+    observe it; the basins of attraction iterate the map this way.  With the record's tail
+    ``ps = record[PS_MASK:]`` (:data:`~hypoid.numerics.period_stats.REGIME_RECORD` long) only
+    the regime record is kept, the mask and switch count equal to the whole record's: the steady
+    loop's transient periods.
 
     With a 2x2 ``J`` (pass a ``(0, 2)`` array for none) the same loop also carries the exact
     Jacobian of the *discrete* period map, ``J <- (d x_end / d x_start) J``.  It is one loop on
@@ -132,7 +137,8 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
     n_steps = maps.shape[1]
     record = rec.shape[0] > 0
     jac = J.shape[0] > 0
-    stats = ps.shape[0] > 0
+    regime = ps.shape[0] > 0  # the regimes visited and the switch count
+    stats = ps.shape[0] == NPS  # and the force integrals and extremes
     values = stats or record  # Fd at the grid points is wanted
     # the period record is accumulated in locals and stored once at the end: array elements
     # updated in the step loop are reloaded and stored at every step (they may alias the others)
@@ -164,6 +170,8 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
         fd0, dfd0, l0, dl0 = point_values(p, v, r, table, 0, prm)
     if stats:
         fdmin, fdmax, pmin, pmax, mask = observe_values(fdmin, fdmax, pmin, pmax, mask, p, fd0, r)
+    elif regime:
+        mask |= regime_bit(r)
     for n in range(n_steps):
         if record:
             rec[rec_off + n, 0] = p
@@ -194,6 +202,8 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                 J[0, 0], J[0, 1], J[1, 0], J[1, 1] = j00, j01, j10, j11
             if stats:
                 pmin, pmax, mask = observe_step_values(pmin, pmax, mask, p, v, p1, v1, h, r)
+            elif regime:
+                mask = observe_step_mask(mask, p, v, p1, v1, h, r)
         else:
             if not have_phasors:
                 phasors = harmonic_phasors(prm)
@@ -242,6 +252,8 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                                     J[i, j] = Ja[i, j]
                     if stats and rem > 1e-13 * h:
                         pmin, pmax, mask = observe_step_values(pmin, pmax, mask, pa, va, pb, vb, rem, ra)
+                    elif regime and rem > 1e-13 * h:
+                        mask = observe_step_mask(mask, pa, va, pb, vb, rem, ra)
                     p1 = pb
                     v1 = vb
                     r = ra
@@ -276,10 +288,13 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
                     ilfd += a2
                     fdmin, fdmax, pmin, pmax, mask = observe_values(fdmin, fdmax, pmin, pmax, mask, b, fde, ra)
                 ra = regime_after(ra, b)
-                if stats:
+                if regime:
                     events += 1
+                if stats:
                     fda, dfda, la, dla = point_values(b, ve, ra, cfe, 0, prm)
                     fdmin, fdmax, pmin, pmax, mask = observe_values(fdmin, fdmax, pmin, pmax, mask, b, fda, ra)
+                elif regime:
+                    mask |= regime_bit(ra)
                 tau += theta * rem
                 pa = b
                 va = ve
@@ -312,8 +327,10 @@ def rk4_period(x, prm, w, h, table, maps, built, shift, A, B, C, ps, rec, rec_of
         ps[PS_FDMAX] = fdmax
         ps[PS_PMIN] = pmin
         ps[PS_PMAX] = pmax
-        ps[PS_MASK] = float(mask)
-        ps[PS_EVENTS] = float(events)
+    if regime:
+        tail = ps.shape[0] - NPS  # 0 for the whole record, -PS_MASK for its tail
+        ps[PS_MASK + tail] = float(mask)
+        ps[PS_EVENTS + tail] = float(events)
     x[0] = p
     x[1] = v
     return r

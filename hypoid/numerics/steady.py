@@ -176,6 +176,22 @@ def fill_unsettled_samples(samples, strobe, k, integrated):
 
 
 @njit(cache=True, nogil=True)
+def complete_records(pstats, full_row, strobe, lo, hi, prm, w, h, table, maps, built, shift):
+    """Give the periods ``lo <= j < hi`` whose record is the regime record alone
+    (``full_row[j]`` False) their whole record, integrating each again from its start state
+    ``strobe[j]``: the same RK4 period bit for bit, since the record only observes it."""
+    empty = np.zeros((0, 3))
+    nojac = np.zeros((0, 2))
+    xr = np.empty(2)
+    for j in range(lo, hi):
+        if not full_row[j]:
+            xr[0] = strobe[j, 0]
+            xr[1] = strobe[j, 1]
+            rk4_period(xr, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[j], empty, 0, nojac)
+            full_row[j] = True
+
+
+@njit(cache=True, nogil=True)
 def record_periods(x, n_record, n_steps, method, prm, w, h, table, maps, built, shift, hs, rtol, atol, hmax):
     """``(p, v, Fd)`` on the uniform grid of ``n_record`` further periods from the steady state
     ``x`` (``n_record * N + 1`` rows; ``x`` itself is left as it is)."""
@@ -240,6 +256,14 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
 
     strobe = np.empty((max_periods + 1, 2))
     pstats = np.empty((max_periods + 1, NPS))
+    # A transient period's record is read for its regimes only (the contact test's trigger, a
+    # shadowing's contact structure, the tangent window's mask) unless the period ends up in the
+    # steady window: RK4 keeps the regime record alone (about half a period's cost where it
+    # impacts), except in the periods a window of a point that does not converge would take,
+    # and completes the records of a window that needs them from its strobe states
+    # (complete_records: the same period again, bit for bit).
+    full_from = max(max_periods - int(settings[S_WINDOW]), 0) if method == METHOD_RK4 else 0
+    full_row = np.zeros(max_periods + 1, dtype=np.bool_)
     x = x0.copy()
     strobe[0, 0] = x[0]
     strobe[0, 1] = x[1]
@@ -323,8 +347,9 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
     while k < max_periods and status != STATUS_OK:
         if method == METHOD_RK4:
             tangent = k >= tan_start
-            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C, pstats[k], empty, 0,
-                       Jt if tangent else nojac)
+            full_row[k] = k >= full_from
+            rk4_period(x, prm, w, h, table, maps, built, shift, RK4_A, RK4_B, RK4_C,
+                       pstats[k] if full_row[k] else pstats[k, PS_MASK:], empty, 0, Jt if tangent else nojac)
             if tangent:
                 if tan_first < 0:
                     tan_first = k
@@ -332,6 +357,7 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
         else:
             dp5_period(x, prm, w, shift, hs, rtol, atol, hmax, DP_A, DP_B, DP_C, DP_E, DP_P, DP_CTRL,
                        pstats[k], empty, 0, 0)
+            full_row[k] = True
         k += 1
         strobe[k, 0] = x[0]
         strobe[k, 1] = x[1]
@@ -394,6 +420,7 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
                     orbit[j, 1] = strobe[k - j, 1]
                 win_lo = k - order
                 win_hi = k
+                complete_records(pstats, full_row, strobe, win_lo, win_hi, prm, w, h, table, maps, built, shift)
                 status = STATUS_OK
                 stats[ST_TRANSIENT] = k - order
                 break
@@ -402,6 +429,7 @@ def solve_frequency_sampled(prm, w, x0, settings, n_record, samples, unit, seed_
         win_lo = k - nwin
         win_hi = k
         stats[ST_TRANSIENT] = k - nwin
+        complete_records(pstats, full_row, strobe, win_lo, win_hi, prm, w, h, table, maps, built, shift)
     lam = np.nan
     lam_err = np.nan
     if n_lyap > 0 and status == STATUS_OK:
