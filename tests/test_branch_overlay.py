@@ -250,6 +250,7 @@ def test_latest_request_wins_and_outdated_runs_are_abandoned(dash, monkeypatch):
 
 
 def test_runs_in_panel_thread_pool_when_asked(dash, monkeypatch):
+    had_threads = pn.config.nthreads
     pn.config.nthreads = 2
     try:
         runner = dash.spectra.orbits
@@ -269,7 +270,7 @@ def test_runs_in_panel_thread_pool_when_asked(dash, monkeypatch):
         assert not runner.busy and runner.key == branches_mod.branch_key(dash.runner.run.key)
         assert len(runner.branches.folds()) == 2
     finally:
-        pn.config.nthreads = None
+        pn.config.nthreads = had_threads
 
 
 # -- in a browser -------------------------------------------------------------------------------

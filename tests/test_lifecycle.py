@@ -186,6 +186,9 @@ def test_the_busy_count_stays_exact_when_pool_threads_change_it_together():
 
     from hypoid.components.dashboard import ensure_thread_pool
 
+    # (config.nthreads restored at the end: pn.state.reset() after each test here drops Panel's
+    # pool but not the setting, and a later served test in this process would find no pool)
+    had_threads = pn.config.nthreads
     ensure_thread_pool()
     lock = state._hypoid_busy_lock
     ensure_thread_pool()  # idempotent: the same lock, the methods wrapped once
@@ -212,6 +215,7 @@ def test_the_busy_count_stays_exact_when_pool_threads_change_it_together():
             t.join()
     finally:
         sys.setswitchinterval(interval)
+        pn.config.nthreads = had_threads
     assert errors == []
     assert state._busy_counter == [] and state.busy is False
     assert state.param["busy"].readonly is True
