@@ -271,23 +271,43 @@ def test_dormand_prince_controller_comes_from_the_tableau():
 
 
 @pytest.mark.parametrize("tp", [0.99, 2.01])
-def test_a_sweep_in_progress_chunks_equals_one_call(tp):
-    """With progress the kernel sweeps each branch in chunks (``PROGRESS_CHUNK`` points); each
-    point's first Newton solve is seeded from the two points before, across chunks too, so the
-    result is the same bit for bit (the CLI and the dashboard report progress, the API not)."""
+def test_a_sweep_in_progress_chunks_equals_one_call(tp, monkeypatch):
+    """With progress the kernel sweeps each branch in chunks (here all of ``PROGRESS_CHUNK``
+    points); each point's first Newton solve is seeded from the two points before, across chunks
+    too, so the result is the same bit for bit (the CLI and the dashboard report progress, the
+    API not)."""
     import xarray as xr
 
+    import hypoid.solve.sweep as sweep_module
     from hypoid.solve.sweep import PROGRESS_CHUNK
 
+    monkeypatch.setattr(sweep_module, "PROGRESS_SECONDS", 0.0)  # every chunk the smallest
     case = hypoid.LoadCase.from_table(tp)
     w = hypoid.frequency_grid()
     assert w.size > 3 * PROGRESS_CHUNK
     reports = []
-    chunked = hypoid.sweep(case, w, progress=reports.append)
-    assert sum(reports) == 2 * w.size and len(reports) >= 6
+    chunked = hypoid.sweep(case, w, progress=reports.append, parallel=False)
+    n_chunks = -(-w.size // PROGRESS_CHUNK)
+    assert reports == 2 * ([PROGRESS_CHUNK] * (n_chunks - 1) + [w.size - PROGRESS_CHUNK * (n_chunks - 1)])
     one_call = hypoid.sweep(case, w).dataset
     # (``created`` is the second the dataset was made)
     xr.testing.assert_identical(chunked.dataset.drop_attrs(deep=False),
                                 one_call.drop_attrs(deep=False))
     assert {k: v for k, v in chunked.dataset.attrs.items() if k != "created"} == \
         {k: v for k, v in one_call.attrs.items() if k != "created"}
+
+
+def test_progress_chunks_after_the_first_are_sized_from_the_speed(monkeypatch):
+    """The first chunk of a branch is ``PROGRESS_CHUNK`` points; the next is what the speed so far
+    does in ``PROGRESS_SECONDS`` (a long target: the rest at once; none: the smallest chunks)."""
+    import hypoid.solve.sweep as sweep_module
+    from hypoid.solve.sweep import PROGRESS_CHUNK
+
+    case = hypoid.LoadCase.from_table(2.01)
+    w = hypoid.frequency_grid()
+    for seconds, expected in [(1e9, [PROGRESS_CHUNK, w.size - PROGRESS_CHUNK]),
+                              (0.0, [PROGRESS_CHUNK] * (w.size // PROGRESS_CHUNK) + [w.size % PROGRESS_CHUNK])]:
+        monkeypatch.setattr(sweep_module, "PROGRESS_SECONDS", seconds)
+        reports = []
+        hypoid.sweep(case, w, direction="up", progress=reports.append)
+        assert reports == expected, seconds

@@ -24,7 +24,13 @@ CSV_COLUMNS = ["direction", "frequency", "fd_std", "fd_mean", "fd_min", "fd_max"
                "impact", "period", "motion", "lyapunov"]
 #: Points (frequencies x branches) a single sweep may ask for.
 MAX_SWEEP_POINTS = 200_000
+#: Progress: a branch reports after its first PROGRESS_CHUNK points, then after chunks sized from
+#: its speed so far to take about PROGRESS_SECONDS each (at least PROGRESS_CHUNK points).  A
+#: chunk's end is a return from the kernel, which must take the GIL back: on a busy server (the
+#: dashboard's other threads running Python) each costs up to the interpreter's switch interval,
+#: so a fast sweep reports twice a branch, a slow one about every PROGRESS_SECONDS.
 PROGRESS_CHUNK = 24
+PROGRESS_SECONDS = 0.1
 
 _INT_VARS = {"impact": "int8", "period": "int16", "transient_periods": "int32", "converged": "int8",
              "status": "int8", "motion": "int8"}

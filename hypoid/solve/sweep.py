@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Iterable, Sequence
 
@@ -21,6 +22,7 @@ from hypoid.solve.results import (  # noqa: F401
     DIRECTIONS,
     MAX_SWEEP_POINTS,
     PROGRESS_CHUNK,
+    PROGRESS_SECONDS,
     Simulation,
     SweepResult,
 )
@@ -78,7 +80,8 @@ def _directions(direction: str) -> tuple[str, ...]:
 def run_branch(prm: np.ndarray, frequencies: np.ndarray, x0: np.ndarray, settings_array: np.ndarray,
                progress: Callable[[int], None] | None = None,
                contact: np.ndarray = NO_CONTACT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Kernel call for one branch, in chunks when progress is reported (same result):
+    """Kernel call for one branch, in chunks when progress is reported (same result; chunk sizes
+    from :data:`~hypoid.solve.results.PROGRESS_SECONDS`):
     ``(stats, end states, stroboscopic samples)`` (see :func:`hypoid.numerics.branch_sweep.sweep_branch`);
     ``contact``: the frequencies' drive-contact orbits in branch order
     (:func:`hypoid.numerics.branch_sweep.contact_orbits`), or none."""
@@ -89,8 +92,9 @@ def run_branch(prm: np.ndarray, frequencies: np.ndarray, x0: np.ndarray, setting
     ends = np.empty((frequencies.size, 2))
     samples = np.empty((frequencies.size, int(settings_array[S_SAMPLES]), 2))
     x = np.asarray(x0, float).copy()
-    for lo in range(0, frequencies.size, PROGRESS_CHUNK):
-        hi = min(lo + PROGRESS_CHUNK, frequencies.size)
+    lo, size, t0 = 0, PROGRESS_CHUNK, time.perf_counter()
+    while lo < frequencies.size:
+        hi = min(lo + size, frequencies.size)
         # the points before the chunk seed its first Newton solves as in one call (same result)
         s, e, smp = sweep_branch_after(prm, frequencies[lo:hi], x, settings_array, frequencies[max(0, lo - 2):lo],
                                        stats[max(0, lo - 2):lo], ends[max(0, lo - 2):lo],
@@ -99,6 +103,9 @@ def run_branch(prm: np.ndarray, frequencies: np.ndarray, x0: np.ndarray, setting
         last = s[-1]
         x = static_state(prm) if last[ST_STATUS] == STATUS_DIVERGED else e[-1].copy()
         progress(hi - lo)
+        elapsed = time.perf_counter() - t0
+        size = max(PROGRESS_CHUNK, int(PROGRESS_SECONDS * hi / elapsed) if elapsed > 0 else frequencies.size)
+        lo = hi
     return stats, ends, samples
 
 
