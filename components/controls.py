@@ -84,8 +84,10 @@ class HarmonicControls(Viewer):
         self._sliders: list[tuple[pn.widgets.EditableFloatSlider, pn.widgets.EditableFloatSlider]] = []
         self._layout = pn.Card(self._rows, pn.Row(add, remove), title=TITLES[q], collapsed=q != "k",
                                sizing_mode="stretch_width", margin=(4, 0))
+        self._stale = False  # the harmonics changed while the card was collapsed
         self._rebuild()
         self.params.param.watch(self._sync, [amp_name(q), phase_name(q)])
+        self._layout.param.watch(self._on_collapsed, ["collapsed"])
 
     def _rebuild(self) -> None:
         q = self.quantity
@@ -111,6 +113,13 @@ class HarmonicControls(Viewer):
         self.remove.disabled = len(amps) <= 1
 
     def _sync(self, *events) -> None:
+        # A collapsed card's sliders are not on show: they follow when it opens.  A load step
+        # moves every quantity's harmonics, and each slider update costs the server Panel's
+        # restyling and the page a message, while the step's sweep runs (it waits for the GIL).
+        if self._layout.collapsed:
+            self._stale = True
+            return
+        self._stale = False
         amps, phs = self.params.harmonics(self.quantity)
         if len(amps) != len(self._sliders):
             self._rebuild()
@@ -118,6 +127,10 @@ class HarmonicControls(Viewer):
         for (amp, phase), a, ph in zip(self._sliders, amps, phs):
             amp.end, phase.start, phase.end = max(amp.end, a), min(phase.start, ph), max(phase.end, ph)
             amp.value, phase.value = a, ph
+
+    def _on_collapsed(self, event) -> None:
+        if not event.new and self._stale:
+            self._sync()
 
     def __panel__(self):
         return self._layout

@@ -17,6 +17,25 @@ def on_document(model, fn) -> None:
         fn()
 
 
+def behind_redraws(fn) -> None:
+    """Run ``fn`` (a view's update that is not a figure's) behind the redraws already queued: on
+    a server, as a callback of the session's event loop (after the spectra's, which a new run
+    queues first); elsewhere, now.  Run on a worker thread instead, it would compete with the
+    loop drawing the spectra and sending them to the page."""
+    doc = pn.state.curdoc
+    if doc is not None and doc.session_context is not None:
+        doc.add_next_tick_callback(fn)
+    else:
+        fn()
+
+
+def watch_behind_redraws(obj, names, fn) -> None:
+    """Watch ``names`` of ``obj`` with ``fn`` (no arguments) called after the watchers of default
+    precedence (the spectra's, which queue their redraw) and run :func:`behind_redraws`: the page
+    gets the spectra first."""
+    obj.param.watch(lambda _: behind_redraws(fn), names, precedence=1)
+
+
 @contextmanager
 def combined(model):
     """The edits made inside go to the page as one patch message (one repaint, and never a new

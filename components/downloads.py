@@ -20,6 +20,7 @@ from hypoid.model.display import DIMENSIONLESS, DisplayUnits
 from hypoid.reporting.case_report import report_file, report_filename
 
 from .compute import SweepRunner
+from .document import watch_behind_redraws
 from .map_runner import MapRunner
 from .parameters import table_of
 from .units_controls import DisplaySettings
@@ -72,7 +73,7 @@ class DownloadsView(Viewer):
         self.report = pn.widgets.FileDownload(callback=self._report, filename="hypoid_report.html",
                                               label="Export report", color="primary",
                                               variant="outline", width=160)
-        self.runner.param.watch(self._names, ["run"])
+        watch_behind_redraws(self.runner, ["run"], self._names)
         if self.display is not None:
             self.display.param.watch(self._names, ["units"])
         self._names()

@@ -18,6 +18,7 @@ from hypoid.model.display import DIMENSIONLESS, UNIT_KINDS, DisplayUnits
 from hypoid.model.units import PhysicalSystem
 
 from .compute import SweepRunner
+from .document import watch_behind_redraws
 from .parameters import SweepParameters
 from .text import markdown_literal
 
@@ -106,7 +107,7 @@ class UnitsControls(Viewer):
         pair.param.watch(self._sync, list(PAIR_FIELDS))
         self.params.param.watch(self._describe, ["tp", "zeta"])
         if self.runner is not None:
-            self.runner.param.watch(self._describe, ["run"])
+            watch_behind_redraws(self.runner, ["run"], self._describe)
         self._describe()
 
     def _set(self, field: str, event) -> None:

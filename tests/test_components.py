@@ -153,6 +153,23 @@ def test_served_slider_releases_are_handled_without_panels_wait(dash, monkeypatc
         assert handle(w, new) == ([], 1), w
 
 
+def test_collapsed_mesh_cards_follow_the_load_when_opened(dash):
+    """A load step updates the sliders of the open card (k) at once; a collapsed card's sliders
+    keep their values until the card opens, and then show the harmonics of the current load."""
+    card = dash.controls.harmonics["lambda_p"]
+    assert card._layout.collapsed and not dash.controls.harmonics["k"]._layout.collapsed
+    (k_amp, _), = dash.controls.harmonics["k"]._sliders
+    (amp, phase), = card._sliders
+    before = amp.value
+    dash.params.tp = 2.51
+    assert k_amp.value == dash.params.k_a[0]
+    assert amp.value == before != dash.params.lambda_p_a[0]  # not yet: the card is closed
+    card._layout.collapsed = False
+    assert (amp.value, phase.value) == (dash.params.lambda_p_a[0], dash.params.lambda_p_phi[0])
+    dash.params.tp = 1.38  # open now: it follows at once
+    assert amp.value == dash.params.lambda_p_a[0] != before
+
+
 def test_harmonic_and_grid_controls(dash):
     amp, phase = dash.controls.harmonics["k"]._sliders[0]
     with param.edit_constant(amp):
