@@ -208,15 +208,22 @@ def arm_timer(page) -> None:
 
 def timer_result(page, timeout: float = 30.0, split: bool = False):
     """Seconds from the armed keydown to the spectra drawn with new data (with ``split``:
-    also the part until the new data had arrived in the page, before painting)."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        r = page.evaluate("() => window.__lat && window.__lat.t1 !== null ? "
-                          "[window.__lat.t1 - window.__lat.t0, window.__lat.tdata - window.__lat.t0] : null")
-        if r is not None:
-            return (r[0] / 1000.0, r[1] / 1000.0) if split else r[0] / 1000.0
-        time.sleep(0.01)
-    raise TimeoutError("the spectra did not update")
+    also the part until the new data had arrived in the page, before painting).
+
+    The page waits for it (Playwright's ``wait_for_function``, polled in the page at each
+    animation frame) and answers once: polling from here would run Python every few ms in the
+    process that also serves the dashboard in these tests, competing with it for the GIL."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    try:
+        handle = page.wait_for_function(
+            "() => window.__lat && window.__lat.t1 !== null ? "
+            "[window.__lat.t1 - window.__lat.t0, window.__lat.tdata - window.__lat.t0] : null",
+            timeout=timeout * 1000)
+    except PlaywrightTimeout:
+        raise TimeoutError("the spectra did not update") from None
+    r = handle.json_value()
+    return (r[0] / 1000.0, r[1] / 1000.0) if split else r[0] / 1000.0
 
 
 def spectrum_data(page, var: str = "fd_std"):
