@@ -288,6 +288,16 @@ def test_console_script_hypoid_jumps_at_tp327_reports_no_jump(tmp_path):
     assert d["max_std"] < d["fs"]
 
 
+def test_jumps_refined_one_branch_after_the_other_equal_the_two_thread_ones():
+    """A map cell refines its up and down branches in turn (``parallel=False``; the cells fill
+    the cores): at Tp 0.99 (folds followed and flips bisected) the jumps, brackets and verdicts
+    are those of the two threads."""
+    result = hypoid.sweep(hypoid.LoadCase.from_table(0.99))
+    threads = hypoid.find_jumps(result).to_dict()
+    serial = hypoid.find_jumps(result, parallel=False).to_dict()
+    assert serial == threads and len(threads["jumps"]) >= 5
+
+
 def test_bisection_probes_skip_the_exponent_and_locate_the_same_jump(monkeypatch):
     """refine_jump's re-runs read Fd STD and status only, so they run without the Lyapunov tangent
     (a probe that does not settle spends about half its time there); at Tp 0.99's flip on the up

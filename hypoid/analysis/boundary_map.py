@@ -48,7 +48,7 @@ def boundary_cell(case: LoadCase, frequencies: np.ndarray, settings: SolverSetti
                   refine: bool = True, tol: float = 1e-3) -> dict:
     """Sweep one case up and down, detect its jumps and summarise it for the boundary map."""
     result = sweep(case, frequencies, direction="both", settings=settings, parallel=False)
-    ana = find_jumps(result, refine=refine, tol=tol)
+    ana = find_jumps(result, refine=refine, tol=tol, parallel=False)  # the cells fill the cores
     ds = result.dataset
     return {
         "tp": float(case.tp), "zeta": float(case.zeta), "fs": ana.fs,

@@ -218,7 +218,7 @@ def hysteresis_intervals(result: SweepResult, rel: float = HYSTERESIS_REL) -> li
 
 
 def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
-               min_jump: float | None = None, locate: str = "fold") -> JumpAnalysis:
+               min_jump: float | None = None, locate: str = "fold", parallel: bool = True) -> JumpAnalysis:
     """Detect, classify and (with ``refine``) locate the jumps of a sweep; evaluate the criteria.
 
     ``min_jump`` is the smallest amplitude change that counts (default ``0.02 max(Fs, max
@@ -237,7 +237,8 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
     bisection wherever the bisection's points converge; just beyond a fold they may not (the
     transient lingers near the vanished orbit for more than ``max_periods``), and there the
     bisection places the jump up to ~2e-4 late.  The up and down branches are refined on
-    two threads.
+    two threads (``parallel``; one after the other otherwise, the same jumps: a map's cells
+    already fill the cores).
     """
     if locate not in ("fold", "bisect"):
         raise ValidationError("locate", f"expected 'fold' or 'bisect', got {locate!r}")
@@ -272,7 +273,7 @@ def find_jumps(result: SweepResult, refine: bool = True, tol: float = 1e-3, *,
     def job(branch):
         return _branch_jumps(branch, *arrays[branch], hyst, floor, refine, prm, settings_array, tol, locate)
 
-    if refine and len(arrays) > 1:  # the up and down branches' refinements are independent
+    if parallel and refine and len(arrays) > 1:  # the up and down branches' refinements are independent
         with ThreadPoolExecutor(max_workers=min(len(arrays), os.cpu_count() or 1)) as ex:
             jumps = [j for found in ex.map(job, list(arrays)) for j in found]
     else:
