@@ -13,6 +13,7 @@ cannot hold the server's threads for everyone.  The limit is ``MAX_WORK`` if set
 """
 from __future__ import annotations
 
+import functools
 import os
 import threading
 import time
@@ -21,6 +22,7 @@ from functools import cached_property
 
 import panel as pn
 import param
+from panel.io.state import set_curdoc
 
 import hypoid
 from hypoid.analysis.jumps import find_jumps
@@ -141,11 +143,16 @@ class SweepRunner(param.Parameterized):
     busy = param.Boolean(default=False, doc="A request is in flight")
     progress = param.Integer(default=0, doc="Points done of the request in flight")
     total = param.Integer(default=1, doc="Points of the request in flight")
+    deliver = param.Callable(default=None, doc="""
+        Served: how the work that follows a landed request is started on the session's event
+        loop, ``deliver(fn)`` (the dashboard's waits for the page's paint of the new spectra,
+        see ``components/paint.py``); None: at once.""")
 
     def __init__(self, **params):
         super().__init__(**params)
         self.requests = LatestWins()
         self._requested_key = None
+        self._followers: dict = {}  # after_landing's callables, in order (a dict: each once)
 
     def request(self, key: tuple, threaded: bool | None = None) -> None:
         """Start a run for ``key`` (a :meth:`SweepParameters.key`); repeated keys are ignored."""
@@ -159,17 +166,22 @@ class SweepRunner(param.Parameterized):
             n, periods, work, limit = 1, 0, 0, 1
         if work > limit:
             self._requested_key = None  # the same input may be retried (e.g. after a new limit)
-            self.param.update(busy=False, progress=0, error=(
-                f"Request refused — {n} points × {periods} periods = {work:,} exceeds this server's "
-                f"work limit of {limit:,}; choose a coarser resolution or a narrower frequency range "
-                "(the plots show the last result)."))
+            with self.requests.lock:
+                self.param.update(busy=False, progress=0, error=(
+                    f"Request refused — {n} points × {periods} periods = {work:,} exceeds this server's "
+                    f"work limit of {limit:,}; choose a coarser resolution or a narrower frequency range "
+                    "(the plots show the last result)."))
+                followers = self._take_followers()
+            self._call_followers(followers)
             return
         self._requested_key = key
         self.param.update(busy=True, progress=0, total=max(n, 1))
-        self.requests.start(lambda: self._execute(key, ticket), threaded)
+        threaded = self.requests.threaded(threaded)
+        self.requests.start(lambda: self._execute(key, ticket, threaded), threaded)
 
-    def _execute(self, key: tuple, ticket: int) -> None:
-        """Sweep, apply; then locate the jumps, apply (each step only if still the latest)."""
+    def _execute(self, key: tuple, ticket: int, threaded: bool = False) -> None:
+        """Sweep, apply; then (see :meth:`after_landing`) locate the jumps, apply (each step only
+        if still the latest)."""
         t0 = time.perf_counter()
         try:
             result = cached_sweep(key, _Progress(self, ticket))
@@ -184,8 +196,18 @@ class SweepRunner(param.Parameterized):
             if run is None:
                 self.param.update(error=error, busy=False)
                 self._requested_key = None  # allow retrying the same input
-                return
-            self.param.update(run=run, jumps=None, locating=True, error="", busy=False, progress=self.total)
+            else:
+                self.param.update(run=run, jumps=None, locating=True, error="", busy=False, progress=self.total)
+            followers = self._take_followers()
+        if run is not None:
+            followers.append(functools.partial(self._start_locating, key, result, ticket, threaded))
+        self._call_followers(followers, now=not threaded)
+
+    def _start_locating(self, key: tuple, result: hypoid.SweepResult, ticket: int, threaded: bool) -> None:
+        if self.requests.current(ticket):
+            self.requests.start(lambda: self._locate(key, result, ticket), threaded)
+
+    def _locate(self, key: tuple, result: hypoid.SweepResult, ticket: int) -> None:
         try:
             jumps, jerror = cached_jumps(key, result), ""
         except Exception as err:
@@ -194,12 +216,52 @@ class SweepRunner(param.Parameterized):
             if current:
                 self.param.update(jumps=jumps, locating=False, error=jerror)
 
+    def after_landing(self, fn) -> None:
+        """Call ``fn()`` once the request in flight has landed (applied, failed or refused); now
+        if none is in flight.  Each ``fn`` is called once however often it was passed meanwhile.
+
+        For what follows the parameters but is not the sweep's result: the page's URL and the
+        mesh-harmonic sliders that move with the load.  Sent while the sweep runs, their messages
+        (and the page's answer to a new URL) cost the server's event loop ~30-40 ms of Python that
+        the sweep's threads wait for (the GIL), and the page CPU that the two cores share.  On a
+        server they run on the session's event loop behind the spectra's redraw, handed to
+        :attr:`deliver` (the dashboard's: once the page has painted the new spectra), as the
+        jump location of a new run does."""
+        with self.requests.lock:
+            if self.busy:
+                self._followers[fn] = None
+                return
+        fn()
+
+    def _take_followers(self) -> list:
+        followers, self._followers = list(self._followers), {}
+        return followers
+
+    def _call_followers(self, followers: list, now: bool = False) -> None:
+        """Call them: ``now`` (a request that ran inline, or outside a server session), else
+        on the session's event loop through :attr:`deliver`."""
+        doc = self.requests.doc
+        if now or doc is None or doc.session_context is None:
+            for fn in followers:
+                fn()
+        elif followers:
+            doc.add_next_tick_callback(functools.partial(self._deliver, doc, followers))
+
+    def _deliver(self, doc, followers: list) -> None:
+        with set_curdoc(doc):
+            for fn in followers:
+                if self.deliver is None:
+                    fn()
+                else:
+                    self.deliver(fn)
+
     def close(self) -> None:
         """Drop this session's state (its session was destroyed): runs still in flight are
         discarded when they finish and the held result is released (the cache keeps its own)."""
         self.requests.close()
         with self.requests.lock, param.discard_events(self):  # the views' documents are gone
             self._requested_key = None
+            self._followers = {}
             self.param.update(run=None, jumps=None, busy=False, locating=False)
 
     @property

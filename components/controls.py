@@ -72,6 +72,10 @@ class HarmonicControls(Viewer):
 
     quantity = param.Selector(objects=list(QUANTITIES))
     params = param.ClassSelector(class_=SweepParameters)
+    defer = param.Callable(default=None, doc="""
+        Called with the sliders' update when the harmonics change (the dashboard's
+        ``SweepRunner.after_landing``: the sliders follow a load step once its sweep has landed);
+        None: at once.""")
 
     def __init__(self, **kw):
         super().__init__(**kw)
@@ -86,8 +90,15 @@ class HarmonicControls(Viewer):
                                sizing_mode="stretch_width", margin=(4, 0))
         self._stale = False  # the harmonics changed while the card was collapsed
         self._rebuild()
-        self.params.param.watch(self._sync, [amp_name(q), phase_name(q)])
+        # after the watchers of default precedence: the change's sweep is requested by then
+        self.params.param.watch(self._on_change, [amp_name(q), phase_name(q)], precedence=1)
         self._layout.param.watch(self._on_collapsed, ["collapsed"])
+
+    def _on_change(self, *events) -> None:
+        if self.defer is None or len(self.params.harmonics(self.quantity)[0]) != len(self._sliders):
+            self._sync()  # (a harmonic added or removed: its slider appears at once)
+        else:
+            self.defer(self._sync)
 
     def _rebuild(self) -> None:
         q = self.quantity
@@ -211,6 +222,8 @@ class Controls(Viewer):
     """All inputs of the dashboard, bound to one :class:`SweepParameters`."""
 
     params = param.ClassSelector(class_=SweepParameters)
+    defer = param.Callable(default=None, doc="When the mesh-harmonic sliders follow the parameters "
+                                             "(see :attr:`HarmonicControls.defer`)")
 
     def __init__(self, **kw):
         super().__init__(**kw)
@@ -229,7 +242,7 @@ class Controls(Viewer):
         self.reset = pn.widgets.Button(label="Reset mesh to the table at this load", color="default",
                                        sizing_mode="stretch_width")
         self.reset.on_click(lambda _: p.reset_mesh())
-        self.harmonics = {q: HarmonicControls(quantity=q, params=p) for q in QUANTITIES}
+        self.harmonics = {q: HarmonicControls(quantity=q, params=p, defer=self.defer) for q in QUANTITIES}
         self.w_range = ReleasedRangeSlider(label="Frequency range ω/ωn (–)", start=0.05, end=4.0, step=0.05,
                                            value=(p.w_min, p.w_max), sizing_mode="stretch_width")
         self.w_range.param.watch(lambda e: p.param.update(w_min=e.new[0], w_max=e.new[1]), "value_throttled")

@@ -105,11 +105,14 @@ class Dashboard(Viewer):
             # values each valid alone but rejected together (a shared URL): open on the defaults
             self._open_on_defaults(self.runner.error)
         self.params.param.watch(self._request, [*URL_PARAMS, "table"])  # the table is not in the URL
-        self.controls = Controls(params=self.params)
+        self.controls = Controls(params=self.params, defer=self.runner.after_landing)
         self.units_controls = UnitsControls(display=self.display, params=self.params, runner=self.runner)
         self.spectra = SpectrumView(runner=self.runner, selection=self.selection, display=self.display)
         self.inspector = InspectorView(runner=self.runner, selection=self.selection, display=self.display,
-                                       orbits=self.spectra.orbits)
+                                       orbits=self.spectra.orbits, defer=self.spectra.after_paint)
+        # served, what follows a sweep (the URL, the harmonic sliders, the jumps and verdict, the
+        # inspector) starts once the page has painted its spectra: see components/paint.py
+        self.runner.deliver = self.spectra.after_paint
         self.gallery = GalleryView(runner=self.runner, display=self.display)
         self.bifurcation = BifurcationView(runner=self.runner, display=self.display)
         self.verdict = VerdictView(runner=self.runner, display=self.display)
@@ -183,7 +186,7 @@ class Dashboard(Viewer):
             self.url_errors = ("Some URL parameters were not applied: "
                                + ", ".join(markdown_literal(f"{k}={quoted(v)}") for k, v in unapplied.items()))
 
-        url = UrlState(loc, on_error=bad)
+        url = UrlState(loc, on_error=bad, defer=self.runner.after_landing)
         url.sync(self.params, URL_PARAMS)
         url.sync(self.selection, URL_SELECTION)
         url.sync(self.map_state, URL_MAP)

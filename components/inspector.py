@@ -19,8 +19,6 @@ from .views import SweepView
 PERIODS = 8
 #: Stroboscopic points of the Poincaré section computed on request.
 SECTION_POINTS = 300
-#: Delay of the inspector's redraw after a new sweep on a server (see ``InspectorView._on_run``).
-FLUSH_DELAY_MS = 60
 
 
 def _simulate(key: tuple, result: hypoid.SweepResult, case: hypoid.LoadCase, branch: str,
@@ -76,6 +74,9 @@ class InspectorView(SweepView):
     sim = param.Parameter(default=None, doc="hypoid.Simulation of the selected point")
     section = param.Parameter(default=None, doc="Poincaré section of the selected point ((n, 2) p, p'), on request")
     message = param.String(default="")
+    defer = param.Callable(default=None, doc="""
+        Served: how the redraw for a new run is started on the document's event loop,
+        ``defer(fn)`` (the dashboard's waits for the page's paint of the new spectra); None: at once.""")
     orbits = param.ClassSelector(class_=BranchRunner, default=None,
                                  doc="The orbit overlay: with it, a basins view where it shows coexisting responses")
 
@@ -142,13 +143,13 @@ class InspectorView(SweepView):
     def _on_run(self, *events) -> None:
         """A new sweep: redraw the selected point after the spectra.
 
-        On a server the run lands on a worker thread.  The update is queued on the document's
-        event loop with a short delay: behind the spectra's redraw, and late enough that the
-        loop has written the spectra's patch to the websocket first (the time history is
-        simulated on the loop)."""
+        On a server the run lands on a worker thread; the update is queued on the document's
+        event loop behind the spectra's redraw and handed to ``defer`` there (the dashboard's
+        waits for the page's paint of the new spectra: the time history is simulated on the loop,
+        and its figures' patch would reach the page while it paints)."""
         doc = pn.state.curdoc
         if doc is not None and doc.session_context is not None:
-            doc.add_timeout_callback(self._update, FLUSH_DELAY_MS)
+            doc.add_next_tick_callback(lambda: self._update() if self.defer is None else self.defer(self._update))
         else:
             self._update()
 

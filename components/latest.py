@@ -88,12 +88,18 @@ class LatestWins:
             self._latest = -1
 
     @staticmethod
-    def start(job: Callable[[], None], threaded: bool | None = None) -> None:
+    def threaded(threaded: bool | None = None) -> bool:
+        """Whether :meth:`start` runs a job in Panel's thread pool: in a server session with
+        threads, unless ``threaded`` says otherwise."""
+        if threaded is None:
+            return bool(pn.config.nthreads) and session_document() is not None
+        return threaded
+
+    @classmethod
+    def start(cls, job: Callable[[], None], threaded: bool | None = None) -> None:
         """Run ``job`` in Panel's thread pool in a server session with threads, else inline (a
         notebook, a test): ``threaded`` overrides the choice."""
-        if threaded is None:
-            threaded = bool(pn.config.nthreads) and session_document() is not None
-        if threaded:
+        if cls.threaded(threaded):
             pn.state.execute(job, schedule="thread")
         else:
             job()

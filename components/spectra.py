@@ -11,6 +11,7 @@ from hypoid import ImpactType
 from hypoid.reporting import plots
 from .branches import BranchRunner
 from .document import combined, on_document
+from .paint import PaintReport
 from .parameters import PointSelection
 from hypoid.reporting.spectrum_figure import SpectrumFigure
 from .text import literal
@@ -58,6 +59,8 @@ class SpectrumView(SweepView):
         self._layout = pn.Column(pn.Row(self.orbits_toggle, self.orbits_status, sizing_mode="stretch_width"),
                                  *self.panes.values(), self._legend, sizing_mode="stretch_width")
         self._draw_run()
+        # served: the page reports when it has painted a new run (what follows a sweep waits for it)
+        self.paint = PaintReport(self.figures["fd_mean"].markers)
         self.orbits.param.watch(self._on_orbits, ["branches"])
         self.runner.param.watch(self._on_run, ["run"])
         self.runner.param.watch(self._on_jumps, ["jumps"])
@@ -97,7 +100,16 @@ class SpectrumView(SweepView):
         pn.io.push_notebook(*self.panes.values())
 
     def _on_run(self, *events) -> None:
-        self._apply(self._draw_run)
+        def draw():
+            self._draw_run()
+            self.paint.drawn()
+
+        self._apply(draw)
+
+    def after_paint(self, fn) -> None:
+        """Call ``fn()`` once the page has painted the latest run (served; elsewhere now); call
+        on the document's event loop.  See ``components/paint.py``."""
+        self.paint.after_paint(fn)
 
     def _on_jumps(self, *events) -> None:
         jumps = self.runner.jumps

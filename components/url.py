@@ -9,6 +9,9 @@ every synced parameter on any change, so each URL the browser is sent is a whole
 state, and the dependent change's write already holds the final one (the later write is equal,
 so nothing more is sent): one URL, one history entry per change.
 
+With ``defer`` (the dashboard passes its sweep runner's ``after_landing``) a change is written once
+the sweep it starts has landed: the URL follows the spectra instead of racing them.
+
 Reading happens once, when the session starts: the server's ``Location`` is built from the
 page's request, so the query is the page's.  Each value is checked alone and only the valid
 ones are applied, together (a load with its harmonics), so one bad value neither blocks nor
@@ -46,9 +49,10 @@ def _serialize(obj: param.Parameterized, name: str) -> str | None:
 class UrlState:
     """Keeps ``location``'s query equal to the synced parameters; see the module docstring."""
 
-    def __init__(self, location, on_error=None):
+    def __init__(self, location, on_error=None, defer=None):
         self.location = location
         self.on_error = on_error
+        self.defer = defer
         self._synced: list[tuple[param.Parameterized, dict[str, str]]] = []
 
     def sync(self, obj: param.Parameterized, mapping: dict[str, str]) -> None:
@@ -56,8 +60,15 @@ class UrlState:
         the URL following them."""
         self._read(obj, mapping)
         self._synced.append((obj, dict(mapping)))
-        obj.param.watch(self.write, list(mapping))
+        # after the watchers of default precedence: the change's sweep is requested by then
+        obj.param.watch(self._on_change, list(mapping), precedence=1)
         self.write()
+
+    def _on_change(self, *events) -> None:
+        if self.defer is None:
+            self.write()
+        else:
+            self.defer(self.write)
 
     def _read(self, obj: param.Parameterized, mapping: dict[str, str]) -> None:
         query = dict(urllib.parse.parse_qsl(self.location.search.lstrip("?")))

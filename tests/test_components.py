@@ -170,6 +170,53 @@ def test_collapsed_mesh_cards_follow_the_load_when_opened(dash):
     assert amp.value == dash.params.lambda_p_a[0] != before
 
 
+def test_url_and_harmonic_sliders_follow_a_load_step_once_its_sweep_has_landed(dash, monkeypatch):
+    """Served, a load step's sweep runs on the pool; the URL and the open card's sliders follow
+    the parameters once the newest sweep has landed (sent earlier, their messages compete with
+    it), each once however many steps came meanwhile; with nothing in flight, at once."""
+    import functools
+    from panel.io.location import Location
+
+    from hypoid.components.dashboard import ensure_thread_pool
+    from hypoid.components.url import UrlState
+
+    (k_amp, _), = dash.controls.harmonics["k"]._sliders
+    location = Location(search="")
+    UrlState(location, defer=dash.runner.after_landing).sync(dash.params, {"tp": "tp"})
+    gate, landed = threading.Event(), threading.Event()
+    real = compute.cached_sweep
+    monkeypatch.setattr(compute, "cached_sweep", lambda key, progress=None: gate.wait(60) and real(key, progress))
+    monkeypatch.setattr(dash.runner, "request", functools.partial(type(dash.runner).request, dash.runner, threaded=True))
+    seen, urls = [], []  # (load of the applied run, k amplitude) whenever the slider moves; URLs written
+
+    def moved(event):
+        seen.append((dash.runner.run.key[0], event.new))
+        landed.set()
+
+    k_amp.param.watch(moved, ["value"])
+    location.param.watch(lambda e: urls.append((dash.runner.run.key[0], e.new)), ["search"])
+    before, url_before = k_amp.value, location.search
+    had_threads = pn.config.nthreads
+    ensure_thread_pool()
+    try:
+        dash.params.tp = 2.51
+        dash.params.tp = 2.61  # supersedes the 2.51 sweep in flight
+        assert dash.runner.busy and k_amp.value == before and location.search == url_before
+        gate.set()
+        assert landed.wait(60), "the sliders never followed"
+        pn.state._thread_pool.submit(lambda: None).result(60)  # (the pool's other job is done too)
+        k_261 = hypoid.LoadCase.from_table(2.61).mesh.k.amplitudes[0]
+        # both after the 2.61 sweep landed, once each
+        assert seen == [(2.61, pytest.approx(k_261))] and k_261 != pytest.approx(before)
+        assert urls == [(2.61, "?tp=2.61")]
+        calls = []
+        dash.runner.after_landing(lambda: calls.append(dash.runner.busy))
+        assert calls == [False]  # nothing in flight: at once
+    finally:
+        gate.set()
+        pn.config.nthreads = had_threads
+
+
 def test_harmonic_and_grid_controls(dash):
     amp, phase = dash.controls.harmonics["k"]._sliders[0]
     with param.edit_constant(amp):

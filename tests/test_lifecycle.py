@@ -136,9 +136,9 @@ def test_a_session_destroyed_under_a_pool_job_gets_no_update_and_logs_no_traceba
         d.runner.param.watch(lambda e: shown.append(None if e.new is None else e.new.key), ["run"])
         execute = d.runner._execute
 
-        def in_flight(key, ticket):
+        def in_flight(key, ticket, threaded):
             try:
-                execute(key, ticket)
+                execute(key, ticket, threaded)
             finally:
                 job_done.set()
 

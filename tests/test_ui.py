@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dashboard_browser import (axis_label, browser_page, chromium_path, point_xy, served_dashboard, slider_handle,
-                               spectrum_data, wait_for_spectra)
+from dashboard_browser import (axis_label, browser_page, chromium_path, page_url, point_xy, served_dashboard,
+                               slider_handle, spectrum_data, wait_for_spectra)
 from dashboard_browser import wait_until as _wait
 
 pytestmark = [pytest.mark.ui,
@@ -95,7 +95,65 @@ def test_moving_the_tp_slider_changes_the_plotted_data(app):
     # sends one message per model, and the page painted in between)
     carrying = [ids for ids in page.evaluate("() => window.__patches") if set(markers) & set(ids)]
     assert carrying and all(set(markers) <= set(ids) for ids in carrying), carrying
-    assert f"tp={d.params.tp:g}"[:6] in page.url  # the URL follows the parameters
+    # the URL follows the parameters (once the page has painted the spectra)
+    _wait(lambda: f"tp={d.params.tp:g}"[:6] in page_url(page), what="the URL of the new load")
+    assert page.errors == []
+
+
+#: JS: record, in the order the page gets them, every patch from the server (as [time, [model
+#: type, name, attr, id, new value if a number] per event]) and the page's own report that it painted the spectra (the
+#: marker source's ``tags``, see components/paint.py); returns the ids of the data sources of
+#: the inspector's time-history figure.
+JS_RECORD_ORDER = """() => {
+  const doc = Bokeh.documents.find((d) => d.get_model_by_name('markers-fd_mean'));
+  window.__order = [];
+  if (!doc.__ordering) {
+    doc.__ordering = true;
+    const apply = doc.apply_json_patch.bind(doc);
+    doc.apply_json_patch = (patch, buffers) => {
+      const events = patch.events.map((e) => {
+        const m = e.model ? doc.get_model_by_id(e.model.id) : null;
+        return [m ? m.type : null, m ? m.name : null, e.attr || null, m ? m.id : null,
+                typeof e.new === 'number' ? e.new : null];
+      });
+      window.__order.push([performance.now(), events]);
+      return apply(patch, buffers);
+    };
+    const markers = doc.get_model_by_name('markers-fd_mean');
+    markers.properties.tags.change.connect(() => window.__order.push([performance.now(), 'painted']));
+  }
+  return doc.get_model_by_name('time-p').renderers.map((r) => r.data_source.id);
+}"""
+
+
+def test_what_follows_a_sweep_reaches_the_page_after_it_painted_the_spectra(app):
+    """A load step: the page gets the new spectra, paints them and says so; only then do the
+    URL, the stiffness sliders that follow the load and the inspector's time history arrive
+    (sent earlier they compete with the sweep and the paint), and the jumps are located."""
+    url, sessions, page = app
+    d = _session(sessions)
+    time_sources = page.evaluate(JS_RECORD_ORDER)
+    (k_amp, _), = d.controls.harmonics["k"]._sliders
+    before = (d.params.tp, k_amp.value)
+    slider_handle(page, "tp-slider").focus()
+    page.keyboard.press("ArrowRight")
+    _wait(lambda: d.params.tp != before[0] and d.runner.run.key[0] == d.params.tp and d.runner.jumps is not None
+          and d.inspector.sim is not None and d.inspector.sim.w == pytest.approx(d.selection.w)
+          and f"tp={d.params.tp:g}" in page_url(page), what="the step's sweep, jumps, inspector and URL")
+    assert k_amp.value == pytest.approx(d.params.k_a[0]) and k_amp.value != pytest.approx(before[1])
+    order = _wait(lambda: (o := page.evaluate("() => window.__order")) and any(
+        any(e[3] in time_sources for e in ev) for _, ev in o if ev != "painted") and o, what="the inspector's patch")
+
+    def first(match):
+        return next(i for i, (_, ev) in enumerate(order) if ev != "painted" and any(match(*e) for e in ev))
+
+    k_new = d.params.k_a[0]
+    spectra = first(lambda type_, name, attr, id_, new: name == "markers-fd_mean" and attr == "data")
+    painted = next(i for i, (_, ev) in enumerate(order) if ev == "painted")
+    url_patch = first(lambda type_, name, attr, id_, new: type_.endswith("Location") and attr == "search")
+    k_patch = first(lambda type_, name, attr, id_, new: attr == "value" and new == pytest.approx(k_new))
+    inspector = first(lambda type_, name, attr, id_, new: id_ in time_sources)
+    assert spectra < painted < min(url_patch, k_patch, inspector), order
     assert page.errors == []
 
 
