@@ -6,8 +6,10 @@ the page before the paint adds DOM changes the paint must restyle.  So what foll
 is not its spectra -- the URL, the mesh-harmonic sliders that move with the load, the inspector's
 time history, the jump location and the verdict -- starts once the page says it has painted:
 two animation frames after the spectra's new data (the first frame paints it, the second starts
-after that paint), a one-line JavaScript callback on the marker source sets the source's ``tags``,
-and that change reaches the server as the report.
+after that paint), a one-line JavaScript callback on the marker source sets ``painted`` of a
+:class:`PagePaint` (a Bokeh data model: synced, drawn by nothing), and that change reaches the
+server as the report.  (Not a property of the source itself: any change of a data source makes
+BokehJS recompute and repaint every glyph drawing it, a second paint per step.)
 
 A client that never paints (a hidden tab, whose animation frames wait; a websocket client without
 a renderer) gets the waiting work after :data:`FALLBACK_MS`.  Outside a server session (a notebook,
@@ -17,6 +19,8 @@ from __future__ import annotations
 
 import logging
 
+from bokeh.core.properties import Float
+from bokeh.model import DataModel
 from bokeh.models import ColumnDataSource, CustomJS
 
 log = logging.getLogger(__name__)
@@ -24,26 +28,37 @@ log = logging.getLogger(__name__)
 #: How long work waits for a report that does not come, ms.
 FALLBACK_MS = 2000
 
-#: The page's side: report the paint of new data (``source.tags`` = the page's clock, ms).
+#: The page's side: report the paint of new data (the page's clock, ms).
 REPORT_JS = """
-requestAnimationFrame(() => requestAnimationFrame(() => { source.tags = [performance.now()] }))
+requestAnimationFrame(() => requestAnimationFrame(() => { report.painted = performance.now() }))
 """
+
+
+class PagePaint(DataModel):
+    """Where the page reports that it painted new data."""
+
+    painted = Float(default=0, help="The page's clock (ms) when it last painted new data")
 
 
 class PaintReport:
     """Work waiting for the page to paint ``source``'s latest data (see the module docstring)."""
 
-    def __init__(self, source: ColumnDataSource):
+    def __init__(self, source: ColumnDataSource, served: bool):
+        """``served``: the source is shown by a server session (else nothing ever waits, and the
+        page sends no reports: a notebook's comm has no use for them)."""
         self.source = source
+        self.served = served
         self._waiting: dict = {}  # callables, in order, each once
         self._drawn = 0  # server-side data changes awaiting a report (a generation counter)
         self._reported = 0
-        source.js_on_change("data", CustomJS(args={"source": source}, code=REPORT_JS))
-        source.on_change("tags", self._on_report)
+        if served:
+            self.report = PagePaint(name=f"paint-report-{source.name}")
+            source.js_on_change("data", CustomJS(args={"report": self.report}, code=REPORT_JS))
+            self.report.on_change("painted", self._on_report)
 
     def _session_doc(self):
         doc = self.source.document
-        return doc if doc is not None and doc.session_context is not None else None
+        return doc if self.served and doc is not None and doc.session_context is not None else None
 
     def drawn(self) -> None:
         """The server has just changed the source's data (call on the document's event loop)."""

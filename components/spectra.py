@@ -60,7 +60,9 @@ class SpectrumView(SweepView):
                                  *self.panes.values(), self._legend, sizing_mode="stretch_width")
         self._draw_run()
         # served: the page reports when it has painted a new run (what follows a sweep waits for it)
-        self.paint = PaintReport(self.figures["fd_mean"].markers)
+        doc = pn.state.curdoc
+        self.paint = PaintReport(self.figures["fd_mean"].markers,
+                                 served=doc is not None and doc.session_context is not None)
         self.orbits.param.watch(self._on_orbits, ["branches"])
         self.runner.param.watch(self._on_run, ["run"])
         self.runner.param.watch(self._on_jumps, ["jumps"])

@@ -101,8 +101,8 @@ def test_moving_the_tp_slider_changes_the_plotted_data(app):
 
 
 #: JS: record, in the order the page gets them, every patch from the server (as [time, [model
-#: type, name, attr, id, new value if a number] per event]) and the page's own report that it painted the spectra (the
-#: marker source's ``tags``, see components/paint.py); returns the ids of the data sources of
+#: type, name, attr, id, new value if a number] per event]) and the page's own report that it painted the spectra (see
+#: components/paint.py); returns the ids of the data sources of
 #: the inspector's time-history figure.
 JS_RECORD_ORDER = """() => {
   const doc = Bokeh.documents.find((d) => d.get_model_by_name('markers-fd_mean'));
@@ -119,8 +119,8 @@ JS_RECORD_ORDER = """() => {
       window.__order.push([performance.now(), events]);
       return apply(patch, buffers);
     };
-    const markers = doc.get_model_by_name('markers-fd_mean');
-    markers.properties.tags.change.connect(() => window.__order.push([performance.now(), 'painted']));
+    const report = doc.get_model_by_name('paint-report-markers-fd_mean');
+    report.properties.painted.change.connect(() => window.__order.push([performance.now(), 'painted']));
   }
   return doc.get_model_by_name('time-p').renderers.map((r) => r.data_source.id);
 }"""
