@@ -172,7 +172,10 @@ def test_units_switch_after_a_zoom_rescales_the_view(app):
     """Zoom with the box-zoom tool, switch to physical units and back: the view range follows
     the conversion (the same cells stay in view) instead of keeping the old numbers."""
     page, d, _ = app
-    wait_for_map(page, 48)
+    # the whole map first, boundary curves included: their arrival redraws the map and re-lays out
+    # the tab (the map moves ~13 px); with the drag made before it, the zoom was missing in about
+    # one run in three
+    wait_until(lambda: (m := wait_for_map(page, 48)) and "exact boundary overlaid" in m["title"], "the boundary overlay")
     fig = d.map_view.map.figure
     view = lambda: map_data(page)["view"]  # noqa: E731  (x start, x end, y start, y end in axis units)
     assert page.evaluate(JS_MAP_TOOL, ["Box Zoom", False])
