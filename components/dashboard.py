@@ -15,7 +15,6 @@ from panel.viewable import Viewer
 
 from .compute import SweepRunner
 from .controls import Controls
-from .document import combined, on_document
 from .downloads import DownloadsView
 from .bifurcation import BifurcationView
 from .gallery import GalleryView
@@ -214,35 +213,7 @@ class Dashboard(Viewer):
         with param.edit_constant(tmpl):  # (as a constructor argument it would read as a reference)
             tmpl.busy_indicator = SessionBusyIndicator(width=20, height=20)  # never set on a destroyed session
         tmpl.server_doc = _building_frozen(tmpl.server_doc)
-        pn.state.onload(self._settle_text_panes)
         return tmpl
-
-    def _settle_text_panes(self) -> None:
-        """Once the page has loaded, give the text panes the stylesheets their first update would.
-
-        Panel's first update of a Markdown or HTML pane in the served template sends its
-        stylesheets again, with the template's CSS files that were not in the list it was built
-        with, and a new stylesheet list makes BokehJS lay out the whole page again: ~220 ms, at the
-        first load step of every session (the verdict, inspector and pair texts), measured in
-        headless Chromium here.  Sent just after the page loaded, the lists cost that layout
-        there, before anyone moves a slider; later updates find them equal and send the text only.
-        (Applied while the document is built, they are not yet the lists an update computes.)"""
-        from panel.pane.markup import HTMLBasePane
-
-        doc = pn.state.curdoc
-        parts = [self.main, self.units_controls.__panel__(), self.controls.__panel__()]
-        panes = {id(p): p for part in parts for p in part.select(HTMLBasePane)}.values()
-        settled = [(pane, ref, model) for pane in panes for ref, (model, _) in list(pane._models.items())
-                   if model.document is doc]
-        if not settled:
-            return
-
-        def settle():
-            with combined(settled[0][2]):
-                for pane, ref, model in settled:
-                    pane._update(ref, model)
-
-        on_document(settled[0][2], settle)
 
     def servable(self, title: str | None = None, location: bool = True, area: str = "main", target=None):
         """Serve in the template (``panel serve app.py``)."""

@@ -157,48 +157,6 @@ def test_what_follows_a_sweep_reaches_the_page_after_it_painted_the_spectra(app)
     assert page.errors == []
 
 
-#: JS: the stylesheet URLs (or inline text) of the verdict's text pane, as BokehJS holds them.
-JS_VERDICT_SHEETS = """() => {
-  for (const doc of Bokeh.documents)
-    for (const m of doc.all_models)
-      if (m.css_classes && m.css_classes.includes('verdict-text'))
-        return m.stylesheets.map((s) => typeof s === 'string' ? s.slice(0, 40) : s.url);
-  return null;
-}"""
-
-#: JS: record the models whose stylesheets a patch from the server changes.
-JS_RECORD_STYLESHEETS = """() => {
-  const doc = Bokeh.documents.find((d) => d.get_model_by_name('markers-fd_mean'));
-  window.__sheets = [];
-  const apply = doc.apply_json_patch.bind(doc);
-  doc.apply_json_patch = (patch, buffers) => {
-    for (const e of patch.events) if (e.attr === 'stylesheets') window.__sheets.push(e.model.id);
-    return apply(patch, buffers);
-  };
-}"""
-
-
-def test_the_first_load_step_of_a_session_sends_no_stylesheets(app):
-    """Panel's first update of a text pane re-sends its stylesheets (a whole-page layout in
-    BokehJS, ~220 ms); a new session gets them just after its page loaded, so its first load step
-    sends text only."""
-    url, sessions, page = app
-    page.goto(url)
-    wait_for_spectra(page)
-    d = _session(sessions)
-    sheets = _wait(lambda: (v := page.evaluate(JS_VERDICT_SHEETS)) and any("bootstrap.min.css" in (u or "") for u in v)
-                   and v, what="the text panes' stylesheets settled after the load")
-    page.evaluate(JS_RECORD_STYLESHEETS)
-    text = d.verdict.text.object
-    slider_handle(page, "tp-slider").focus()
-    page.keyboard.press("ArrowRight")
-    _wait(lambda: d.runner.run.key[0] == d.params.tp and d.runner.jumps is not None and d.verdict.text.object != text
-          and not d.runner.locating, what="the first step's sweep and verdict")
-    _wait(lambda: page.evaluate(JS_VERDICT_SHEETS) == sheets and d.inspector.sim is not None, what="the page")
-    assert page.evaluate("() => window.__sheets") == []
-    assert page.errors == []
-
-
 def test_clicking_a_spectrum_point_updates_the_inspector(app):
     url, sessions, page = app
     d = _session(sessions)
