@@ -12,7 +12,7 @@ server as the report.  (Not a property of the source itself: any change of a dat
 BokehJS recompute and repaint every glyph drawing it, a second paint per step.)
 
 A client that never paints (a hidden tab, whose animation frames wait; a websocket client without
-a renderer) gets the waiting work after :data:`FALLBACK_MS`.  Outside a server session (a notebook,
+a renderer) gets the waiting work after :data:`FALLBACK_MS`; a page closed meanwhile gets none.  Outside a server session (a notebook,
 a test) nothing waits.
 """
 from __future__ import annotations
@@ -88,8 +88,19 @@ class PaintReport:
         self._release()
 
     def _fallback(self, generation: int) -> None:
-        if generation == self._drawn and self.awaiting:  # no report, and no newer data sent since
-            self._release()
+        if generation != self._drawn or not self.awaiting:
+            return  # reported, or newer data sent since (its own fallback is due)
+        if not self._page_connected():
+            # the page is gone and its session ends soon: work started now would still run when
+            # the session is destroyed, and hold the dashboard past the collection that follows
+            self._waiting, self._reported = {}, self._drawn
+            return
+        self._release()
+
+    def _page_connected(self) -> bool:
+        doc = self._session_doc()
+        session = getattr(doc.session_context, "_session", None) if doc is not None else None
+        return session is None or session.connection_count > 0  # (unknown: assume it is there)
 
     def _release(self) -> None:
         self._reported = self._drawn
