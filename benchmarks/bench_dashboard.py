@@ -100,6 +100,14 @@ def tree_cpu(procs: dict, root: int, exclude: int | None = None) -> float:
                if pid != root and under(pid, root) and not (exclude and (pid == exclude or under(pid, exclude))))
 
 
+def server_and_browser_cpu(server: int) -> tuple[float, float]:
+    """CPU seconds so far of the server process (with any children) and of the rest of this
+    process's descendants (Chromium, the Playwright driver)."""
+    procs, me = cpu_seconds(), os.getpid()
+    rest = tree_cpu(procs, me, exclude=server)
+    return tree_cpu(procs, me) - rest, rest
+
+
 @contextmanager
 def served(tree: Path, log_path: Path):
     """The dashboard of ``tree`` served in a subprocess; yields (url, process)."""
@@ -130,19 +138,16 @@ def open_page(page, url: str) -> float:
 
 
 def steps_on(page, server: int, steps: int, pause: float, label: str, key: str = "ArrowRight") -> dict:
-    me = os.getpid()
     handle = slider_handle(page, "tp-slider")
     handle.focus()
     lat, arrivals, server_cpu, browser_cpu = [], [], [], []
     for i in range(steps):
-        procs = cpu_seconds()
-        s0, b0 = tree_cpu(procs, me) - tree_cpu(procs, me, exclude=server), tree_cpu(procs, me, exclude=server)
+        s0, b0 = server_and_browser_cpu(server)
         arm_timer(page)
         page.keyboard.press(key)
         dt, arrived = timer_result(page, split=True)
         time.sleep(pause)  # a person looks before moving again; the inspector and jumps finish meanwhile
-        procs = cpu_seconds()
-        s1, b1 = tree_cpu(procs, me) - tree_cpu(procs, me, exclude=server), tree_cpu(procs, me, exclude=server)
+        s1, b1 = server_and_browser_cpu(server)
         lat.append(dt)
         arrivals.append(arrived)
         server_cpu.append(s1 - s0)

@@ -11,7 +11,7 @@ from hypoid.reporting.time_figures import TimeFigure
 from .basins_view import BasinsView
 from .branches import BranchRunner
 from .compute import CACHE_ITEMS
-from .document import combined, on_document
+from .document import behind_redraws, combined, on_document
 from .parameters import PointSelection
 from .text import markdown_literal
 from .views import SweepView
@@ -147,11 +147,7 @@ class InspectorView(SweepView):
         event loop behind the spectra's redraw and handed to ``defer`` there (the dashboard's
         waits for the page's paint of the new spectra: the time history is simulated on the loop,
         and its figures' patch would reach the page while it paints)."""
-        doc = pn.state.curdoc
-        if doc is not None and doc.session_context is not None:
-            doc.add_next_tick_callback(lambda: self._update() if self.defer is None else self.defer(self._update))
-        else:
-            self._update()
+        behind_redraws(lambda: self._update() if self.defer is None else self.defer(self._update))
 
     def _update(self, *events) -> None:
         run = self.runner.run

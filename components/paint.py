@@ -12,8 +12,8 @@ server as the report.  (Not a property of the source itself: any change of a dat
 BokehJS recompute and repaint every glyph drawing it, a second paint per step.)
 
 A client that never paints (a hidden tab, whose animation frames wait; a websocket client without
-a renderer) gets the waiting work after :data:`FALLBACK_MS`; a page closed meanwhile gets none.  Outside a server session (a notebook,
-a test) nothing waits.
+a renderer) gets the waiting work after :data:`FALLBACK_MS`; a page closed meanwhile gets none.
+Outside a server session (a notebook, a test) nothing waits.
 """
 from __future__ import annotations
 

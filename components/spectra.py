@@ -11,6 +11,7 @@ from hypoid import ImpactType
 from hypoid.reporting import plots
 from .branches import BranchRunner
 from .document import combined, on_document
+from .lifecycle import session_document
 from .paint import PaintReport
 from .parameters import PointSelection
 from hypoid.reporting.spectrum_figure import SpectrumFigure
@@ -60,9 +61,7 @@ class SpectrumView(SweepView):
                                  *self.panes.values(), self._legend, sizing_mode="stretch_width")
         self._draw_run()
         # served: the page reports when it has painted a new run (what follows a sweep waits for it)
-        doc = pn.state.curdoc
-        self.paint = PaintReport(self.figures["fd_mean"].markers,
-                                 served=doc is not None and doc.session_context is not None)
+        self.paint = PaintReport(self.figures["fd_mean"].markers, served=session_document() is not None)
         self.orbits.param.watch(self._on_orbits, ["branches"])
         self.runner.param.watch(self._on_run, ["run"])
         self.runner.param.watch(self._on_jumps, ["jumps"])
